@@ -1,0 +1,45 @@
+"""meshsmooth: smoothing and denoising of triangle meshes, and a quantitative comparison
+of smoothing methods after Belyaev and Ohtake, "A Comparison of Mesh Smoothing Methods".
+
+The top-level names are loaded lazily so that ``import meshsmooth`` stays fast.
+"""
+
+from __future__ import annotations
+
+import importlib
+
+__version__ = "0.1.0"
+
+# public name -> (module, attribute); attribute None means the module itself
+_LAZY = {
+    "Mesh": ("meshsmooth.mesh", "Mesh"),
+    "Topology": ("meshsmooth.topology", "Topology"),
+    "laplacian": ("meshsmooth.operators", "laplacian"),
+    "cotangent_stiffness": ("meshsmooth.operators", "cotangent_stiffness"),
+    "mass_matrix": ("meshsmooth.operators", "mass_matrix"),
+    "models": ("meshsmooth.models", None),
+    "geometry": ("meshsmooth.geometry", None),
+    "operators": ("meshsmooth.operators", None),
+    "load": ("meshsmooth.io", "load"),
+    "save": ("meshsmooth.io", "save"),
+    "MeshsmoothError": ("meshsmooth.errors", "MeshsmoothError"),
+    "MeshValidationError": ("meshsmooth.errors", "MeshValidationError"),
+    "MeshFormatError": ("meshsmooth.errors", "MeshFormatError"),
+}
+
+__all__ = ["__version__", *_LAZY]
+
+
+def __getattr__(name: str):
+    try:
+        module, attr = _LAZY[name]
+    except KeyError:
+        raise AttributeError(f"module 'meshsmooth' has no attribute {name!r}") from None
+    mod = importlib.import_module(module)
+    value = mod if attr is None else getattr(mod, attr)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_LAZY))

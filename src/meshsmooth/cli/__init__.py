@@ -1,0 +1,56 @@
+"""The ``meshsmooth`` command line: thin wrappers that parse arguments and call the library.
+
+Each sub-command lives in its own module with a ``register(subparsers)`` function that adds
+its parser and sets ``func``; heavy imports happen inside ``func`` so that ``--help`` stays
+fast. Expected errors (bad input) print one line on stderr and exit with code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from .. import __version__
+
+# sub-command modules, in the order of ``meshsmooth --help``
+COMMANDS = ["info", "models"]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="meshsmooth",
+        description="Smooth triangle meshes and compare smoothing methods quantitatively.",
+    )
+    parser.add_argument("--version", action="version", version=f"meshsmooth {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in COMMANDS:
+        importlib.import_module(f"{__name__}.{name}").register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the console script; returns the exit code."""
+    from ..errors import MeshsmoothError
+
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 2
+    try:
+        return int(args.func(args) or 0)
+    except MeshsmoothError as exc:
+        print(f"meshsmooth: error: {exc}", file=sys.stderr)
+        return 2
+    except (OSError, KeyError) as exc:
+        msg = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
+        print(f"meshsmooth: error: {msg}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("meshsmooth: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,30 @@
+"""``meshsmooth models [NAME OUT]``: list the built-in models, or write one to a file."""
+
+from __future__ import annotations
+
+from .common import load_mesh
+
+
+def register(sub) -> None:
+    p = sub.add_parser("models", help="list the built-in models, or write one to a file")
+    p.add_argument("name", nargs="?", help="model to write")
+    p.add_argument("out", nargs="?", help="output file (.obj, .ply, .stl, .off)")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from .. import models
+
+    if args.name is None:
+        for name, desc in models.describe().items():
+            m = models.get(name)
+            print(f"{name:<10} {m.n_vertices:>6} vertices {m.n_faces:>6} faces  {desc}")
+        return 0
+    mesh = models.get(args.name)
+    if args.out is None:
+        raise KeyError(f"give an output file to write model {args.name!r} to")
+    from ..io import save
+
+    save(mesh, args.out)
+    print(f"wrote {args.name} ({mesh.n_vertices} vertices, {mesh.n_faces} faces) to {args.out}")
+    return 0

@@ -1,0 +1,47 @@
+"""Exceptions raised by meshsmooth.
+
+Every error that a user can cause with bad input derives from :class:`MeshsmoothError`
+(itself a :class:`ValueError`), so that the command-line interface can print it as one
+line and exit with a non-zero code instead of a traceback.
+"""
+
+from __future__ import annotations
+
+__all__ = ["MeshsmoothError", "MeshValidationError", "MeshFormatError", "MissingDependencyError"]
+
+
+class MeshsmoothError(ValueError):
+    """Base class of the errors caused by bad input."""
+
+
+class MeshValidationError(MeshsmoothError):
+    """Vertex or face arrays that do not describe a valid triangle mesh."""
+
+
+class MeshFormatError(MeshsmoothError):
+    """A mesh file that cannot be read.
+
+    Parameters
+    ----------
+    path : str
+        The file.
+    message : str
+        What is wrong.
+    line : int, optional
+        1-based line number, for text formats.
+    """
+
+    def __init__(self, path, message: str, line: int | None = None):
+        self.path = str(path)
+        self.line = line
+        where = f"{self.path}:{line}" if line is not None else self.path
+        super().__init__(f"{where}: {message}")
+
+
+class MissingDependencyError(MeshsmoothError, ImportError):
+    """An optional dependency is needed for the requested feature."""
+
+    def __init__(self, package: str, extra: str | None = None, feature: str = ""):
+        hint = f"pip install 'meshsmooth[{extra}]'" if extra else f"pip install {package}"
+        what = f" for {feature}" if feature else ""
+        super().__init__(f"{package} is needed{what}; install it with: {hint}")

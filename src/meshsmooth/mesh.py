@@ -1,0 +1,178 @@
+"""The :class:`Mesh` type: validated vertex and face arrays with cached topology."""
+
+from __future__ import annotations
+
+from functools import cached_property
+
+import numpy as np
+
+from . import geometry
+from .errors import MeshValidationError
+from .topology import Topology
+
+__all__ = ["Mesh", "validate_arrays"]
+
+
+def validate_arrays(vertices, faces) -> tuple[np.ndarray, np.ndarray]:
+    """Check and convert vertex and face arrays.
+
+    Parameters
+    ----------
+    vertices : array_like, shape (n, 3)
+        Vertex positions; converted to float64.
+    faces : array_like, shape (m, 3)
+        Vertex indices of each triangle; converted to int64.
+
+    Returns
+    -------
+    V : (n, 3) float64 array
+    F : (m, 3) int64 array
+        New arrays (the inputs are never modified or aliased).
+
+    Raises
+    ------
+    MeshValidationError
+        On a wrong shape, non-finite coordinates, an empty mesh, an index that is negative or
+        out of range, or a face that repeats a vertex; the message names the first offending
+        element.
+    """
+    try:
+        V = np.array(vertices, dtype=np.float64, copy=True)
+    except (TypeError, ValueError) as exc:
+        raise MeshValidationError(f"vertices are not numeric: {exc}") from None
+    if V.ndim != 2 or V.shape[1] != 3:
+        raise MeshValidationError(f"vertices must have shape (n, 3), got {V.shape}")
+    if len(V) == 0:
+        raise MeshValidationError("mesh has no vertices")
+    finite = np.isfinite(V).all(axis=1)
+    if not finite.all():
+        i = int(np.flatnonzero(~finite)[0])
+        raise MeshValidationError(f"vertex {i} has a non-finite coordinate {V[i].tolist()}")
+
+    F_in = np.asarray(faces)
+    if F_in.size == 0:
+        raise MeshValidationError("mesh has no faces")
+    if F_in.ndim != 2 or F_in.shape[1] != 3:
+        raise MeshValidationError(f"faces must have shape (m, 3), got {F_in.shape}")
+    if not np.issubdtype(F_in.dtype, np.integer):
+        if np.issubdtype(F_in.dtype, np.floating) and np.all(np.mod(F_in, 1) == 0):
+            F_in = F_in.astype(np.int64)
+        else:
+            raise MeshValidationError(f"faces must hold integer indices, got dtype {F_in.dtype}")
+    F = np.array(F_in, dtype=np.int64, copy=True)
+    bad = (F < 0) | (F >= len(V))
+    if bad.any():
+        f = int(np.flatnonzero(bad.any(axis=1))[0])
+        kind = "negative index" if (F[f] < 0).any() else f"index out of range (n_vertices={len(V)})"
+        raise MeshValidationError(f"face {f} {F[f].tolist()} has a {kind}")
+    repeat = (F[:, 0] == F[:, 1]) | (F[:, 1] == F[:, 2]) | (F[:, 2] == F[:, 0])
+    if repeat.any():
+        f = int(np.flatnonzero(repeat)[0])
+        raise MeshValidationError(f"face {f} {F[f].tolist()} repeats a vertex")
+    return V, F
+
+
+class Mesh:
+    """A triangle mesh: validated positions, faces, and topology computed once.
+
+    Parameters
+    ----------
+    vertices : array_like, shape (n, 3)
+    faces : array_like, shape (m, 3)
+
+    Attributes
+    ----------
+    V : (n, 3) float64 array, read-only
+    F : (m, 3) int64 array, read-only
+    topology : Topology
+        Cached connectivity, shared by every mesh derived with :meth:`with_vertices`.
+
+    Notes
+    -----
+    Boundaries, non-manifold edges, unreferenced vertices and zero-area faces are allowed;
+    :meth:`summary` reports them.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> m = Mesh(np.eye(3), [[0, 1, 2]])
+    >>> m.n_vertices, m.n_faces, len(m.topology.boundary_edges)
+    (3, 1, 3)
+    """
+
+    def __init__(self, vertices, faces, *, _topology: Topology | None = None):
+        if _topology is None:
+            V, F = validate_arrays(vertices, faces)
+            _topology = Topology(F, len(V))
+        else:
+            V, F = np.array(vertices, dtype=np.float64), _topology.faces
+            if V.shape != (_topology.n_vertices, 3):
+                raise MeshValidationError(
+                    f"vertices must have shape ({_topology.n_vertices}, 3), got {V.shape}"
+                )
+        V.setflags(write=False)
+        F.setflags(write=False)
+        self.V = V
+        self.F = F
+        self.topology = _topology
+
+    def with_vertices(self, vertices) -> "Mesh":
+        """A new mesh with the same faces and topology and new positions (n, 3)."""
+        V = np.array(vertices, dtype=np.float64)
+        if V.shape != self.V.shape:
+            raise MeshValidationError(f"vertices must have shape {self.V.shape}, got {V.shape}")
+        if not np.isfinite(V).all():
+            i = int(np.flatnonzero(~np.isfinite(V).all(axis=1))[0])
+            raise MeshValidationError(f"vertex {i} has a non-finite coordinate {V[i].tolist()}")
+        return Mesh(V, None, _topology=self.topology)
+
+    @property
+    def n_vertices(self) -> int:
+        return len(self.V)
+
+    @property
+    def n_faces(self) -> int:
+        return len(self.F)
+
+    @cached_property
+    def face_areas(self) -> np.ndarray:
+        """Area of each face, shape (m,)."""
+        return geometry.face_areas(self.V, self.F)
+
+    @cached_property
+    def face_normals(self) -> np.ndarray:
+        """Unit normal of each face, shape (m, 3); zero for zero-area faces."""
+        return geometry.face_normals(self.V, self.F)
+
+    @cached_property
+    def mean_edge_length(self) -> float:
+        """Mean length of the unique edges."""
+        return float(geometry.edge_lengths(self.V, self.topology.edges).mean())
+
+    @property
+    def bbox_diagonal(self) -> float:
+        return geometry.bbox_diagonal(self.V)
+
+    def degenerate_faces(self, rtol: float = 1e-12) -> np.ndarray:
+        """Indices of faces whose area is at most ``rtol`` times their longest edge squared."""
+        e = self.V[self.F] - self.V[np.roll(self.F, -1, axis=1)]
+        longest2 = (e**2).sum(axis=2).max(axis=1)
+        return np.flatnonzero(self.face_areas <= rtol * longest2)
+
+    def summary(self) -> dict:
+        """Counts and sizes that describe the mesh, as printed by ``meshsmooth info``."""
+        t = self.topology
+        return {
+            "vertices": self.n_vertices,
+            "faces": self.n_faces,
+            "boundary_edges": int(len(t.boundary_edges)),
+            "non_manifold_edges": int(len(t.non_manifold_edges)),
+            "degenerate_faces": int(len(self.degenerate_faces())),
+            "unreferenced_vertices": int(np.count_nonzero(~t.referenced_vertices)),
+            "components": t.n_components,
+            "mean_edge_length": self.mean_edge_length,
+            "bbox_diagonal": self.bbox_diagonal,
+        }
+
+    def __repr__(self) -> str:
+        return f"Mesh(n_vertices={self.n_vertices}, n_faces={self.n_faces})"

@@ -1,0 +1,247 @@
+"""Built-in test models, generated deterministically by meshsmooth's own code.
+
+The three models stand in for the paper's test objects:
+
+``sphere``
+    A polygonal sphere (subdivided icosahedron), Fig. 3 of the paper.
+``cad-part``
+    A CAD-like part with sharp convex and concave edges, corners and a curved top face,
+    triangulated unevenly (graded spacing, random diagonals), in the spirit of Fig. 5.
+``blob``
+    A smooth organic shape with a highly irregular triangulation (jittered points of
+    varying density), in the spirit of the remeshed bunny of Fig. 6.
+
+Examples
+--------
+>>> from meshsmooth import models
+>>> models.names()
+['sphere', 'cad-part', 'blob']
+>>> models.get("sphere").n_vertices
+2562
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+
+from .mesh import Mesh
+
+__all__ = ["names", "describe", "get", "icosphere", "cad_part", "blob"]
+
+
+def icosphere(subdivisions: int = 4, radius: float = 1.0) -> Mesh:
+    """Unit icosahedron subdivided ``subdivisions`` times and projected on the sphere.
+
+    Parameters
+    ----------
+    subdivisions : int
+        Each subdivision splits every triangle into four; ``10 * 4**s + 2`` vertices.
+    radius : float
+
+    Returns
+    -------
+    Mesh
+    """
+    t = (1.0 + 5**0.5) / 2.0
+    V = np.array(
+        [[-1, t, 0], [1, t, 0], [-1, -t, 0], [1, -t, 0], [0, -1, t], [0, 1, t],
+         [0, -1, -t], [0, 1, -t], [t, 0, -1], [t, 0, 1], [-t, 0, -1], [-t, 0, 1]],
+        dtype=float,
+    )
+    F = np.array(
+        [[0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11], [1, 5, 9], [5, 11, 4],
+         [11, 10, 2], [10, 7, 6], [7, 1, 8], [3, 9, 4], [3, 4, 2], [3, 2, 6], [3, 6, 8],
+         [3, 8, 9], [4, 9, 5], [2, 4, 11], [6, 2, 10], [8, 6, 7], [9, 8, 1]],
+        dtype=np.int64,
+    )
+    V /= np.linalg.norm(V, axis=1, keepdims=True)
+    for _ in range(subdivisions):
+        V, F = _midpoint_subdivide(V, F)
+        V /= np.linalg.norm(V, axis=1, keepdims=True)
+    return Mesh(radius * V, F)
+
+
+def _midpoint_subdivide(V: np.ndarray, F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Split each triangle into four at its edge midpoints (shared midpoints merged)."""
+    e = np.sort(np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]]), axis=1)
+    edges, inverse = np.unique(e, axis=0, return_inverse=True)
+    mid = len(V) + inverse.reshape(3, -1).T  # midpoint ids of edges (01, 12, 20)
+    V = np.vstack([V, 0.5 * (V[edges[:, 0]] + V[edges[:, 1]])])
+    a, b, c = F.T
+    ab, bc, ca = mid.T
+    F = np.concatenate(
+        [np.stack(x, axis=1) for x in ((a, ab, ca), (ab, b, bc), (ca, bc, c), (ab, bc, ca))]
+    )
+    return V, F
+
+
+def _graded(n: int, length: float, rng: np.random.Generator) -> np.ndarray:
+    """``n + 1`` increasing coordinates from 0 to ``length`` with uneven spacing."""
+    steps = np.exp(rng.uniform(np.log(0.4), np.log(2.5), n))
+    return np.concatenate([[0.0], np.cumsum(steps)]) * (length / steps.sum())
+
+
+def cad_part(seed: int = 7) -> Mesh:
+    """A closed CAD-like part with sharp edges, corners and an uneven triangulation.
+
+    An L-shaped block with a slot cut into its tall part, built as the boundary of a union
+    of cells of a rectilinear lattice with graded spacing; every quad is split along a
+    random diagonal, and the top face of the tall part is bent into a cylindrical patch (its
+    side faces stay planar, so the edges around it stay sharp).
+
+    Parameters
+    ----------
+    seed : int
+        Seed of the spacing and of the diagonal choice.
+
+    Returns
+    -------
+    Mesh
+        Closed, consistently oriented (outward normals), manifold.
+    """
+    rng = np.random.default_rng(seed)
+    xs, ys, zs = _graded(32, 3.0, rng), _graded(22, 2.0, rng), _graded(16, 1.5, rng)
+    X = (xs[:-1] + xs[1:]) / 2
+    Y = (ys[:-1] + ys[1:]) / 2
+    Z = (zs[:-1] + zs[1:]) / 2
+    cx, cy, cz = np.meshgrid(X, Y, Z, indexing="ij")
+    occupied = (cz < 0.6) | (cx < 1.6)  # L-shaped profile
+    occupied &= ~((cx < 1.0) & (np.abs(cy - 1.0) < 0.35) & (cz > 0.9))  # slot in the tall part
+    occupied &= ~((cx > 2.3) & (cy < 0.6) & (cz < 0.6) & (cz > 0.25))  # side notch
+    quads = _boundary_quads(occupied)
+    V, F = _triangulate_lattice_quads(quads, xs, ys, zs, rng)
+    top = np.isclose(V[:, 2], zs[-1]) & (V[:, 0] <= 1.6 + 1e-9)
+    u = V[top, 0] / 1.6
+    V[top, 2] += 0.25 * np.sin(np.pi * u)
+    return Mesh(V, F)
+
+
+def _boundary_quads(occupied: np.ndarray) -> np.ndarray:
+    """Outward-oriented boundary quads of a union of lattice cells.
+
+    Returns
+    -------
+    (q, 4, 3) int array
+        Lattice indices (i, j, k) of the four corners of each quad, counter-clockwise seen
+        from outside.
+    """
+    quads = []
+    for axis in range(3):
+        pad = [(0, 0)] * 3
+        pad[axis] = (1, 1)
+        P = np.pad(occupied, pad).astype(np.int8)
+        d = np.diff(P, axis=axis)  # +1: occupied on the high side, outward normal is -axis
+        u, w = (axis + 1) % 3, (axis + 2) % 3
+        for sign in (-1, 1):
+            idx = np.argwhere(d == sign)  # plane index along axis, cell indices along u, w
+            base = idx.copy()
+            corners = []
+            for du, dw in ((0, 0), (1, 0), (1, 1), (0, 1)):
+                c = base.copy()
+                c[:, u] += du
+                c[:, w] += dw
+                corners.append(c)
+            q = np.stack(corners, axis=1)
+            if sign == 1:  # occupied on the high side: normal -axis, reverse the order
+                q = q[:, ::-1]
+            quads.append(q)
+    return np.concatenate(quads)
+
+
+def _triangulate_lattice_quads(quads, xs, ys, zs, rng) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices (used lattice points only) and triangles of lattice quads."""
+    shape = np.array([len(xs), len(ys), len(zs)])
+    flat = np.ravel_multi_index(quads.reshape(-1, 3).T, shape).reshape(-1, 4)
+    used, inverse = np.unique(flat, return_inverse=True)
+    q = inverse.reshape(-1, 4)
+    i, j, k = np.unravel_index(used, shape)
+    V = np.stack([xs[i], ys[j], zs[k]], axis=1)
+    diag = rng.random(len(q)) < 0.5
+    t1 = np.where(diag[:, None], q[:, [0, 1, 2]], q[:, [0, 1, 3]])
+    t2 = np.where(diag[:, None], q[:, [0, 2, 3]], q[:, [1, 2, 3]])
+    return V, np.concatenate([t1, t2])
+
+
+def blob(n_points: int = 6000, seed: int = 3) -> Mesh:
+    """A smooth organic closed shape with a highly irregular triangulation.
+
+    Jittered points of strongly varying density on the unit sphere are triangulated by their
+    convex hull, then displaced radially by a smooth function with two "ears" and a few
+    bumps (a star-shaped surface, so the triangulation stays embedded).
+
+    Parameters
+    ----------
+    n_points : int
+        Points before thinning (about 55 % are kept).
+    seed : int
+
+    Returns
+    -------
+    Mesh
+        Closed, consistently oriented (outward normals).
+    """
+    from scipy.spatial import ConvexHull
+
+    rng = np.random.default_rng(seed)
+    i = np.arange(n_points) + 0.5
+    z = 1 - 2 * i / n_points
+    phi = np.pi * (1 + 5**0.5) * i
+    r = np.sqrt(1 - z**2)
+    P = np.stack([r * np.cos(phi), r * np.sin(phi), z], axis=1)
+    density = 0.15 + 0.85 * (0.5 + 0.5 * np.tanh(2.5 * P[:, 0]))  # sparse on one side
+    P = P[rng.random(n_points) < density]
+    P += rng.normal(scale=0.35 * np.sqrt(4 * np.pi / n_points), size=P.shape)
+    P /= np.linalg.norm(P, axis=1, keepdims=True)
+    F = ConvexHull(P).simplices.astype(np.int64)
+    c = np.cross(P[F[:, 1]] - P[F[:, 0]], P[F[:, 2]] - P[F[:, 0]])
+    flip = np.einsum("ij,ij->i", c, P[F].mean(axis=1)) < 0
+    F[flip] = F[flip][:, ::-1]
+
+    def bump(center, width):
+        center = np.asarray(center, float) / np.linalg.norm(center)
+        return np.exp(-np.sum((P - center) ** 2, axis=1) / width)
+
+    radius = (
+        1.0
+        + 0.55 * bump([0.3, 0.35, 1.0], 0.05)
+        + 0.55 * bump([-0.3, 0.35, 1.0], 0.05)
+        + 0.15 * bump([0, -1, 0.2], 0.3)
+        + 0.08 * np.sin(3 * P[:, 0]) * np.cos(2 * P[:, 1])
+    )
+    V = P * radius[:, None] * np.array([1.0, 0.8, 0.9])
+    return Mesh(V, F)
+
+
+_MODELS = {
+    "sphere": (lambda: icosphere(4), "polygonal sphere, subdivided icosahedron (paper Fig. 3)"),
+    "cad-part": (cad_part, "CAD-like part with sharp edges, uneven triangulation (paper Fig. 5)"),
+    "blob": (blob, "smooth organic shape, highly irregular triangulation (paper Fig. 6)"),
+}
+
+
+def names() -> list[str]:
+    """Names of the built-in models."""
+    return list(_MODELS)
+
+
+def describe() -> dict[str, str]:
+    """One-line description of each built-in model."""
+    return {name: desc for name, (_, desc) in _MODELS.items()}
+
+
+@lru_cache(maxsize=None)
+def get(name: str) -> Mesh:
+    """The built-in model ``name`` (see :func:`names`).
+
+    Raises
+    ------
+    KeyError
+        For an unknown name; the message lists the valid ones.
+    """
+    try:
+        build, _ = _MODELS[name]
+    except KeyError:
+        raise KeyError(f"unknown model {name!r}; built-in models: {', '.join(_MODELS)}") from None
+    return build()
