@@ -19,9 +19,13 @@ Guards against degenerate triangles
   two edges both have zero length gets cotangent 0. Cotangents therefore stay below 1e8 in
   magnitude and never become inf or NaN.
 * Inverse-distance weights use ``1 / max(|e|, 1e-8 * mean edge length)``.
-* A row of an averaging Laplacian whose weight sum is not positive, or is below ``1e-8``
-  times the sum of the absolute weights of the row (possible with the signed cotangent
-  weights of obtuse triangles), falls back to uniform weights for that row.
+* A row of an averaging Laplacian whose weight sum is not above ``1e-8`` times the sum of
+  the absolute values of its per-corner contributions (possible with the signed cotangent
+  weights of obtuse triangles) falls back to uniform weights for that row. The per-corner
+  sum of vertex ``i`` is ``sum |cot| / 2`` over the corners of its incident faces that are
+  not at ``i`` (each such corner is opposite an edge at ``i``); it bounds the sum of the
+  absolute edge weights from above and can be computed vertex by vertex from the incident
+  faces alone, as the kernels of :mod:`meshsmooth.kernels.averaging` do.
 """
 
 from __future__ import annotations
@@ -137,7 +141,7 @@ def averaging_laplacian(
     w = edge_weights(V, topology, weights)[topology.adjacency_edge_index]
     row_sum = np.bincount(rows, weights=w, minlength=n)
     if weights == "cotangent":
-        abs_sum = np.bincount(rows, weights=np.abs(w), minlength=n)
+        abs_sum = _corner_abs_sums(V, topology.faces, n)
         bad = (row_sum <= _ROW_SUM_FLOOR * abs_sum) & (abs_sum > 0)
         if bad.any():
             w = np.where(bad[rows], 1.0, w)
@@ -149,6 +153,14 @@ def averaging_laplacian(
     inv[keep] = 1.0 / row_sum[keep]
     W = sp.csr_matrix((w * inv[rows], A.indices, A.indptr), shape=(n, n))
     return (W - sp.diags(keep.astype(float))).tocsr()
+
+
+def _corner_abs_sums(V: np.ndarray, F: np.ndarray, n: int) -> np.ndarray:
+    """Per vertex, ``sum |cot| / 2`` over the corners of its faces opposite an edge at it."""
+    half = 0.5 * np.abs(corner_cotangents(V, F)).ravel()
+    # corner c of face f is opposite the edge joining corners c + 1 and c + 2
+    return (np.bincount(F[:, [1, 2, 0]].ravel(), weights=half, minlength=n)
+            + np.bincount(F[:, [2, 0, 1]].ravel(), weights=half, minlength=n))
 
 
 def laplacian(V, F, weights: Weights = "uniform", *, fixed=None) -> sp.csr_matrix:

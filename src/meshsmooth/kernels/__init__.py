@@ -1,0 +1,12 @@
+"""Compiled hot loops of the smoothing methods, each with a plain numpy/scipy reference.
+
+Modules, one topic each:
+
+* :mod:`~meshsmooth.kernels.jit` — compilation settings (numba, parallel, cached on disk);
+* :mod:`~meshsmooth.kernels.connectivity` — :class:`CompactTopology`, the 32-bit connectivity
+  the kernels read, optionally renumbered for memory locality;
+* :mod:`~meshsmooth.kernels.averaging` — the averaging-Laplacian steps (uniform,
+  inverse-distance and cotangent weights computed on the fly);
+
+Importing this package does not import numba; the modules do.
+"""

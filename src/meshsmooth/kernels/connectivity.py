@@ -1,0 +1,189 @@
+"""Mesh connectivity in the compact form the kernels read, optionally renumbered for locality.
+
+:class:`CompactTopology` holds 32-bit index arrays (half the memory traffic of int64) of
+
+* the vertex adjacency (CSR), for the Laplacian-type steps;
+* the faces and the faces incident with each vertex (CSR), for the weights that are computed
+  per vertex from its incident faces (cotangent) and for the normal filter.
+
+Renumbering
+-----------
+On a large mesh the order of the vertices decides how well the neighbours gathered by a pass
+stay in the caches. With ``reorder="rcm"`` the kernels work on an internal numbering given by
+the reverse Cuthill–McKee ordering of the adjacency (neighbours get close indices; faces are
+renumbered by their smallest internal vertex); :meth:`CompactTopology.to_internal` and
+:meth:`CompactTopology.to_external` map positions between the two numberings.
+
+The renumbering never changes a result bit: every row lists its neighbours (and its incident
+faces) in the order of their *original* indices, so that each sum runs in the same order as
+without renumbering.
+"""
+
+from __future__ import annotations
+
+from functools import cached_property
+
+import numpy as np
+from numba import prange
+
+from .jit import LAUNCH_LOCK, kernel
+
+__all__ = ["CompactTopology", "REORDERINGS", "gather_rows"]
+
+REORDERINGS = (None, "rcm")
+
+
+@kernel
+def _gather_rows(X, index, out):
+    """``out[r] = X[index[r]]`` for (n, 3) arrays."""
+    for r in prange(len(index)):
+        i = index[r]
+        out[r, 0] = X[i, 0]
+        out[r, 1] = X[i, 1]
+        out[r, 2] = X[i, 2]
+
+
+def gather_rows(X: np.ndarray, index: np.ndarray) -> np.ndarray:
+    """``X[index]`` for an (n, 3) float64 array, as a new C-contiguous array (parallel)."""
+    X = np.ascontiguousarray(X, dtype=np.float64)
+    out = np.empty((len(index), 3))
+    with LAUNCH_LOCK:
+        _gather_rows(X, index, out)
+    return out
+
+
+@kernel
+def _renumber_csr(indptr, indices, order, rank, out_indptr, out_indices):
+    """Rows ``order[r]`` of a CSR pair, column ids mapped through ``rank``, entries kept in
+    their original order."""
+    for r in prange(len(order)):
+        v = order[r]
+        a = indptr[v]
+        o = out_indptr[r]
+        for k in range(indptr[v + 1] - a):
+            out_indices[o + k] = rank[indices[a + k]]
+
+
+def _renumbered(indptr, indices, order, rank):
+    counts = np.diff(indptr)[order]
+    out_indptr = np.zeros(len(order) + 1, dtype=np.int64)
+    np.cumsum(counts, out=out_indptr[1:])
+    out_indices = np.empty(len(indices), dtype=np.uint32)
+    with LAUNCH_LOCK:
+        _renumber_csr(indptr, indices, order, rank, out_indptr, out_indices)
+    return out_indptr, out_indices
+
+
+class CompactTopology:
+    """32-bit connectivity of a mesh for the kernels, in an internal vertex numbering.
+
+    Parameters
+    ----------
+    topology : Topology
+    fixed : (n,) bool array, optional
+        Vertices that must not move (their rows are skipped by the smoothing kernels).
+        Unreferenced vertices never move whatever this says.
+    reorder : {None, "rcm"}
+        Internal numbering: the original one, or reverse Cuthill–McKee (module notes).
+
+    Attributes
+    ----------
+    n_vertices, n_faces : int
+    order : (n,) int64 array
+        ``order[r]`` is the original index of internal vertex ``r``.
+    rank : (n,) int64 array
+        Inverse of ``order``: internal index of each original vertex.
+    indptr : (n + 1,) int64 array
+    indices : (nnz,) uint32 array
+        Adjacency in internal numbering; row ``r`` lists the neighbours of ``order[r]`` by
+        increasing original index.
+    movable : (n,) uint8 array
+        1 for the vertices that move, internal numbering.
+    """
+
+    def __init__(self, topology, *, fixed=None, reorder: str | None = "rcm"):
+        if reorder not in REORDERINGS:
+            raise ValueError(f"unknown reordering {reorder!r}; valid: None, 'rcm'")
+        n = topology.n_vertices
+        if n >= 2**32 - 1 or 3 * topology.n_faces >= 2**32 - 1:
+            raise ValueError(f"mesh too large for 32-bit kernel indices ({n} vertices)")
+        self.topology = topology
+        self.n_vertices = n
+        self.n_faces = topology.n_faces
+        self.reorder = reorder
+        A = topology.vertex_adjacency
+        indptr = A.indptr.astype(np.int64)
+        if reorder == "rcm":
+            from scipy.sparse.csgraph import reverse_cuthill_mckee
+
+            order = reverse_cuthill_mckee(A, symmetric_mode=True).astype(np.int64)
+        else:
+            order = np.arange(n, dtype=np.int64)
+        rank = np.empty(n, dtype=np.int64)
+        rank[order] = np.arange(n, dtype=np.int64)
+        self.order, self.rank = order, rank
+        self.identity = reorder is None
+        if self.identity:
+            self.indptr, self.indices = indptr, A.indices.astype(np.uint32)
+        else:
+            self.indptr, self.indices = _renumbered(indptr, A.indices, order, rank)
+        move = topology.referenced_vertices.copy()
+        if fixed is not None:
+            fixed = np.asarray(fixed, dtype=bool)
+            if fixed.shape != (n,):
+                raise ValueError(f"fixed must have shape ({n},), got {fixed.shape}")
+            move &= ~fixed
+        self.movable = move[order].astype(np.uint8)
+
+    # -- faces ---------------------------------------------------------------------------
+    @cached_property
+    def _face_data(self):
+        F = self.topology.faces
+        if self.identity:
+            face_order = np.arange(len(F), dtype=np.int64)
+        else:
+            face_order = np.argsort(self.rank[F].min(axis=1), kind="stable")
+        face_rank = np.empty(len(F), dtype=np.int64)
+        face_rank[face_order] = np.arange(len(F), dtype=np.int64)
+        faces = self.rank[F[face_order]].astype(np.uint32)
+        vf_indptr, vf = self.topology.vertex_faces  # faces by increasing original index
+        vf_indptr, vf_faces = _renumbered(vf_indptr, vf, self.order, face_rank)
+        return face_order, face_rank, faces, vf_indptr, vf_faces
+
+    @property
+    def face_order(self) -> np.ndarray:
+        """(m,) int64: original index of each internal face."""
+        return self._face_data[0]
+
+    @property
+    def face_rank(self) -> np.ndarray:
+        """(m,) int64: internal index of each original face."""
+        return self._face_data[1]
+
+    @property
+    def faces(self) -> np.ndarray:
+        """(m, 3) uint32: internal faces (internal vertex ids, original corner order)."""
+        return self._face_data[2]
+
+    @property
+    def vertex_faces(self) -> tuple[np.ndarray, np.ndarray]:
+        """CSR pair ``(indptr (n+1,) int64, faces (3m,) uint32)`` of the internal faces at each
+        internal vertex, by increasing original face index."""
+        return self._face_data[3], self._face_data[4]
+
+    # -- positions -----------------------------------------------------------------------
+    def to_internal(self, V: np.ndarray) -> np.ndarray:
+        """Positions (n, 3) in original numbering -> a new array in internal numbering."""
+        if self.identity:
+            return np.array(V, dtype=np.float64, order="C")
+        return gather_rows(V, self.order)
+
+    def to_external(self, X: np.ndarray) -> np.ndarray:
+        """Positions (n, 3) in internal numbering -> a new array in original numbering."""
+        if self.identity:
+            return np.array(X, dtype=np.float64, order="C")
+        return gather_rows(X, self.rank)
+
+    def __repr__(self) -> str:
+        return (f"CompactTopology(n_vertices={self.n_vertices}, n_faces={self.n_faces}, "
+                f"reorder={self.reorder!r})")

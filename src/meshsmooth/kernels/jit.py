@@ -1,0 +1,53 @@
+"""How the kernels are compiled: numba, multi-threaded, cached on disk.
+
+Every kernel of :mod:`meshsmooth.kernels` is compiled with :func:`kernel`:
+
+* ``cache=True``: the machine code is written beside the module (``__pycache__``) the first
+  time, so that a new process loads it instead of compiling again. Where the package folder
+  is not writable (a system-wide install), numba falls back on its per-user cache folder;
+  ``NUMBA_CACHE_DIR`` chooses another one.
+* ``parallel=True`` for the loops over vertices or faces (``numba.prange``). Every parallel
+  loop writes each output element from one iteration only and sums in a fixed order, so
+  results do not depend on the number of threads; reductions over the whole mesh go through
+  :func:`block_ranges` (fixed blocks, summed in order).
+* ``error_model="numpy"``, no bounds checks, no ``fastmath`` (so that sums are evaluated in
+  the written order and agree with the numpy references to rounding).
+
+Kernels are launched under one lock, so that calling them from several Python threads at
+once is safe whatever numba's threading layer is.
+"""
+
+from __future__ import annotations
+
+import threading
+
+import numba
+
+__all__ = ["kernel", "serial_kernel", "LAUNCH_LOCK", "BLOCK", "n_blocks"]
+
+#: Held while a parallel kernel runs (numba's ``workqueue`` layer is not re-entrant).
+LAUNCH_LOCK = threading.Lock()
+
+#: Items per block of the deterministic block reductions.
+BLOCK = 4096
+
+
+def kernel(fn=None, /, *, parallel: bool = True, inline: str = "never"):
+    """Compile ``fn`` with the kernels' settings (see the module notes)."""
+    options = dict(
+        cache=True, nogil=True, parallel=parallel, error_model="numpy",
+        boundscheck=False, fastmath=False, inline=inline,
+    )
+    if fn is None:
+        return lambda f: numba.njit(**options)(f)
+    return numba.njit(**options)(fn)
+
+
+def serial_kernel(fn=None, /, *, inline: str = "never"):
+    """Compile ``fn`` like :func:`kernel`, without parallel loops (helpers called by kernels)."""
+    return kernel(fn, parallel=False, inline=inline)
+
+
+def n_blocks(n_items: int) -> int:
+    """Number of :data:`BLOCK`-sized blocks covering ``n_items`` (at least 1)."""
+    return max(1, -(-int(n_items) // BLOCK))

@@ -1,0 +1,211 @@
+"""The compiled kernels against their numpy/scipy references (relative difference <= 1e-12),
+on shared meshes and on meshes with boundaries, degenerate faces, non-manifold edges and
+unreferenced vertices; plus the properties the references cannot show (renumbering and the
+thread count change no bit, fixed vertices stay exactly put)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from conftest import grid_mesh
+from meshsmooth import Mesh
+from meshsmooth.operators import WEIGHTS, averaging_laplacian, corner_cotangents
+
+numba = pytest.importorskip("numba")
+from meshsmooth.kernels import averaging as av  # noqa: E402
+from meshsmooth.kernels.connectivity import CompactTopology  # noqa: E402
+
+RTOL = 1e-12
+SHARED = ["fandisk.obj", "stanford-bunny.obj", "spot.obj", "cow.obj"]
+
+
+def rel_diff(a, b) -> float:
+    scale = np.abs(b).max()
+    return float(np.abs(a - b).max() / scale) if scale > 0 else float(np.abs(a).max())
+
+
+def defective_mesh() -> Mesh:
+    """A jittered grid with a zero-length edge, a collinear (zero-area) triangle, a fin on an
+    interior edge (non-manifold), and two unreferenced vertices."""
+    g = grid_mesh(7, 6, jitter=0.3, seed=4)
+    V, F = np.array(g.V), np.array(g.F)
+    V[:, 2] = 0.05 * np.sin(3 * V[:, 0]) * np.cos(2 * V[:, 1])
+    idx = np.arange(8 * 7).reshape(8, 7)
+    a, b = idx[3, 3], idx[4, 3]
+    V[b] = V[a]  # zero-length edge: two faces lose their area
+    c, d, e = idx[2, 1], idx[2, 2], idx[2, 3]
+    V[d] = 0.5 * (V[c] + V[e])  # d on the segment c-e
+    fin_tip = len(V)
+    V = np.vstack([V, V[idx[5, 5]] + [0.0, 0.0, 0.3], [[9.0, 9.0, 9.0], [-3.0, 1.0, 2.0]]])
+    F = np.vstack([F, [[idx[5, 5], idx[5, 4], fin_tip], [c, e, d]]])
+    return Mesh(V, F)
+
+
+@pytest.fixture(params=["grid", "defective"])
+def small_mesh(request):
+    if request.param == "grid":
+        return grid_mesh(9, 7, jitter=0.35, seed=1)
+    return defective_mesh()
+
+
+def bumpy(mesh: Mesh, seed: int = 0) -> np.ndarray:
+    """Positions with noise (so that the Laplacian is far from zero)."""
+    rng = np.random.default_rng(seed)
+    return mesh.V + 0.02 * mesh.bbox_diagonal * rng.standard_normal(mesh.V.shape)
+
+
+def fixed_mask(mesh: Mesh) -> np.ndarray:
+    fixed = mesh.topology.boundary_vertices.copy()
+    fixed[::11] = True
+    return fixed
+
+
+def kernel_results(mesh, V, weights, *, fixed, reorder, lam=0.6, mu=-0.65):
+    topo = CompactTopology(mesh.topology, fixed=fixed, reorder=reorder)
+    X = topo.to_internal(V)
+    step = topo.to_external(av.averaging_step(X, topo, weights, lam))
+    apply = topo.to_external(av.laplacian_pass(X, topo, weights, 1.0))
+    taubin = topo.to_external(av.taubin_iteration(X, topo, weights, lam, mu))
+    bilap = topo.to_external(av.bilaplacian_step(X, topo, weights, 0.25))
+    return step, apply, taubin, bilap
+
+
+def reference_results(mesh, V, weights, *, fixed, lam=0.6, mu=-0.65):
+    topo = mesh.topology
+    step = av.reference_step(V, topo, weights, lam, fixed=fixed)
+    apply = av.reference_apply(V, topo, weights, fixed=fixed)
+    Y = av.reference_step(V, topo, weights, lam, fixed=fixed)
+    taubin = av.reference_step(Y, topo, weights, mu, fixed=fixed)
+    L = averaging_laplacian(V, topo, weights, fixed=fixed)
+    bilap = V - 0.25 * (L @ (L @ V))
+    return step, apply, taubin, bilap
+
+
+@pytest.mark.parametrize("weights", WEIGHTS)
+@pytest.mark.parametrize("reorder", [None, "rcm"])
+def test_small_meshes_match_reference(small_mesh, weights, reorder):
+    V = bumpy(small_mesh)
+    fixed = fixed_mask(small_mesh)
+    got = kernel_results(small_mesh, V, weights, fixed=fixed, reorder=reorder)
+    want = reference_results(small_mesh, V, weights, fixed=fixed)
+    for name, a, b in zip(("step", "apply", "taubin", "bilaplacian"), got, want):
+        assert np.isfinite(a).all(), name
+        assert rel_diff(a, b) <= RTOL, (name, rel_diff(a, b))
+
+
+@pytest.mark.shared
+@pytest.mark.parametrize("name", SHARED)
+@pytest.mark.parametrize("weights", WEIGHTS)
+def test_shared_meshes_match_reference(shared_mesh, name, weights):
+    mesh = shared_mesh(name)
+    V = bumpy(mesh, seed=2)
+    fixed = mesh.topology.boundary_vertices
+    got = kernel_results(mesh, V, weights, fixed=fixed, reorder="rcm")
+    want = reference_results(mesh, V, weights, fixed=fixed)
+    for label, a, b in zip(("step", "apply", "taubin", "bilaplacian"), got, want):
+        assert rel_diff(a, b) <= RTOL, (label, rel_diff(a, b))
+
+
+@pytest.mark.parametrize("weights", WEIGHTS)
+def test_renumbering_changes_no_bit(weights):
+    mesh = defective_mesh()
+    V = bumpy(mesh, seed=3)
+    fixed = fixed_mask(mesh)
+    plain = kernel_results(mesh, V, weights, fixed=fixed, reorder=None)
+    rcm = kernel_results(mesh, V, weights, fixed=fixed, reorder="rcm")
+    for a, b in zip(plain, rcm):
+        assert np.array_equal(a, b)
+
+
+@pytest.mark.parametrize("weights", WEIGHTS)
+def test_thread_count_changes_no_bit(weights):
+    mesh = grid_mesh(60, 50, jitter=0.3, seed=5)  # large enough to be split among threads
+    V = bumpy(mesh, seed=6)
+    fixed = fixed_mask(mesh)
+    before = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        one = kernel_results(mesh, V, weights, fixed=fixed, reorder="rcm")
+        numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+        many = kernel_results(mesh, V, weights, fixed=fixed, reorder="rcm")
+    finally:
+        numba.set_num_threads(before)
+    for a, b in zip(one, many):
+        assert np.array_equal(a, b)
+
+
+@pytest.mark.parametrize("weights", WEIGHTS)
+def test_fixed_and_unreferenced_vertices_stay_exactly(weights):
+    mesh = defective_mesh()
+    V = bumpy(mesh, seed=7)
+    fixed = fixed_mask(mesh)
+    step, apply, taubin, bilap = kernel_results(mesh, V, weights, fixed=fixed, reorder="rcm")
+    still = fixed | ~mesh.topology.referenced_vertices
+    assert still.sum() > 2
+    for out in (step, taubin, bilap):
+        assert np.array_equal(out[still], V[still])
+    assert not apply[still].any()
+
+
+def test_planar_grid_is_a_fixed_point_of_uniform_steps_on_a_regular_grid():
+    # linear precision: on a regular planar grid with fixed boundary the uniform average of
+    # the neighbours of an interior vertex is itself only for symmetric stencils; a
+    # triangulated grid has six neighbours symmetric about the vertex
+    mesh = grid_mesh(6, 6)
+    topo = CompactTopology(mesh.topology, fixed=mesh.topology.boundary_vertices)
+    X = topo.to_internal(mesh.V)
+    out = topo.to_external(av.averaging_step(X, topo, "uniform", 0.5))
+    np.testing.assert_allclose(out, mesh.V, atol=1e-15)
+
+
+def test_mean_edge_length_matches_mesh():
+    mesh = defective_mesh()
+    topo = CompactTopology(mesh.topology)
+    h = av.mean_edge_length(topo.to_internal(mesh.V), topo)
+    assert abs(h - mesh.mean_edge_length) <= RTOL * mesh.mean_edge_length
+
+
+def test_cotangent_fallback_row_is_uniform():
+    # the weights of a non-degenerate triangle add up to a positive row sum; a collinear
+    # triangle (vertex 2 at the midpoint of 0-1) has floored cotangents, -1e8 at vertex 2
+    # and 0.5e8 at vertices 0 and 1, so rows 0 and 1 get a negative sum and fall back
+    # to uniform weights
+    V = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.5, 0.0, 0.0], [0.5, -0.5, 0.0]])
+    F = np.array([[0, 1, 2], [1, 0, 3]])
+    mesh = Mesh(V, F)
+    L = averaging_laplacian(mesh.V, mesh.topology, "cotangent").toarray()
+    np.testing.assert_allclose(L[0], [-1.0, 1 / 3, 1 / 3, 1 / 3], rtol=1e-15)
+    np.testing.assert_allclose(L[1], [1 / 3, -1.0, 1 / 3, 1 / 3], rtol=1e-15)
+    topo = CompactTopology(mesh.topology, reorder=None)
+    got = av.laplacian_pass(topo.to_internal(V), topo, "cotangent", 1.0)
+    assert rel_diff(got, L @ V) <= RTOL
+
+
+def test_corner_abs_sum_bounds_edge_weights():
+    mesh = defective_mesh()
+    V = bumpy(mesh, seed=8)
+    from meshsmooth.operators import _corner_abs_sums, edge_weights
+
+    topo = mesh.topology
+    w = edge_weights(V, topo, "cotangent")[topo.adjacency_edge_index]
+    edge_abs = np.bincount(topo.adjacency_rows, weights=np.abs(w), minlength=mesh.n_vertices)
+    corner_abs = _corner_abs_sums(V, mesh.F, mesh.n_vertices)
+    assert np.all(corner_abs >= edge_abs * (1 - 1e-12))
+    cot = corner_cotangents(V, mesh.F)
+    assert np.isclose(corner_abs.sum(), np.abs(cot).sum())  # each corner counted twice / 2
+
+
+def test_unknown_weights_raise():
+    mesh = grid_mesh(3, 3)
+    topo = CompactTopology(mesh.topology)
+    with pytest.raises(ValueError, match="unknown weights 'cubic'"):
+        av.averaging_step(topo.to_internal(mesh.V), topo, "cubic", 0.5)
+
+
+def test_unknown_reordering_and_bad_fixed_raise():
+    mesh = grid_mesh(3, 3)
+    with pytest.raises(ValueError, match="unknown reordering 'morton'"):
+        CompactTopology(mesh.topology, reorder="morton")
+    with pytest.raises(ValueError, match=r"fixed must have shape \(16,\)"):
+        CompactTopology(mesh.topology, fixed=np.zeros(5, bool))
