@@ -1,0 +1,1 @@
+"""Side-by-side timings of meshsmooth against peer libraries (``python -m benchmarks.run``)."""

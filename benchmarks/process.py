@@ -1,0 +1,129 @@
+"""Benchmark sections that run in fresh processes: memory, cold start, ``--help``, reproduce."""
+
+from __future__ import annotations
+
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .meshes import levels, subdivided
+
+__all__ = ["memory", "cold_start", "reproduce", "child_env"]
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def child_env() -> dict:
+    """Environment of a child process that imports the same meshsmooth and benchmarks."""
+    import meshsmooth
+
+    src = str(Path(meshsmooth.__file__).resolve().parent.parent)
+    paths = [str(ROOT), src] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]
+    return {**os.environ, "PYTHONPATH": os.pathsep.join(dict.fromkeys(paths))}
+
+
+def _probe(*args, timeout=1800) -> dict:
+    out = subprocess.run([sys.executable, "-m", "benchmarks.probes", *args], env=child_env(),
+                         capture_output=True, text=True, timeout=timeout, check=False)
+    if out.returncode != 0:
+        raise RuntimeError(f"probe {args[0]} failed: {out.stderr.strip().splitlines()[-1:]}")
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def memory(size: str) -> dict:
+    """Peak RSS of 100 Taubin iterations on the largest mesh, in a fresh process."""
+    mesh = subdivided(size, levels(size)["large"])
+    iterations = 100 if size == "full" else 5
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "mesh.npz"
+        np.savez(path, V=np.asarray(mesh.V), F=np.asarray(mesh.F))
+        r = _probe("memory", str(path), str(iterations))
+    gb = r["peak_rss_bytes"] / 1e9
+    row = {"task": f"{iterations} Taubin iterations ({r['how']})", "implementation": "meshsmooth",
+           "n_vertices": r["n_vertices"], "n_faces": r["n_faces"], "peak_rss_GB": gb,
+           "rss_after_numpy_load_GB": r["rss_after_load_bytes"] / 1e9,
+           "setup_s": r["setup_s"], "iterations_s": r["iterations_s"]}
+    target = {"target": f"memory: {iterations} Taubin iterations on a "
+                        f"{r['n_vertices']:,}-vertex mesh with peak RSS under 2 GB",
+              "measured": f"{gb:.2f} GB", "met": gb < 2.0 and r["finite"]}
+    return {"title": "Memory", "rows": [row], "targets": [target], "notes": []}
+
+
+def _help_time(repeats: int = 5) -> tuple[float, dict]:
+    cmd = [sys.executable, "-m", "meshsmooth", "--help"]
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        subprocess.run(cmd, env=child_env(), capture_output=True, check=True)
+        times.append(time.perf_counter() - t0)
+    check = ("import sys\nfrom meshsmooth.cli import main\ntry:\n    main(['--help'])\n"
+             "except SystemExit:\n    pass\nimport json\nprint(json.dumps({m: m in sys.modules "
+             "for m in ('numba', 'scipy', 'matplotlib', 'igl')}))")
+    out = subprocess.run([sys.executable, "-c", check], env=child_env(), capture_output=True,
+                         text=True, check=True)
+    return statistics.median(times), json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def cold_start() -> dict:
+    """First kernel calls in a new process (compiled code cached on disk) and ``--help``."""
+    _probe("coldstart")  # fills the on-disk cache if it is empty
+    runs = [_probe("coldstart") for _ in range(3)]
+    first = statistics.median(r["first_s"] for r in runs)
+    second = statistics.median(r["second_s"] for r in runs)
+    imports = statistics.median(r["imports_s"] for r in runs)
+    rows = [{"task": "first calls of the averaging kernels in a new process",
+             "implementation": "meshsmooth", "first_s": first, "repeat_s": second,
+             "added_s": first - second, "imports_s": imports}]
+    targets = [{"target": "cold start: the first kernel calls add under 2 s (cached on disk)",
+                "measured": f"{first - second:.2f} s", "met": first - second < 2.0}]
+    if "methods_first_s" in runs[0]:
+        mf = statistics.median(r["methods_first_s"] for r in runs)
+        ms = statistics.median(r["methods_second_s"] for r in runs)
+        rows.append({"task": "first step of every method in a new process",
+                     "implementation": "meshsmooth", "first_s": mf, "repeat_s": ms,
+                     "added_s": mf - ms, "imports_s": None})
+        targets.append({"target": "cold start: the first step of every method adds under 2 s",
+                        "measured": f"{mf - ms:.2f} s", "met": mf - ms < 2.0})
+    help_s, loaded = _help_time()
+    heavy = [m for m, present in loaded.items() if present]
+    rows.append({"task": "meshsmooth --help", "implementation": "meshsmooth", "first_s": help_s,
+                 "repeat_s": None, "added_s": None, "imports_s": None,
+                 "note": "imports " + (", ".join(heavy) if heavy else "none of numba, scipy, "
+                                       "matplotlib, igl")})
+    targets.append({"target": "meshsmooth --help answers in under 1 s",
+                    "measured": f"{help_s:.2f} s", "met": help_s < 1.0})
+    return {"title": "Cold start", "rows": rows, "targets": targets, "notes": []}
+
+
+def reproduce(size: str) -> dict:
+    """``meshsmooth reproduce`` on the built-in models, timed (full size only)."""
+    title = "meshsmooth reproduce"
+    text = "a full meshsmooth reproduce on the built-in models in under 3 minutes"
+    if size != "full":
+        return {"title": title, "rows": [], "targets": [
+            {"target": text, "measured": "not run at this size", "met": None}], "notes": []}
+    probe = subprocess.run([sys.executable, "-m", "meshsmooth", "reproduce", "--help"],
+                           env=child_env(), capture_output=True, text=True, check=False)
+    if probe.returncode != 0:
+        return {"title": title, "rows": [], "targets": [
+            {"target": text, "measured": "n/a (no reproduce command)", "met": None}],
+            "notes": []}
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        done = subprocess.run([sys.executable, "-m", "meshsmooth", "reproduce", "--out",
+                               str(Path(tmp) / "out"), "--quiet"], env=child_env(),
+                              capture_output=True, text=True, check=False, timeout=3600)
+        seconds = time.perf_counter() - t0
+    ok = done.returncode == 0
+    row = {"task": "meshsmooth reproduce (built-in models, figures)", "implementation":
+           "meshsmooth", "seconds": seconds, "exit_code": done.returncode}
+    return {"title": title, "rows": [row], "targets": [
+        {"target": text, "measured": f"{seconds:.0f} s" + ("" if ok else " (failed)"),
+         "met": ok and seconds < 180}], "notes": []}

@@ -1,0 +1,240 @@
+"""Benchmark sections of the smoothing methods: meshsmooth and the peers on the same input.
+
+Each section returns ``{"title", "rows", "targets", "notes"}``; a row is one implementation
+of one task (seconds per iteration), a target one line of the issue's targets with the
+measured value and whether it is met.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import peers
+from .meshes import levels, noisy, subdivided
+from .timing import time_cases
+
+__all__ = ["taubin_uniform", "weighted", "mcf", "normal_mean", "methods_available"]
+
+LAM, MU = 0.6307, -0.6732
+
+
+def methods_available() -> bool:
+    try:
+        import meshsmooth.methods  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def _rows(task, mesh, timings: dict, missing: dict, ours: str) -> list[dict]:
+    base = timings[ours]["median_s"]
+    rows = []
+    for label, t in timings.items():
+        rows.append({"task": task, "implementation": label, "n_vertices": mesh.n_vertices,
+                     "n_faces": mesh.n_faces, **t,
+                     "ratio": t["median_s"] / base if label != ours else 1.0, "note": ""})
+    for label, why in missing.items():
+        rows.append({"task": task, "implementation": label, "n_vertices": mesh.n_vertices,
+                     "n_faces": mesh.n_faces, "median_s": None, "min_s": None, "runs": 0,
+                     "ratio": None, "note": f"missing: {why}"})
+    return rows
+
+
+def _peer_cases(adapters: dict, *args, units: int) -> tuple[dict, dict]:
+    cases, missing = {}, {}
+    for label, make in adapters.items():
+        try:
+            cases[label] = (make(*args), units)
+        except peers.PeerMissing as exc:
+            missing[label] = str(exc)
+    return cases, missing
+
+
+def _target(text: str, measured: float | None, goal: float, *, at_least: bool = True,
+            unit: str = "x") -> dict:
+    if measured is None:
+        return {"target": text, "measured": "n/a (peer missing)", "met": None}
+    met = measured >= goal if at_least else measured <= goal
+    return {"target": text, "measured": f"{measured:.3g}{unit}", "met": bool(met)}
+
+
+def _ratio(timings: dict, label: str, ours: str):
+    if label not in timings:
+        return None
+    return timings[label]["median_s"] / timings[ours]["median_s"]
+
+
+# -- the meshsmooth cases ---------------------------------------------------------------------
+def _kernel_taubin(mesh, V, weights, k, *, reorder="rcm", laplacian=False):
+    """k iterations straight on the kernels (positions kept in the internal numbering)."""
+    from meshsmooth.kernels import averaging as av
+    from meshsmooth.kernels.connectivity import CompactTopology
+
+    topo = CompactTopology(mesh.topology, fixed=mesh.topology.boundary_vertices,
+                           reorder=reorder)
+    X0 = topo.to_internal(V)
+    bufs = [np.empty_like(X0) for _ in range(3)]
+
+    def run():
+        X = X0
+        for i in range(k):
+            out = bufs[i % 2]
+            if laplacian:
+                X = av.averaging_step(X, topo, weights, 0.5, out=out)
+            else:
+                X = av.taubin_iteration(X, topo, weights, LAM, MU, work=bufs[2], out=out)
+        return topo.to_external(X)
+
+    return run, topo
+
+
+def _smoother_run(mesh, V, method, weights, k, **params):
+    import meshsmooth
+
+    sm = meshsmooth.smoother(mesh, method, weights=weights, **params)
+    return lambda: sm.run(V, k)
+
+
+def floor_bytes(topo, passes: int) -> int:
+    """Bytes a pass must move at least: the adjacency once, the positions read and written."""
+    n = topo.n_vertices
+    per_pass = topo.indptr.nbytes + topo.indices.nbytes + topo.movable.nbytes + 2 * 24 * n
+    return passes * per_pass
+
+
+# -- sections ---------------------------------------------------------------------------------
+def taubin_uniform(size: str, bandwidth: dict, repeats: int = 5) -> dict:
+    """Taubin and Laplacian iterations, uniform weights, on the main mesh."""
+    mesh = subdivided(size, levels(size)["main"])
+    V = noisy(mesh)
+    k_fast, k_slow = (20, 3) if size == "full" else (5, 2)
+    rows, targets = [], []
+    notes = []
+    ours = "meshsmooth Smoother.run" if methods_available() else "meshsmooth kernels (RCM)"
+    for task, laplacian in (("Taubin λ|μ iteration, uniform", False),
+                            ("Laplacian iteration, uniform", True)):
+        cases = {}
+        if methods_available():
+            method = "laplacian" if laplacian else "taubin"
+            params = {"lam": 0.5} if laplacian else {"lam": LAM, "mu": MU}
+            cases[ours] = (_smoother_run(mesh, V, method, "uniform", k_fast, **params), k_fast)
+        run, topo = _kernel_taubin(mesh, V, "uniform", k_fast, laplacian=laplacian)
+        cases["meshsmooth kernels (RCM)"] = (run, k_fast)
+        run, _ = _kernel_taubin(mesh, V, "uniform", k_fast, reorder=None, laplacian=laplacian)
+        cases["meshsmooth kernels (input order)"] = (run, k_fast)
+        adapters = peers.LAPLACIAN_PEERS if laplacian else peers.TAUBIN_PEERS
+        args = (V, mesh.F, 0.5, k_slow) if laplacian else (V, mesh.F, LAM, MU, k_slow)
+        peer_cases, missing = _peer_cases(adapters, *args, units=k_slow)
+        cases.update(peer_cases)
+        timings = time_cases(cases, repeats=repeats)
+        rows += _rows(task, mesh, timings, missing, ours)
+        passes = 1 if laplacian else 2
+        moved = floor_bytes(topo, passes)
+        floor_s = moved / bandwidth["Bps"]
+        ours_s = timings[ours]["median_s"]
+        rows.append({"task": task, "implementation": "memory-traffic floor",
+                     "n_vertices": mesh.n_vertices, "n_faces": mesh.n_faces,
+                     "median_s": floor_s, "min_s": floor_s, "runs": 0,
+                     "ratio": floor_s / ours_s,
+                     "note": f"{moved / 1e6:.1f} MB / {bandwidth['Bps'] / 1e9:.1f} GB/s"})
+        notes.append(f"{task}: meshsmooth takes {ours_s / floor_s:.2f}x the memory-traffic "
+                     f"floor ({passes} pass(es) over the 32-bit adjacency and the positions: "
+                     f"{moved / 1e6:.1f} MB at the measured copy bandwidth).")
+        short = "Taubin" if not laplacian else "Laplacian"
+        for label, goal in ((next(iter(adapters)), 10), (list(adapters)[1], 40),
+                            (list(adapters)[2], 40)):
+            targets.append(_target(f"{short} uniform: >= {goal}x faster than {label}",
+                                   _ratio(timings, label, ours), goal))
+        targets.append(_target(f"{short} uniform: within 2x of the memory-traffic floor",
+                               ours_s / floor_s, 2.0, at_least=False, unit="x floor"))
+    return {"title": "Explicit iterations, uniform weights", "rows": rows, "targets": targets,
+            "notes": notes}
+
+
+def weighted(size: str, repeats: int = 5) -> dict:
+    """Taubin with inverse-distance and cotangent weights recomputed at every step."""
+    mesh = subdivided(size, levels(size)["main"])
+    V = noisy(mesh)
+    k_fast, k_slow = (5, 2) if size == "full" else (3, 1)
+    rows, targets = [], []
+    peer_cases, missing = _peer_cases(peers.WEIGHTED_PEERS, V, mesh.F, LAM, MU, k_slow,
+                                      units=k_slow)
+    open3d = next(iter(peers.WEIGHTED_PEERS))
+    for weights in ("inverse-distance", "cotangent"):
+        task = f"Taubin λ|μ iteration, {weights} (recomputed each step)"
+        cases = {}
+        if methods_available():
+            ours = "meshsmooth Smoother.run"
+            cases[ours] = (_smoother_run(mesh, V, "taubin", weights, k_fast, lam=LAM, mu=MU),
+                           k_fast)
+        else:
+            ours = "meshsmooth kernels (RCM)"
+        cases["meshsmooth kernels (RCM)"] = (_kernel_taubin(mesh, V, weights, k_fast)[0],
+                                             k_fast)
+        cases.update(peer_cases)
+        timings = time_cases(cases, repeats=repeats)
+        rows += _rows(task, mesh, timings, missing, ours)
+        targets.append(_target(f"Taubin {weights}: >= 5x faster than {open3d}",
+                               _ratio(timings, open3d, ours), 5))
+    return {"title": "Explicit iterations, weights recomputed each step", "rows": rows,
+            "targets": targets, "notes": []}
+
+
+def mcf(size: str, repeats: int = 5) -> dict:
+    """One implicit mean curvature flow step on the 139k-vertex mesh."""
+    mesh = subdivided(size, levels(size)["medium"])
+    V = noisy(mesh)
+    task = "implicit MCF step (operators rebuilt, system factored)"
+    dt_rel = 1.0
+    dt = dt_rel * mesh.mean_edge_length ** 2
+    cases, missing = {}, {}
+    recipe = "libigl cotmatrix + massmatrix + scipy splu"
+    try:
+        cases[recipe] = (peers.mcf_recipe(V, mesh.F, dt), 1)
+    except peers.PeerMissing as exc:
+        missing[recipe] = str(exc)
+    rows, targets = [], []
+    if not methods_available():
+        return {"title": "Implicit mean curvature flow", "rows": [], "targets": [
+            {"target": "MCF step: >= 1.5x faster than libigl + splu", "measured":
+             "n/a (meshsmooth.methods not available)", "met": None}], "notes": []}
+    ours = "meshsmooth Smoother.step"
+    import meshsmooth
+
+    sm = meshsmooth.smoother(mesh, "mcf", dt=dt_rel, fix_boundary=False)
+    cases[ours] = (lambda: sm.step(V), 1)
+    timings = time_cases(cases, repeats=repeats)
+    rows += _rows(task, mesh, timings, missing, ours)
+    targets.append(_target("implicit MCF step: >= 1.5x faster than " + recipe,
+                           _ratio(timings, recipe, ours), 1.5))
+    return {"title": "Implicit mean curvature flow", "rows": rows, "targets": targets,
+            "notes": [f"dt = {dt_rel} h^2 (h the mean edge length); no fixed vertices in "
+                      "either (the recipe has none)."]}
+
+
+def normal_mean(size: str, repeats: int = 5) -> dict:
+    """One iteration of the normal mean filter on the 139k-vertex mesh."""
+    mesh = subdivided(size, levels(size)["medium"])
+    V = noisy(mesh)
+    task = "normal-mean iteration (Step 1 + Step 2)"
+    peer = "PyMeshLab apply_coord_two_steps_smoothing (1 step)"
+    cases, missing = {}, {}
+    try:
+        cases[peer] = (peers.pymeshlab_two_step(V, mesh.F), 1)
+    except peers.PeerMissing as exc:
+        missing[peer] = str(exc)
+    if not methods_available():
+        return {"title": "Normal mean filter", "rows": [], "targets": [
+            {"target": "normal-mean: >= 3x faster than " + peer, "measured":
+             "n/a (meshsmooth.methods not available)", "met": None}], "notes": []}
+    import meshsmooth
+
+    ours = "meshsmooth Smoother.step"
+    sm = meshsmooth.smoother(mesh, "normal-mean")
+    cases[ours] = (lambda: sm.step(V), 1)
+    timings = time_cases(cases, repeats=repeats)
+    rows = _rows(task, mesh, timings, missing, ours)
+    targets = [_target("normal-mean iteration: >= 3x faster than " + peer,
+                       _ratio(timings, peer, ours), 3)]
+    return {"title": "Normal mean filter", "rows": rows, "targets": targets,
+            "notes": [f"meshsmooth with its defaults (cg_steps={sm.params['cg_steps']})."]}
