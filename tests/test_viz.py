@@ -1,0 +1,269 @@
+"""Tests of the picture layer: renderer, figures and HTML report (all headless, Agg)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from meshsmooth import models
+from meshsmooth.errors import MeshsmoothError, MeshValidationError
+from meshsmooth.geometry import face_centroids, face_normals
+from meshsmooth.viz import render
+from meshsmooth.viz.render import View, fit_view, lambert, project, render_mesh, visible_faces
+
+
+def pixels(fig) -> np.ndarray:
+    """RGB pixels (h, w, 3) uint8 of a figure drawn on its Agg canvas."""
+    fig.canvas.draw()
+    return np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
+
+
+def pixel_at(ax, point_xy) -> np.ndarray:
+    """RGB of the pixel under screen point ``point_xy`` (data coordinates of ``ax``)."""
+    img = pixels(ax.figure)
+    x, y = ax.transData.transform(point_xy)
+    return img[img.shape[0] - 1 - int(y), int(x)]
+
+
+def foreground(img) -> np.ndarray:
+    return ~(img == 255).all(axis=-1)
+
+
+def camera_direction(elevation, azimuth):
+    """Unit vector from the scene towards the camera, z up, as in matplotlib's 3-D axes."""
+    e, a = np.radians(elevation), np.radians(azimuth)
+    return np.array([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)])
+
+
+# ---------------------------------------------------------------- views and projection
+
+
+def test_view_frame_is_orthonormal_right_handed_and_follows_matplotlib_convention():
+    for elev, azim in [(25, -60), (0, 0), (90, 30), (-40, 200)]:
+        R = View(elevation=elev, azimuth=azim).basis()
+        assert np.allclose(R @ R.T, np.eye(3), atol=1e-12)
+        assert np.allclose(np.cross(R[0], R[1]), R[2], atol=1e-12)
+        assert np.allclose(R[2], camera_direction(elev, azim), atol=1e-12)
+
+
+@pytest.mark.parametrize("up, axis", [("z", 2), ("y", 1), ("x", 0)])
+def test_up_axis_is_drawn_vertically(up, axis):
+    xy, _ = project(np.eye(3)[[axis]], View(elevation=10, azimuth=35, up=up))
+    assert abs(xy[0, 0]) < 1e-12 and xy[0, 1] == pytest.approx(np.cos(np.radians(10)))
+
+
+def test_fit_view_frames_every_mesh_tightly():
+    cad = models.get("cad-part").V
+    moved = cad + np.array([4.0, -1.0, 0.5])
+    view = fit_view([cad, moved], elevation=30, azimuth=-40, margin=0.05)
+    xmin, xmax, ymin, ymax = view.extent
+    pad = 0.05 * max(xmax - xmin, ymax - ymin) / 1.1
+    for V in (cad, moved):
+        xy, _ = project(V, view)
+        assert (xy[:, 0] > xmin).all() and (xy[:, 0] < xmax).all()
+        assert (xy[:, 1] > ymin).all() and (xy[:, 1] < ymax).all()
+    both, _ = project(np.vstack([cad, moved]), view)
+    lo, hi = both.min(axis=0), both.max(axis=0)
+    assert lo[0] - xmin < pad + 1e-9 and xmax - hi[0] < pad + 1e-9
+    both_3d = np.vstack([cad, moved])
+    assert np.allclose(view.center, 0.5 * (both_3d.min(0) + both_3d.max(0)))
+
+
+def test_perspective_enlarges_near_points():
+    from dataclasses import replace
+
+    base = View(elevation=15, azimuth=40, radius=1.0)
+    right, _, toward = base.basis()
+    V = np.array([0.3 * right + 0.5 * toward, 0.3 * right - 0.5 * toward])  # one line of sight
+    xy_o, depth = project(V, base)
+    xy_p, _ = project(V, replace(base, distance=4.0))
+    assert np.allclose(xy_o, [[0.3, 0.0], [0.3, 0.0]]) and np.allclose(depth, [0.5, -0.5])
+    assert np.allclose(xy_p[:, 0], [0.3 * 4 / 3.5, 0.3 * 4 / 4.5]) and np.allclose(xy_p[:, 1], 0)
+
+
+def test_perspective_point_behind_camera_is_an_error():
+    with pytest.raises(MeshsmoothError, match="behind the camera"):
+        project(np.array([[0.0, 0, 0], [10.0, 0, 0]]), View(elevation=0, azimuth=0, distance=2.0))
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"up": "w"}, "up axis"), ({"radius": 0.0}, "radius"), ({"distance": 0.5}, "distance"),
+])
+def test_bad_view_parameters(kwargs, match):
+    with pytest.raises(MeshsmoothError, match=match):
+        View(**kwargs)
+
+
+# ---------------------------------------------------------------- culling and depth order
+
+
+@pytest.mark.parametrize("elev, azim", [(25, -60), (-70, 10), (0, 135)])
+def test_back_faces_of_a_sphere_are_culled(elev, azim):
+    m = models.get("sphere")
+    order = visible_faces(m.V, m.F, View(elevation=elev, azimuth=azim))
+    facing = face_normals(m.V, m.F) @ camera_direction(elev, azim)
+    drawn = np.zeros(m.n_faces, bool)
+    drawn[order] = True
+    assert len(np.unique(order)) == len(order)
+    assert (facing[drawn] > 0).all()
+    assert (facing[~drawn] < 1e-9).all()  # every front face is drawn
+    assert 0.45 < drawn.mean() < 0.55
+
+
+def test_back_faces_culled_against_the_eye_in_perspective():
+    m = models.get("sphere")
+    view = fit_view([m.V], elevation=20, azimuth=70, distance=3.0)
+    order = visible_faces(m.V, m.F, view)
+    eye = view.center + 3.0 * view.radius * camera_direction(20, 70)
+    to_eye = eye - face_centroids(m.V, m.F)
+    facing = np.einsum("ij,ij->i", face_normals(m.V, m.F), to_eye)
+    drawn = np.zeros(m.n_faces, bool)
+    drawn[order] = True
+    assert (facing[drawn] > 0).all() and (facing[~drawn] < 1e-9).all()
+    assert drawn.mean() < 0.5  # a near eye sees less than a hemisphere
+
+
+def test_faces_are_drawn_back_to_front():
+    m = models.get("cad-part")
+    d = camera_direction(35, -20)
+    order = visible_faces(m.V, m.F, View(elevation=35, azimuth=-20), cull=False)
+    depth = face_centroids(m.V, m.F)[order] @ d
+    assert len(order) == m.n_faces
+    assert (np.diff(depth) >= -1e-12).all()
+
+
+def two_triangles(near_z, far_z):
+    V = np.array([[0, 0, near_z], [2, 0, near_z], [0, 2, near_z],
+                  [0.5, 0.5, far_z], [2.5, 0.5, far_z], [0.5, 2.5, far_z]], float)
+    return V, np.array([[0, 1, 2], [3, 4, 5]])
+
+
+@pytest.mark.parametrize("z0, z1, overlap_face", [(1.0, 0.0, 0), (0.0, 1.0, 1)])
+def test_nearer_triangle_covers_the_overlap(z0, z1, overlap_face):
+    from matplotlib.colors import ListedColormap
+
+    V, F = two_triangles(z0, z1)
+    view = fit_view([V], elevation=90, azimuth=-90)
+    colors = np.array([[255, 0, 0], [0, 0, 255]])  # face 0 red, face 1 blue
+    ax = render_mesh(V, F, view=view, scalars=[0.0, 1.0], cmap=ListedColormap(["red", "blue"]),
+                     vmin=0, vmax=1, shading=0.0)
+    at = lambda p: pixel_at(ax, project(np.array([p]), view)[0][0])  # noqa: E731
+    assert np.array_equal(at([0.8, 0.8, 0.5]), colors[overlap_face])
+    assert np.array_equal(at([0.2, 0.2, z0]), colors[0])
+    assert np.array_equal(at([2.0, 0.8, z1]), colors[1])
+
+
+# ---------------------------------------------------------------- shading and colours
+
+
+def test_lambert_is_monotone_in_the_cosine_to_the_light():
+    angles = np.linspace(0, np.pi, 181)
+    normals = np.stack([np.sin(angles), np.zeros_like(angles), np.cos(angles)], axis=1)
+    light = np.array([0.0, 0.0, 1.0])
+    I = lambert(normals, light, ambient=0.25)
+    cos = np.cos(angles)
+    assert I[0] == pytest.approx(1.0)
+    assert np.allclose(I[cos <= 0], 0.25)
+    lit = cos > 0
+    assert (np.diff(I[lit]) < 0).all()  # brighter for a larger cosine
+    assert np.allclose(I[lit], 0.25 + 0.75 * cos[lit])
+    with pytest.raises(MeshsmoothError, match="ambient"):
+        lambert(normals, light, ambient=1.5)
+
+
+def test_rendered_brightness_follows_the_cosine_to_the_light():
+    # a fan of quads around the view axis, tilted by different amounts
+    view0 = View(elevation=90, azimuth=-90)
+    light = view0.light_direction()
+    quads, tilts = [], [0.0, 0.4, 0.8, 1.1]
+    for i, tilt in enumerate(tilts):
+        x0 = 3.0 * i
+        quads.append(np.array([[x0, 0, 0], [x0 + 2, 0, 2 * np.sin(tilt)], [x0 + 2, 2, 2 * np.sin(tilt)],
+                               [x0, 2, 0]]))
+    V = np.concatenate(quads)
+    F = np.concatenate([[[4 * i, 4 * i + 1, 4 * i + 2], [4 * i, 4 * i + 2, 4 * i + 3]]
+                        for i in range(len(quads))])
+    view = fit_view([V], elevation=90, azimuth=-90)
+    ax = render_mesh(V, F, view=view, shading=1.0, color=(1.0, 1.0, 1.0), ambient=0.1)
+    cos = face_normals(V, F)[::2] @ light
+    brightness = [int(pixel_at(ax, project(q.mean(axis=0, keepdims=True), view)[0][0]).sum())
+                  for q in quads]
+    assert np.array_equal(np.argsort(brightness), np.argsort(cos))
+
+
+@pytest.mark.parametrize("vmin, vmax, end", [(3.0, 4.0, 0.0), (2.0, 3.0, 1.0), (4.0, 5.0, 0.0)])
+def test_constant_field_takes_the_colormap_colour_at_the_limit(vmin, vmax, end):
+    import matplotlib
+
+    m = models.get("sphere")
+    expected = np.round(np.array(matplotlib.colormaps["viridis"](end)[:3]) * 255)
+    ax = render_mesh(m.V, m.F, scalars=np.full(m.n_vertices, 3.0), vmin=vmin, vmax=vmax, shading=0.0)
+    img = pixels(ax.figure)
+    fg = img[foreground(img)]
+    assert len(fg) > 0.2 * img.shape[0] * img.shape[1]
+    assert np.abs(fg.astype(int) - expected).max() <= 1
+
+
+def test_shading_scales_the_colormap_colour():
+    import matplotlib
+
+    m = models.get("sphere")
+    base = np.array(matplotlib.colormaps["viridis"](1.0)[:3])
+    ax = render_mesh(m.V, m.F, scalars=np.ones(m.n_faces), vmin=0, vmax=1, shading=1.0)
+    img = pixels(ax.figure)
+    fg = img[foreground(img)].astype(float)
+    scale = fg[:, 0] / (255 * base[0])
+    assert scale.min() < 0.7 and scale.max() > 0.95  # shaded, so not one flat colour
+    assert np.allclose(fg, 255 * scale[:, None] * base, atol=2.0)
+
+
+def test_vertex_scalars_are_averaged_to_faces():
+    V, F = two_triangles(0.0, 1.0)
+    s = render.face_scalars(np.arange(6.0), 6, 2, F)
+    assert np.allclose(s, [1.0, 4.0])
+
+
+@pytest.mark.parametrize("values, on, match", [
+    (np.zeros(5), "auto", "expected 6 .per vertex. or 2"),
+    (np.zeros(4), "auto", "could be per vertex or per face"),
+    (np.array([0.0, np.nan, 0, 0, 0, 0]), "auto", "scalar 1 .per vertex. is nan"),
+    (np.zeros((6, 1)), "auto", "one-dimensional"),
+    (np.zeros(6), "edges", "scalars_on must be"),
+])
+def test_bad_scalars(values, on, match):
+    V, F = two_triangles(0.0, 1.0)
+    n = 4 if len(values) == 4 else 6
+    with pytest.raises(MeshsmoothError, match=match):
+        render.face_scalars(values, n, 4 if n == 4 else 2, F, on=on)
+
+
+def test_render_rejects_a_bad_mesh():
+    with pytest.raises(MeshValidationError, match="face 0"):
+        render_mesh(np.eye(3), [[0, 1, 5]])
+    with pytest.raises(MeshsmoothError, match="vmax"):
+        render_mesh(np.eye(3), [[0, 1, 2]], scalars=[1.0], vmin=2.0, vmax=1.0)
+
+
+# ---------------------------------------------------------------- whole renders
+
+
+@pytest.mark.parametrize("name", ["cad-part", "sphere"])
+@pytest.mark.parametrize("wireframe", [False, True])
+def test_rendered_image_is_not_blank(name, wireframe):
+    m = models.get(name)
+    ax = render_mesh(m.V, m.F, view=fit_view([m.V], elevation=30, azimuth=-50), wireframe=wireframe)
+    img = pixels(ax.figure)
+    fraction = foreground(img).mean()
+    assert 0.15 < fraction < 0.9
+    grey = img.astype(float).mean(axis=2)
+    assert grey.std() > 15
+    shades = len(np.unique(img[foreground(img)].reshape(-1, 3), axis=0))
+    assert shades > 8  # faces at different angles get different shades
+
+
+def test_open_surface_without_culling_shows_both_sides(grid):
+    g = grid
+    below = fit_view([g.V], elevation=-40, azimuth=30)
+    culled = foreground(pixels(render_mesh(g.V, g.F, view=below).figure)).mean()
+    both = foreground(pixels(render_mesh(g.V, g.F, view=below, cull=False).figure)).mean()
+    assert culled == 0.0 and both > 0.2
