@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import base64
+import os
+from html.parser import HTMLParser
+
 import numpy as np
 import pytest
 
@@ -10,6 +14,7 @@ from meshsmooth.errors import MeshsmoothError, MeshValidationError
 from meshsmooth.geometry import face_centroids, face_normals
 from meshsmooth.viz import render
 from meshsmooth.viz.render import View, fit_view, lambert, project, render_mesh, visible_faces
+from meshsmooth.viz.report import PNG_SIGNATURE, format_cell, write_report
 
 
 def pixels(fig) -> np.ndarray:
@@ -267,3 +272,134 @@ def test_open_surface_without_culling_shows_both_sides(grid):
     culled = foreground(pixels(render_mesh(g.V, g.F, view=below).figure)).mean()
     both = foreground(pixels(render_mesh(g.V, g.F, view=below, cull=False).figure)).mean()
     assert culled == 0.0 and both > 0.2
+
+
+# ---------------------------------------------------------------- report
+
+
+class Collector(HTMLParser):
+    def __init__(self):
+        super().__init__()
+        self.tags, self.imgs, self.data, self.cells = [], [], [], []
+        self._cell = None
+
+    def handle_starttag(self, tag, attrs):
+        self.tags.append(tag)
+        attrs = dict(attrs)
+        if tag == "img":
+            self.imgs.append(attrs["src"])
+        if tag in ("td", "th"):
+            self._cell = [tag, attrs.get("class", ""), ""]
+
+    def handle_endtag(self, tag):
+        if tag in ("td", "th") and self._cell:
+            self.cells.append(tuple(self._cell))
+            self._cell = None
+
+    def handle_data(self, data):
+        self.data.append(data)
+        if self._cell:
+            self._cell[2] += data
+
+
+def small_png(path, value):
+    import matplotlib.image as mpimg
+
+    mpimg.imsave(path, np.full((4, 5, 3), value, dtype=np.uint8))
+    return path
+
+
+def parse(path):
+    p = Collector()
+    p.feed(path.read_text(encoding="utf-8"))
+    p.close()
+    return p
+
+
+def test_report_is_self_contained_and_escapes_user_text(tmp_path):
+    a, b = small_png(tmp_path / "a.png", 10), small_png(tmp_path / "b.png", 200)
+    evil = "<script>alert('x')</script> & more"
+    out = write_report(tmp_path / "r.html", title=f"Study {evil}", sections=[
+        {"heading": "Curves <b>", "text": f"First {evil}.\n\nSecond paragraph.",
+         "images": [{"path": a, "caption": evil}, (b, "plain")]},
+        {"heading": "Maps", "images": [str(a)]},
+    ])
+    text = out.read_text(encoding="utf-8")
+    assert "<script" not in text and "<b>" not in text
+    p = parse(out)
+    assert "script" not in p.tags and "b" not in p.tags and "link" not in p.tags
+    assert f"First {evil}." in p.data and "Curves <b>" in p.data
+    assert len(p.imgs) == 3
+    for src, f in zip(p.imgs, (a, b, a)):
+        assert src.startswith("data:image/png;base64,")
+        raw = base64.b64decode(src.split(",", 1)[1], validate=True)
+        assert raw.startswith(PNG_SIGNATURE) and raw == f.read_bytes()
+    assert p.tags.count("p") == 2 and p.tags.count("figcaption") == 2
+
+
+def test_report_table_formats_and_highlights(tmp_path):
+    rows = [["Laplacian", 0.0332512, 0.61, 12946], ["Taubin", 0.0101, 0.7, 12],
+            ["bilaplacian", 0.0101, float("nan"), 7]]
+    out = write_report(tmp_path / "t.html", title="t", sections=[
+        {"heading": "Errors", "table": {"columns": ["method", "E_v", "E_n", "n"], "rows": rows,
+                                         "highlight": {"E_v": "min", "E_n": "max"},
+                                         "mark_rows": [2]}},
+    ])
+    p = parse(out)
+    td = [c for c in p.cells if c[0] == "td"]
+    by_row = [td[i * 4:(i + 1) * 4] for i in range(3)]
+    assert [c[2] for c in by_row[0]] == ["Laplacian", "0.03325", "0.61", "12946"]
+    assert by_row[2][2][2] == "nan"
+    best = {(i, j) for i, r in enumerate(by_row) for j, c in enumerate(r) if "best" in c[1]}
+    assert best == {(1, 1), (2, 1), (1, 2)}  # tied minimum both bold; nan never best
+    assert out.read_text().count('<tr class="marked">') == 1
+    assert format_cell(np.float32(3.14159265)) == "3.142" and format_cell(np.int64(5)) == "5"
+
+
+@pytest.mark.parametrize("sections, match", [
+    ([{"heading": "h", "table": {"columns": ["a", "b"], "rows": [[1, 2], [3]]}}],
+     r"section 0 \('h'\): table row 1 has 1 cells for 2 columns"),
+    ([{"heading": "h", "table": {"columns": ["a"], "rows": [[1]], "highlight": {"z": "min"}}}],
+     "unknown column 'z'"),
+    ([{"heading": "h", "table": {"columns": ["a"], "rows": [[1]], "highlight": {"a": "best"}}}],
+     "must be 'min' or 'max'"),
+    ([{"heading": "h", "table": {"columns": ["a"], "rows": [[1]], "mark_rows": [3]}}],
+     "mark_rows entry 3"),
+    ([{"text": "no heading"}], "section 0 lacks a 'heading'"),
+    ([{"heading": "h", "picture": "x"}], "unknown key.* 'picture'"),
+    ([{"heading": "h", "text": 5}], "text must be a string"),
+])
+def test_bad_report_sections(sections, match, tmp_path):
+    with pytest.raises(MeshsmoothError, match=match):
+        write_report(tmp_path / "r.html", title="t", sections=sections)
+    assert not (tmp_path / "r.html").exists()
+
+
+def test_report_rejects_a_non_png_image(tmp_path):
+    fake = tmp_path / "fake.png"
+    fake.write_bytes(b"GIF89a....")
+    with pytest.raises(MeshsmoothError, match="fake.png: not a PNG file"):
+        write_report(tmp_path / "r.html", title="t", sections=[{"heading": "h", "images": [fake]}])
+    with pytest.raises(FileNotFoundError):
+        write_report(tmp_path / "r.html", title="t",
+                     sections=[{"heading": "h", "images": [tmp_path / "missing.png"]}])
+
+
+def test_failed_report_write_leaves_no_partial_file(tmp_path, monkeypatch):
+    from pathlib import Path
+
+    real = Path.write_text
+
+    def half_then_fail(self, text, *args, **kwargs):
+        real(self, text[: len(text) // 2], *args, **kwargs)
+        raise OSError("disk full")
+
+    target, kept = tmp_path / "new.html", tmp_path / "kept.html"
+    kept.write_text("old report")
+    monkeypatch.setattr(Path, "write_text", half_then_fail)
+    for path in (target, kept):
+        with pytest.raises(OSError, match="disk full"):
+            write_report(path, title="t", sections=[{"heading": "h", "text": "x" * 1000}])
+    monkeypatch.undo()
+    assert sorted(os.listdir(tmp_path)) == ["kept.html"]
+    assert kept.read_text() == "old report"
