@@ -12,7 +12,7 @@ import pytest
 from meshsmooth import models
 from meshsmooth.errors import MeshsmoothError, MeshValidationError
 from meshsmooth.geometry import face_centroids, face_normals
-from meshsmooth.viz import render
+from meshsmooth.viz import figures, render
 from meshsmooth.viz.render import View, fit_view, lambert, project, render_mesh, visible_faces
 from meshsmooth.viz.report import PNG_SIGNATURE, format_cell, write_report
 
@@ -272,6 +272,179 @@ def test_open_surface_without_culling_shows_both_sides(grid):
     culled = foreground(pixels(render_mesh(g.V, g.F, view=below).figure)).mean()
     both = foreground(pixels(render_mesh(g.V, g.F, view=below, cull=False).figure)).mean()
     assert culled == 0.0 and both > 0.2
+
+
+# ---------------------------------------------------------------- figures
+
+
+def curve(label, method, E_v, E_n, tau):
+    return {"label": label, "method": method, "E_v": list(E_v), "E_n": list(E_n), "tau": tau}
+
+
+def lines_by_label(ax):
+    return {ln.get_label(): ln for ln in ax.lines}
+
+
+def star_lines(ax):
+    return [ln for ln in ax.lines if ln.get_marker() == "*"]
+
+
+def test_curves_against_tau_are_sampled_at_rounded_multiples():
+    E_v = [10, 8, 6, 5, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10.5]  # 14 values, t = 0..13, argmin 4
+    E_n = [9, 7, 4, 3, 2, 1.5, 1.8, 2, 3, 4, 5, 6, 7, 8]  # argmin 5
+    fig = figures.error_curves_figure([curve("lap", "laplacian", E_v, E_n, 2.5)], x="tau")
+    ax_v, ax_n = fig.axes[:2]
+    t = [0, 3, 5, 8, 10, 13]  # round(k * 2.5), halves up
+    for ax, E in ((ax_v, E_v), (ax_n, E_n)):
+        ln = lines_by_label(ax)["lap"]
+        assert np.array_equal(ln.get_xdata(), np.arange(6))
+        assert np.allclose(ln.get_ydata(), np.asarray(E)[t])
+    (sv,), (sn,) = star_lines(ax_v), star_lines(ax_n)
+    assert np.allclose(sv.get_xydata(), [[4 / 2.5, 1.0]])
+    assert np.allclose(sn.get_xydata(), [[5 / 2.5, 1.5]])
+
+
+def test_curves_against_t_use_the_papers_marks_and_mark_the_minimum():
+    rng = np.random.default_rng(1)
+    marks = {"laplacian": "o", "mcf": "x", "taubin": "s", "bilaplacian": "^", "normal-mean": "+"}
+    curves = [curve(m, m, rng.random(30), rng.random(30), 3.0) for m in marks]
+    curves.append(curve("taubin 2", "taubin", rng.random(30), rng.random(30), 3.0))
+    fig = figures.error_curves_figure(curves, x="t")
+    ax_v, ax_n = fig.axes[:2]
+    lines = lines_by_label(ax_v)
+    for m, mark in marks.items():
+        assert lines[m].get_marker() == mark
+        assert np.array_equal(lines[m].get_xdata(), np.arange(30))
+    a, b = lines["taubin"], lines["taubin 2"]
+    assert (a.get_color(), a.get_linestyle()) != (b.get_color(), b.get_linestyle())
+    stars = {tuple(s.get_xydata()[0]) for s in star_lines(ax_n)}
+    assert stars == {(float(np.argmin(c["E_n"])), float(np.min(c["E_n"]))) for c in curves}
+    assert fig.legends and len(fig.legends[0].get_texts()) == len(curves) + 1
+
+
+@pytest.mark.parametrize("curves, x, match", [
+    ([curve("a", "smooth", [1, 2], [1, 2], 1)], "t", "unknown method 'smooth'"),
+    ([curve("a", "mcf", [1, 2], [1, 2], 0.0)], "tau", r"tau = 0.0; plotting against t/τ needs tau > 0"),
+    ([curve("a", "mcf", [1, 2, 3], [1, 2], 1)], "t", "E_v has 3 values but E_n has 2"),
+    ([curve("a", "mcf", [1, float("nan")], [1, 2], 1)], "t", r"curve 0 \('a'\) E_v is nan at t = 1"),
+    ([{"label": "a", "method": "mcf", "E_v": [1]}], "t", "curve 0 lacks 'E_n'"),
+    ([curve("a", "mcf", [1], [1], 1)], "k", "x must be 't' or 'tau'"),
+    ([], "t", "no curves"),
+])
+def test_bad_curves(curves, x, match, tmp_path):
+    with pytest.raises(MeshsmoothError, match=match):
+        figures.plot_error_curves(curves, tmp_path / "c.png", x=x)
+    assert not (tmp_path / "c.png").exists()
+
+
+def read_png(path):
+    import matplotlib.image as mpimg
+
+    assert path.read_bytes().startswith(PNG_SIGNATURE)
+    return (mpimg.imread(path)[..., :3] * 255).round().astype(np.uint8)
+
+
+def test_plot_error_curves_writes_a_png(tmp_path):
+    c = [curve("lap", "laplacian", [3, 2, 1, 2], [3, 1, 2, 3], 1.5)]
+    out = figures.plot_error_curves(c, tmp_path / "curves.png", x="tau")
+    assert out == tmp_path / "curves.png"
+    img = read_png(out)
+    assert img.shape[1] > img.shape[0] > 300 and 0.02 < foreground(img).mean() < 0.5
+
+
+def smoothed_results(mesh, n=2):
+    """Stand-ins for smoothing results: the mesh shrunk towards its centroid."""
+    c = mesh.V.mean(axis=0)
+    out = []
+    for i in range(n):
+        out.append({"label": f"method {i}", "method": ["laplacian", "taubin"][i % 2],
+                    "V_tau": c + (mesh.V - c) * (0.9 - 0.1 * i),
+                    "V_5tau": c + (mesh.V - c) * (0.7 - 0.1 * i), "F": mesh.F, "tau": 12.5 + i})
+    return out
+
+
+def test_comparison_grid_shares_one_frame_and_titles_iterations(tmp_path):
+    m = models.get("cad-part")
+    results = smoothed_results(m)
+    fig = figures.comparison_grid_figure(m, (m.V + 0.01, m.F), results)
+    assert len(fig.axes) == 2 * (len(results) + 1)
+    limits = {(ax.get_xlim(), ax.get_ylim()) for ax in fig.axes}
+    assert len(limits) == 1
+    titles = [ax.get_title() for ax in fig.axes]
+    assert "(\u25cb) method 0\n\u03c4 = 12.5 (t = 13)" in titles
+    assert "(\u25a1) method 1\n5\u03c4 = 67.5 (t = 68)" in titles
+    out = figures.render_comparison_grid(m, (m.V + 0.01, m.F), results, tmp_path / "grid.png")
+    img = read_png(out)
+    assert img.shape[1] > img.shape[0] and 0.1 < foreground(img).mean() < 0.8
+
+
+def test_iteration_labels():
+    assert figures._iterations_text(1, 12) == "\u03c4 = 12"
+    assert figures._iterations_text(5, 12) == "5\u03c4 = 60"
+    assert figures._iterations_text(5, None) == "5\u03c4 iterations"
+
+
+def test_error_maps_share_one_colour_scale(tmp_path):
+    import matplotlib
+
+    m = models.get("sphere")
+    results = [{"label": "low", "V": m.V, "F": m.F, "values": np.zeros(m.n_vertices)},
+               {"label": "high", "V": m.V, "F": m.F, "values": np.ones(m.n_faces)}]
+    fig = figures.error_maps_figure(results, field="E_n", shading=0.0)
+    img = pixels(fig)
+    cmap = matplotlib.colormaps["viridis"]
+    for ax, end in zip(fig.axes[:2], (0.0, 1.0)):
+        x0, y0, x1, y1 = ax.get_window_extent().extents.astype(int)
+        crop = img[img.shape[0] - y1:img.shape[0] - y0, x0:x1]
+        fg = crop[foreground(crop)].astype(int)
+        assert len(fg) > 0.2 * crop.shape[0] * crop.shape[1]
+        assert np.abs(fg - np.round(np.array(cmap(end)[:3]) * 255)).max() <= 1
+    colorbar = fig.axes[-1]
+    assert "normal deviation" in colorbar.get_xlabel()
+    assert colorbar.get_xlim() == pytest.approx((0.0, 1.0))
+    out = figures.render_error_maps(results, tmp_path / "maps.png", field="E_v")
+    assert read_png(out).shape[1] > 300
+
+
+def test_error_maps_bad_input(tmp_path):
+    m = models.get("sphere")
+    bad = [{"label": "x", "V": m.V, "F": m.F, "values": np.zeros(7)}]
+    with pytest.raises(MeshsmoothError, match=r"result 0 \('x'\): scalars have length 7"):
+        figures.render_error_maps(bad, tmp_path / "m.png")
+    with pytest.raises(MeshsmoothError, match="field must be"):
+        figures.render_error_maps(bad, tmp_path / "m.png", field="E_x")
+    with pytest.raises(MeshsmoothError, match="result 0 lacks 'values'"):
+        figures.render_error_maps([{"label": "x", "V": m.V, "F": m.F}], tmp_path / "m.png")
+
+
+def test_model_overview_has_shaded_wireframe_and_noisy_panels(tmp_path):
+    m = models.get("cad-part")
+    fig = figures.model_overview_figure(m, (m.V * 1.01, m.F))
+    assert [ax.get_title() for ax in fig.axes] == ["model", "wireframe", "noise added"]
+    wire = fig.axes[1].collections[0]
+    assert wire.get_linewidths()[0] > 0 and fig.axes[0].collections[0].get_antialiased()[0] == 0
+    assert figures.render_model_overview(m, tmp_path / "o.png").exists()
+
+
+def test_failed_figure_write_leaves_no_file(tmp_path, monkeypatch):
+    from matplotlib.figure import Figure
+
+    def broken_savefig(self, fname, **kwargs):
+        with open(fname, "wb") as fh:
+            fh.write(PNG_SIGNATURE + b"partial")
+        raise OSError("disk full")
+
+    m = models.get("sphere")
+    res = [{"label": "a", "V": m.V, "F": m.F, "values": np.zeros(m.n_vertices)}]
+    kept = tmp_path / "kept.png"
+    kept.write_bytes(b"old")
+    monkeypatch.setattr(Figure, "savefig", broken_savefig)
+    with pytest.raises(OSError, match="disk full"):
+        figures.render_error_maps(res, tmp_path / "new.png")
+    with pytest.raises(OSError, match="disk full"):
+        figures.render_error_maps(res, kept)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["kept.png"]
+    assert kept.read_bytes() == b"old"
 
 
 # ---------------------------------------------------------------- report
