@@ -22,6 +22,8 @@ _LAZY = {
     "operators": ("meshsmooth.operators", None),
     "load": ("meshsmooth.io", "load"),
     "save": ("meshsmooth.io", "save"),
+    "Reference": ("meshsmooth.metrics", "Reference"),
+    "error_metrics": ("meshsmooth.metrics", "error_metrics"),
     "MeshsmoothError": ("meshsmooth.errors", "MeshsmoothError"),
     "MeshValidationError": ("meshsmooth.errors", "MeshValidationError"),
     "MeshFormatError": ("meshsmooth.errors", "MeshFormatError"),

@@ -1,0 +1,370 @@
+"""Mesh-to-mesh error metrics E_v and E_n (eqs. 4 and 5 of the paper) and their error fields.
+
+A :class:`Reference` is built once from the reference mesh M: it holds a spatial index
+(libigl's ``igl.AABB``) over the triangles of M and their unit normals. It is then evaluated
+against any number of test meshes M' without being rebuilt; each evaluation costs one
+closest-point query per vertex (E_v) and one per face centroid (E_n) of M', plus a few
+vectorized array operations. M and M' may have different connectivity and vertex counts.
+
+References
+----------
+A. Belyaev and Y. Ohtake, "A Comparison of Mesh Smoothing Methods", Section 3, eqs. (4)-(5).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .errors import MeshsmoothError, MeshValidationError
+from .geometry import face_cross_products
+from .mesh import Mesh, validate_arrays
+from .topology import Topology
+
+__all__ = ["Reference", "error_metrics", "TIES"]
+
+#: Rules for choosing among triangles of M equally close to the centroid of T' (E_n).
+TIES = ("best", "first")
+
+# a barycentric coordinate of the closest point below this puts it on an edge or a vertex
+_ON_FEATURE = 1e-10
+
+
+def _test_arrays(test) -> tuple[np.ndarray, np.ndarray]:
+    """Vertex and face arrays of a test mesh given as a Mesh or a ``(V, F)`` pair."""
+    if isinstance(test, Mesh):
+        return test.V, test.F
+    try:
+        vertices, faces = test
+    except (TypeError, ValueError):
+        raise MeshValidationError(
+            f"test mesh must be a Mesh or a (V, F) pair, got {type(test).__name__}"
+        ) from None
+    try:
+        return validate_arrays(vertices, faces)
+    except MeshValidationError as exc:
+        raise MeshValidationError(f"test mesh: {exc}") from None
+
+
+class Reference:
+    """A reference mesh M prepared for measuring how far test meshes M' deviate from it.
+
+    Parameters
+    ----------
+    mesh : Mesh or tuple (V, F)
+        The reference (ideal) mesh M; ``V`` of shape (n, 3), ``F`` of shape (m, 3).
+    ties : {"best", "first"}
+        Which triangle of M is paired with T' in E_n when several are equally close to the
+        centroid of T' (see Notes). ``"best"`` (default): the one whose normal is closest to
+        n(T'). ``"first"``: the one the spatial index happens to return; slightly faster,
+        but arbitrary, so E_n can then change (by ~1e-3 relative near sharp edges) under a
+        rigid motion or a reordering of the faces.
+
+    Attributes
+    ----------
+    mesh : Mesh
+        The reference mesh.
+    area : float
+        Total area of M.
+
+    Raises
+    ------
+    MeshValidationError
+        If M is not a valid mesh, or all its faces are degenerate (zero area), so that it
+        has neither a surface to measure distances to nor normals.
+    MeshsmoothError
+        On an unknown ``ties`` rule.
+
+    Notes
+    -----
+    * ``dist(P', M)`` is the exact Euclidean distance from P' to the closest point of the
+      triangles of M (libigl's AABB tree, exact point-triangle distance).
+    * For E_n, the triangle T of M "closest to" T' is a triangle of M that contains the
+      point of M closest to the centroid of T'. Pairing faces of equal index instead (the
+      same-connectivity shortcut) does not reproduce the reference values of the shared test
+      pairs; the centroid rule does.
+    * When that closest point lies on an edge or a vertex of M (which happens for a
+      positive fraction of centroids, e.g. outside a convex edge), all triangles sharing
+      it are equally close. With ``ties="best"`` the deviation is then the smallest one,
+      ``min_T |n(T) - n(T')|``, just as ``dist(P', M)`` is a minimum over triangles; the
+      result does not depend on the orientation, position or face order of the meshes.
+      A closest point counts as on an edge when a barycentric coordinate is below 1e-10.
+    * Degenerate faces of M (see :meth:`Mesh.degenerate_faces`) have no normal and are left
+      out of the index. In a mesh without isolated faces their points lie on the edges of
+      neighbouring faces, so distances are unchanged.
+    * Unreferenced vertices of M' have zero area weight in E_v; their distance is still
+      reported by :meth:`vertex_distances`.
+    * A Reference can be pickled (e.g. to be sent to worker processes); the index is
+      rebuilt on unpickling.
+
+    References
+    ----------
+    A. Belyaev and Y. Ohtake, "A Comparison of Mesh Smoothing Methods", eqs. (4) and (5).
+
+    Examples
+    --------
+    >>> from meshsmooth import models
+    >>> sphere = models.icosphere(2)
+    >>> ref = Reference(sphere)
+    >>> round(ref.metrics(sphere.with_vertices(1.01 * sphere.V))["E_v"], 12)
+    0.01
+    """
+
+    def __init__(self, mesh, *, ties: str = "best"):
+        if ties not in TIES:
+            raise MeshsmoothError(f"unknown ties rule {ties!r}; choose one of {TIES}")
+        self.ties = ties
+        if not isinstance(mesh, Mesh):
+            try:
+                vertices, faces = mesh
+                mesh = Mesh(vertices, faces)
+            except MeshValidationError as exc:
+                raise MeshValidationError(f"reference mesh: {exc}") from None
+            except (TypeError, ValueError):
+                raise MeshValidationError(
+                    f"reference mesh must be a Mesh or a (V, F) pair, got {type(mesh).__name__}"
+                ) from None
+        self.mesh = mesh
+        self._build()
+
+    def _build(self) -> None:
+        import igl
+
+        mesh = self.mesh
+        keep = np.ones(mesh.n_faces, dtype=bool)
+        keep[mesh.degenerate_faces()] = False
+        if not keep.any():
+            raise MeshValidationError(
+                f"reference mesh: all {mesh.n_faces} faces are degenerate (zero area)"
+            )
+        self._V = np.ascontiguousarray(mesh.V)
+        self._F = np.ascontiguousarray(mesh.F[keep])
+        self._topology = mesh.topology if keep.all() else Topology(self._F, len(self._V))
+        self._normals, double_area = _unit_normals(self._V, self._F)
+        self.area = 0.5 * float(double_area.sum())
+        if not np.isfinite(self.area):
+            raise MeshValidationError("reference mesh: its area overflows; coordinates too large")
+        self._tree = igl.AABB()
+        self._tree.init(self._V, self._F)
+
+    def __getstate__(self):
+        return {"mesh": self.mesh, "ties": self.ties}
+
+    def __setstate__(self, state):
+        self.mesh, self.ties = state["mesh"], state["ties"]
+        self._build()
+
+    def __repr__(self) -> str:
+        return f"Reference({self.mesh!r})"
+
+    # -- queries -------------------------------------------------------------------------
+    def _squared_distances(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Squared distance to M and index (into the indexed faces) of the closest face."""
+        return self._query(points)[:2]
+
+    def _query(self, points: np.ndarray):
+        d2, face, closest = self._tree.squared_distance(self._V, self._F, points)
+        return np.maximum(d2, 0.0), face, closest
+
+    def _closest_faces(self, centroids: np.ndarray, n_test: np.ndarray) -> np.ndarray:
+        """Face of M closest to each centroid; ties resolved by :attr:`ties`, shape (m',)."""
+        _, face, closest = self._query(centroids)
+        if self.ties == "first":
+            return face
+        # the closest point lies on an edge or a vertex of its face when a barycentric
+        # coordinate vanishes: every face sharing that edge or vertex is equally close
+        bary = _barycentric(closest, self._V[self._F[face]])
+        on = bary < _ON_FEATURE
+        tied = np.flatnonzero(on.any(axis=1))
+        if len(tied) == 0:
+            return face
+        corners = self._F[face[tied]]  # (t, 3)
+        keep_corner = ~on[tied]
+        # the feature: an edge (two corners kept) or a vertex (one kept)
+        u = np.where(keep_corner[:, 0], corners[:, 0],
+                     np.where(keep_corner[:, 1], corners[:, 1], corners[:, 2]))
+        w = np.where(keep_corner.sum(axis=1) == 2,
+                     np.where(keep_corner[:, 2], corners[:, 2], corners[:, 1]), -1)
+        # candidates: the faces around u that also contain w (edge uw) or all of them (w = -1)
+        indptr, vf = self._topology.vertex_faces
+        start, count = indptr[u], indptr[u + 1] - indptr[u]
+        owner = np.repeat(np.arange(len(tied)), count)
+        cand = vf[np.repeat(start - np.cumsum(count) + count, count) + np.arange(count.sum())]
+        shares = (w[owner] < 0) | (self._F[cand] == w[owner, None]).any(axis=1)
+        owner, cand = owner[shares], cand[shares]
+        score = np.einsum("ij,ij->i", self._normals[cand], n_test[tied[owner]])
+        order = np.lexsort((-score, owner))  # best score first within each tied centroid
+        first_of_owner = np.flatnonzero(np.r_[True, np.diff(owner[order]) != 0])
+        out = face.copy()
+        out[tied] = cand[order[first_of_owner]]
+        return out
+
+    def _evaluate(self, test, *, vertices: bool, normals: bool) -> dict:
+        V, F = _test_arrays(test)
+        n_test, double_area = _unit_normals(V, F)
+        total = 0.5 * float(double_area.sum())
+        if not np.isfinite(total):
+            raise MeshValidationError("test mesh: its area overflows; coordinates are too large")
+        if not total > 0.0:
+            raise MeshValidationError(
+                f"test mesh has zero total area ({len(F)} faces): E_v and E_n are undefined"
+            )
+        out = {"area": total, "double_area": double_area}
+        if vertices:
+            out["d2"] = self._squared_distances(V)[0]
+        if normals:
+            centroids = (V[F[:, 0]] + V[F[:, 1]] + V[F[:, 2]]) / 3.0
+            face = self._closest_faces(centroids, n_test)
+            diff = self._normals[face] - n_test
+            dev2 = np.einsum("ij,ij->i", diff, diff)
+            dev2[double_area == 0.0] = 0.0  # no normal, and zero weight in E_n
+            out["dev2"] = dev2
+        out["F"] = F
+        return out
+
+    @staticmethod
+    def _E_v(ev: dict) -> float:
+        # sum_P A(P) d(P)^2 = sum_T A(T) (d0^2 + d1^2 + d2^2): each face once per corner
+        per_face = ev["d2"][ev["F"]].sum(axis=1)
+        return _finite_sqrt(0.5 * (ev["double_area"] @ per_face) / (3.0 * ev["area"]), "E_v")
+
+    @staticmethod
+    def _E_n(ev: dict) -> float:
+        return _finite_sqrt(0.5 * (ev["double_area"] @ ev["dev2"]) / ev["area"], "E_n")
+
+    # -- public API ----------------------------------------------------------------------
+    def E_v(self, test) -> float:
+        """Vertex-based L2 error (eq. 4) of the test mesh M' against M.
+
+        ``sqrt( sum_{P'} A(P') dist(P', M)^2 / (3 A(M')) )``, with A(P') the area of the
+        faces of M' incident with P' and A(M') the area of M'.
+
+        Parameters
+        ----------
+        test : Mesh or tuple (V, F)
+            The test mesh M'; (n', 3) vertices, (m', 3) faces.
+
+        Returns
+        -------
+        float
+            In the length unit of the meshes.
+
+        Raises
+        ------
+        MeshValidationError
+            If the test mesh is invalid (non-finite coordinates, empty) or has zero area.
+        """
+        return self._E_v(self._evaluate(test, vertices=True, normals=False))
+
+    def E_n(self, test) -> float:
+        """Normal-based L2 error (eq. 5) of the test mesh M' against M.
+
+        ``sqrt( sum_{T'} A(T') |n(T) - n(T')|^2 / A(M') )``, with T the face of M closest
+        to the centroid of T' and unit orientation normals; scale-independent, in [0, 2].
+
+        Parameters
+        ----------
+        test : Mesh or tuple (V, F)
+
+        Returns
+        -------
+        float
+
+        Raises
+        ------
+        MeshValidationError
+            As :meth:`E_v`.
+        """
+        return self._E_n(self._evaluate(test, vertices=False, normals=True))
+
+    def metrics(self, test) -> dict[str, float]:
+        """Both errors of the test mesh in one pass: ``{"E_v": float, "E_n": float}``.
+
+        Parameters
+        ----------
+        test : Mesh or tuple (V, F)
+
+        Returns
+        -------
+        dict
+            Keys ``"E_v"`` (eq. 4) and ``"E_n"`` (eq. 5).
+        """
+        ev = self._evaluate(test, vertices=True, normals=True)
+        return {"E_v": self._E_v(ev), "E_n": self._E_n(ev)}
+
+    def vertex_distances(self, test) -> np.ndarray:
+        """Distance ``dist(P', M)`` of every vertex of the test mesh, shape (n',).
+
+        The per-vertex field behind E_v, for colouring M' (the paper's Fig. 2).
+        """
+        V, _ = _test_arrays(test)
+        return np.sqrt(self._squared_distances(V)[0])
+
+    def face_normal_deviations(self, test) -> np.ndarray:
+        """``|n(T) - n(T')|`` for every face T' of the test mesh, shape (m',).
+
+        The per-face field behind E_n, in [0, 2], for colouring M' (the paper's Fig. 2).
+        A zero-area face of M' has no normal and gets 0. Raises as :meth:`E_n`.
+        """
+        ev = self._evaluate(test, vertices=False, normals=True)
+        return np.sqrt(ev["dev2"])
+
+
+def _barycentric(points: np.ndarray, tri: np.ndarray) -> np.ndarray:
+    """Barycentric coordinates (k, 3) of points (k, 3) in triangles (k, 3, 3) they lie in."""
+    a = tri[:, 0]
+    e1, e2, ep = tri[:, 1] - a, tri[:, 2] - a, points - a
+    d11 = np.einsum("ij,ij->i", e1, e1)
+    d12 = np.einsum("ij,ij->i", e1, e2)
+    d22 = np.einsum("ij,ij->i", e2, e2)
+    dp1 = np.einsum("ij,ij->i", ep, e1)
+    dp2 = np.einsum("ij,ij->i", ep, e2)
+    denom = d11 * d22 - d12 * d12  # > 0: degenerate faces are not indexed
+    v = (d22 * dp1 - d12 * dp2) / denom
+    w = (d11 * dp2 - d12 * dp1) / denom
+    return np.stack([1.0 - v - w, v, w], axis=1)
+
+
+def _unit_normals(V: np.ndarray, F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Unit face normals (zero for zero-area faces), shape (m, 3), and twice the areas (m,).
+
+    The same arithmetic for M and M', so that identical faces give identical normals.
+    """
+    cross = face_cross_products(V, F)
+    double_area = np.sqrt(np.einsum("ij,ij->i", cross, cross))
+    normals = np.zeros_like(cross)
+    nz = double_area > 0.0
+    normals[nz] = cross[nz] / double_area[nz, None]
+    return normals, double_area
+
+
+def _finite_sqrt(value: float, name: str) -> float:
+    if not np.isfinite(value):
+        raise MeshValidationError(f"{name} overflows: coordinates of the meshes are too large")
+    return float(np.sqrt(value))
+
+
+def error_metrics(reference, test) -> dict[str, float]:
+    """E_v and E_n of ``test`` against ``reference``, in one call.
+
+    Parameters
+    ----------
+    reference : Mesh, tuple (V, F) or Reference
+        The reference mesh M. Build a :class:`Reference` once instead when comparing many
+        test meshes with the same reference.
+    test : Mesh or tuple (V, F)
+        The test mesh M'.
+
+    Returns
+    -------
+    dict
+        ``{"E_v": float, "E_n": float}``, eqs. (4) and (5) of the paper.
+
+    Examples
+    --------
+    >>> from meshsmooth import models
+    >>> m = models.icosphere(1)
+    >>> error_metrics(m, m)
+    {'E_v': 0.0, 'E_n': 0.0}
+    """
+    ref = reference if isinstance(reference, Reference) else Reference(reference)
+    return ref.metrics(test)
