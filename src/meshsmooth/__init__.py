@@ -24,6 +24,7 @@ _LAZY = {
     "save": ("meshsmooth.io", "save"),
     "Reference": ("meshsmooth.metrics", "Reference"),
     "error_metrics": ("meshsmooth.metrics", "error_metrics"),
+    "add_noise": ("meshsmooth.noise", "add_noise"),
     "MeshsmoothError": ("meshsmooth.errors", "MeshsmoothError"),
     "MeshValidationError": ("meshsmooth.errors", "MeshValidationError"),
     "MeshFormatError": ("meshsmooth.errors", "MeshFormatError"),
