@@ -16,7 +16,6 @@ from __future__ import annotations
 import numpy as np
 
 from .errors import MeshsmoothError, MeshValidationError
-from .geometry import face_cross_products
 from .mesh import Mesh, validate_arrays
 from .topology import Topology
 
@@ -93,6 +92,8 @@ class Reference:
       neighbouring faces, so distances are unchanged.
     * Unreferenced vertices of M' have zero area weight in E_v; their distance is still
       reported by :meth:`vertex_distances`.
+    * A test mesh given as a :class:`Mesh` (e.g. ``mesh.with_vertices(V_t)`` after each
+      smoothing iteration) is used as is; a ``(V, F)`` pair is validated on every call.
     * A Reference can be pickled (e.g. to be sent to worker processes); the index is
       rebuilt on unpickling.
 
@@ -139,7 +140,7 @@ class Reference:
         self._V = np.ascontiguousarray(mesh.V)
         self._F = np.ascontiguousarray(mesh.F[keep])
         self._topology = mesh.topology if keep.all() else Topology(self._F, len(self._V))
-        self._normals, double_area = _unit_normals(self._V, self._F)
+        self._normals, double_area, _ = _face_geometry(self._V, self._F)
         self.area = 0.5 * float(double_area.sum())
         if not np.isfinite(self.area):
             raise MeshValidationError("reference mesh: its area overflows; coordinates too large")
@@ -200,7 +201,7 @@ class Reference:
 
     def _evaluate(self, test, *, vertices: bool, normals: bool) -> dict:
         V, F = _test_arrays(test)
-        n_test, double_area = _unit_normals(V, F)
+        n_test, double_area, corners = _face_geometry(V, F)
         total = 0.5 * float(double_area.sum())
         if not np.isfinite(total):
             raise MeshValidationError("test mesh: its area overflows; coordinates are too large")
@@ -212,7 +213,7 @@ class Reference:
         if vertices:
             out["d2"] = self._squared_distances(V)[0]
         if normals:
-            centroids = (V[F[:, 0]] + V[F[:, 1]] + V[F[:, 2]]) / 3.0
+            centroids = (corners[0] + corners[1] + corners[2]) / 3.0
             face = self._closest_faces(centroids, n_test)
             diff = self._normals[face] - n_test
             dev2 = np.einsum("ij,ij->i", diff, diff)
@@ -324,17 +325,28 @@ def _barycentric(points: np.ndarray, tri: np.ndarray) -> np.ndarray:
     return np.stack([1.0 - v - w, v, w], axis=1)
 
 
-def _unit_normals(V: np.ndarray, F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Unit face normals (zero for zero-area faces), shape (m, 3), and twice the areas (m,).
+def _face_geometry(V: np.ndarray, F: np.ndarray):
+    """Unit normals, twice the areas and corner positions of the faces, in one pass.
 
-    The same arithmetic for M and M', so that identical faces give identical normals.
+    The same arithmetic serves M and M', so that identical faces get identical normals.
+
+    Returns
+    -------
+    normals : (m, 3) float array
+        Unit orientation normals; zero for zero-area faces.
+    double_area : (m,) float array
+    corners : tuple of three (m, 3) float arrays
     """
-    cross = face_cross_products(V, F)
+    p0, p1, p2 = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
+    e1, e2 = p1 - p0, p2 - p0
+    cross = np.empty_like(e1)
+    cross[:, 0] = e1[:, 1] * e2[:, 2] - e1[:, 2] * e2[:, 1]
+    cross[:, 1] = e1[:, 2] * e2[:, 0] - e1[:, 0] * e2[:, 2]
+    cross[:, 2] = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
     double_area = np.sqrt(np.einsum("ij,ij->i", cross, cross))
     normals = np.zeros_like(cross)
-    nz = double_area > 0.0
-    normals[nz] = cross[nz] / double_area[nz, None]
-    return normals, double_area
+    np.divide(cross, double_area[:, None], out=normals, where=double_area[:, None] > 0.0)
+    return normals, double_area, (p0, p1, p2)
 
 
 def _finite_sqrt(value: float, name: str) -> float:
