@@ -360,6 +360,9 @@ def test_cli_metrics_json_equals_api(shared_meshes, shared_mesh):
     assert json.loads(proc.stdout) == error_metrics(shared_mesh(ref), shared_mesh(test))
     text = _cli("metrics", shared_meshes / ref, shared_meshes / test)
     assert text.stdout.split() == ["E_v", "0.0332461", "E_n", "0.551126"]
+    first = _cli("metrics", shared_meshes / ref, shared_meshes / test, "--json", "--ties", "first")
+    assert json.loads(first.stdout)["E_n"] == Reference(shared_mesh(ref), ties="first").E_n(
+        shared_mesh(test))
 
 
 def test_cli_metrics_bad_input_is_one_line(tmp_path):

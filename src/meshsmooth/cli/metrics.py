@@ -14,13 +14,16 @@ def register(sub) -> None:
     add_mesh_argument(p, "ref", help="reference mesh file or built-in model name")
     add_mesh_argument(p, "test", help="test mesh file or built-in model name")
     p.add_argument("--json", action="store_true", help='print {"E_v": ..., "E_n": ...}')
+    p.add_argument("--ties", choices=["best", "first"], default="best",
+                   help="E_n: among reference faces equally close to a test face centroid, "
+                        "take the best-matching normal (default) or the index's first pick")
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
-    from ..metrics import error_metrics
+    from ..metrics import Reference
 
-    values = error_metrics(load_mesh(args.ref), load_mesh(args.test))
+    values = Reference(load_mesh(args.ref), ties=args.ties).metrics(load_mesh(args.test))
     if args.json:
         print(json.dumps(values))
     else:
