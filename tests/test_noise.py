@@ -206,3 +206,16 @@ def test_cli_noise_bad_option_is_one_line(tmp_path):
     proc = _cli("noise", "sphere", tmp_path / "o.obj", "--sigma", "-1", "--seed", "1")
     assert proc.returncode == 2 and "sigma must be" in proc.stderr
     assert not (tmp_path / "o.obj").exists()
+
+
+@pytest.mark.shared
+def test_noise_reproduces_the_statistics_of_an_independently_made_pair(shared_mesh):
+    """Fandisk0.3 was made elsewhere with sigma = 0.3 mean edge lengths along the normals."""
+    from meshsmooth import Reference
+
+    original = shared_mesh("pairs/Fandisk0.3/original.obj")
+    ref = Reference(original)
+    pair = ref.metrics(shared_mesh("pairs/Fandisk0.3/noisy.obj"))
+    ours = ref.metrics(add_noise(original, sigma=0.3, seed=2024))
+    assert ours["E_v"] == pytest.approx(pair["E_v"], rel=0.05)
+    assert ours["E_n"] == pytest.approx(pair["E_n"], rel=0.05)
