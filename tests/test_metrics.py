@@ -259,6 +259,25 @@ def test_degenerate_reference_faces_are_ignored():
     assert error_metrics((V, F), test) == pytest.approx(error_metrics(m, test), rel=1e-12)
 
 
+def test_compiled_kernels_agree_with_their_numpy_versions():
+    from meshsmooth import metrics as mm
+
+    m = models.get("blob")
+    V = np.vstack([m.V, m.V[:1]])  # a duplicate vertex gives a zero-area face
+    F = np.vstack([m.F, [[0, len(m.V), 1]]])
+    fast, slow = mm._face_geometry(V, F), mm._face_geometry_numpy(V, F)
+    for a, b in zip(fast, slow):
+        np.testing.assert_allclose(a, b, rtol=1e-14, atol=1e-15)
+    assert not fast[0][-1].any() and fast[1][-1] == 0.0
+    # closest points of random points, many of them on edges and vertices of the blob
+    ref = Reference(m)
+    P = np.random.default_rng(0).normal(scale=0.8, size=(3000, 3))
+    _, face, closest = ref._query(P)
+    on = mm._on_feature(closest, ref._V, ref._F, face)
+    assert np.array_equal(on, mm._on_feature_numpy(closest, ref._V, ref._F, face))
+    assert on.any(axis=1).sum() > 100 and (on.sum(axis=1) == 2).sum() > 10
+
+
 # -- the shared pairs ----------------------------------------------------------------------
 # Published with four significant digits, computed with the closest face of the spatial index
 # (ties="first"); the test checks those four digits.

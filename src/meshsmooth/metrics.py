@@ -14,6 +14,7 @@ A. Belyaev and Y. Ohtake, "A Comparison of Mesh Smoothing Methods", Section 3, e
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 from .errors import MeshsmoothError, MeshValidationError
 from .mesh import Mesh, validate_arrays
@@ -173,8 +174,7 @@ class Reference:
             return face
         # the closest point lies on an edge or a vertex of its face when a barycentric
         # coordinate vanishes: every face sharing that edge or vertex is equally close
-        bary = _barycentric(closest, self._V[self._F[face]])
-        on = bary < _ON_FEATURE
+        on = _on_feature(closest, self._V, self._F, face)
         tied = np.flatnonzero(on.any(axis=1))
         if len(tied) == 0:
             return face
@@ -201,7 +201,7 @@ class Reference:
 
     def _evaluate(self, test, *, vertices: bool, normals: bool) -> dict:
         V, F = _test_arrays(test)
-        n_test, double_area, corners = _face_geometry(V, F)
+        n_test, double_area, centroids = _face_geometry(V, F)
         total = 0.5 * float(double_area.sum())
         if not np.isfinite(total):
             raise MeshValidationError("test mesh: its area overflows; coordinates are too large")
@@ -213,7 +213,6 @@ class Reference:
         if vertices:
             out["d2"] = self._squared_distances(V)[0]
         if normals:
-            centroids = (corners[0] + corners[1] + corners[2]) / 3.0
             face = self._closest_faces(centroids, n_test)
             diff = self._normals[face] - n_test
             dev2 = np.einsum("ij,ij->i", diff, diff)
@@ -310,8 +309,21 @@ class Reference:
         return np.sqrt(ev["dev2"])
 
 
-def _barycentric(points: np.ndarray, tri: np.ndarray) -> np.ndarray:
-    """Barycentric coordinates (k, 3) of points (k, 3) in triangles (k, 3, 3) they lie in."""
+# -- per-face kernels: numba loops, each with the plain numpy version it must agree with ----
+def _face_geometry_numpy(V: np.ndarray, F: np.ndarray):
+    """Unit normals (m, 3; zero for zero-area faces), twice the areas (m,), centroids (m, 3)."""
+    p0, p1, p2 = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
+    cross = np.cross(p1 - p0, p2 - p0)
+    double_area = np.sqrt(np.einsum("ij,ij->i", cross, cross))
+    normals = np.zeros_like(cross)
+    np.divide(cross, double_area[:, None], out=normals, where=double_area[:, None] > 0.0)
+    return normals, double_area, (p0 + p1 + p2) / 3.0
+
+
+def _on_feature_numpy(points: np.ndarray, V: np.ndarray, F: np.ndarray, face: np.ndarray):
+    """Which barycentric coordinates of ``points`` in their faces ``F[face]`` are below
+    ``_ON_FEATURE``, shape (k, 3): the point lies on the edge opposite such a corner."""
+    tri = V[F[face]]
     a = tri[:, 0]
     e1, e2, ep = tri[:, 1] - a, tri[:, 2] - a, points - a
     d11 = np.einsum("ij,ij->i", e1, e1)
@@ -322,31 +334,55 @@ def _barycentric(points: np.ndarray, tri: np.ndarray) -> np.ndarray:
     denom = d11 * d22 - d12 * d12  # > 0: degenerate faces are not indexed
     v = (d22 * dp1 - d12 * dp2) / denom
     w = (d11 * dp2 - d12 * dp1) / denom
-    return np.stack([1.0 - v - w, v, w], axis=1)
+    return np.stack([1.0 - v - w, v, w], axis=1) < _ON_FEATURE
 
 
-def _face_geometry(V: np.ndarray, F: np.ndarray):
-    """Unit normals, twice the areas and corner positions of the faces, in one pass.
+@njit(cache=True, nogil=True)
+def _face_geometry(V, F):  # pragma: no cover - compiled; checked against the numpy version
+    m = F.shape[0]
+    normals = np.zeros((m, 3))
+    double_area = np.empty(m)
+    centroids = np.empty((m, 3))
+    for f in range(m):
+        i, j, k = F[f, 0], F[f, 1], F[f, 2]
+        ax, ay, az = V[i, 0], V[i, 1], V[i, 2]
+        ux, uy, uz = V[j, 0] - ax, V[j, 1] - ay, V[j, 2] - az
+        vx, vy, vz = V[k, 0] - ax, V[k, 1] - ay, V[k, 2] - az
+        cx, cy, cz = uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx
+        d = np.sqrt(cx * cx + cy * cy + cz * cz)
+        double_area[f] = d
+        if d > 0.0:
+            normals[f, 0], normals[f, 1], normals[f, 2] = cx / d, cy / d, cz / d
+        centroids[f, 0] = (ax + V[j, 0] + V[k, 0]) / 3.0
+        centroids[f, 1] = (ay + V[j, 1] + V[k, 1]) / 3.0
+        centroids[f, 2] = (az + V[j, 2] + V[k, 2]) / 3.0
+    return normals, double_area, centroids
 
-    The same arithmetic serves M and M', so that identical faces get identical normals.
 
-    Returns
-    -------
-    normals : (m, 3) float array
-        Unit orientation normals; zero for zero-area faces.
-    double_area : (m,) float array
-    corners : tuple of three (m, 3) float arrays
-    """
-    p0, p1, p2 = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
-    e1, e2 = p1 - p0, p2 - p0
-    cross = np.empty_like(e1)
-    cross[:, 0] = e1[:, 1] * e2[:, 2] - e1[:, 2] * e2[:, 1]
-    cross[:, 1] = e1[:, 2] * e2[:, 0] - e1[:, 0] * e2[:, 2]
-    cross[:, 2] = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
-    double_area = np.sqrt(np.einsum("ij,ij->i", cross, cross))
-    normals = np.zeros_like(cross)
-    np.divide(cross, double_area[:, None], out=normals, where=double_area[:, None] > 0.0)
-    return normals, double_area, (p0, p1, p2)
+@njit(cache=True, nogil=True)
+def _on_feature(points, V, F, face):  # pragma: no cover - compiled; see _on_feature_numpy
+    k = points.shape[0]
+    out = np.zeros((k, 3), dtype=np.bool_)
+    for q in range(k):
+        f = face[q]
+        a, b, c = F[f, 0], F[f, 1], F[f, 2]
+        d11 = d12 = d22 = dp1 = dp2 = 0.0
+        for x in range(3):
+            e1 = V[b, x] - V[a, x]
+            e2 = V[c, x] - V[a, x]
+            ep = points[q, x] - V[a, x]
+            d11 += e1 * e1
+            d12 += e1 * e2
+            d22 += e2 * e2
+            dp1 += ep * e1
+            dp2 += ep * e2
+        denom = d11 * d22 - d12 * d12
+        v = (d22 * dp1 - d12 * dp2) / denom
+        w = (d11 * dp2 - d12 * dp1) / denom
+        out[q, 0] = 1.0 - v - w < _ON_FEATURE
+        out[q, 1] = v < _ON_FEATURE
+        out[q, 2] = w < _ON_FEATURE
+    return out
 
 
 def _finite_sqrt(value: float, name: str) -> float:
