@@ -65,6 +65,8 @@ class Reference:
         The reference mesh.
     area : float
         Total area of M.
+    ties : str
+        The tie rule in use.
 
     Raises
     ------
