@@ -155,6 +155,32 @@ def _inverse_distance_pass(indptr, indices, movable, P, Y, lam, floor, base, use
 
 # -- cotangent ----------------------------------------------------------------------------
 @serial_kernel(inline="always")
+def other_corners(faces, f, r):
+    """The vertices ``(j, k)`` at corners ``c + 1`` and ``c + 2`` of face ``f``, where ``r``
+    is at corner ``c``."""
+    v0 = faces[f, 0]
+    v1 = faces[f, 1]
+    v2 = faces[f, 2]
+    if v0 == r:
+        return v1, v2
+    if v1 == r:
+        return v2, v0
+    return v0, v1
+
+
+@serial_kernel(inline="always")
+def face_cross(P, v0, v1, v2):
+    """``(p1 - p0) x (p2 - p0)`` as three scalars (twice the area times the unit normal)."""
+    e0 = P[v1, 0] - P[v0, 0]
+    e1 = P[v1, 1] - P[v0, 1]
+    e2 = P[v1, 2] - P[v0, 2]
+    g0 = P[v2, 0] - P[v0, 0]
+    g1 = P[v2, 1] - P[v0, 1]
+    g2 = P[v2, 2] - P[v0, 2]
+    return e1 * g2 - e2 * g1, e2 * g0 - e0 * g2, e0 * g1 - e1 * g0
+
+
+@serial_kernel(inline="always")
 def _corner_cot(P, c, u, v):
     """Cotangent of the corner at ``c`` of the triangle (c, u, v), guarded as in
     :func:`meshsmooth.operators.corner_cotangents` (``a = p_u - p_c``, ``b = p_v - p_c``)."""
@@ -184,20 +210,7 @@ def _cotangent_pass(vf_indptr, vf_faces, faces, indptr, indices, movable, P, Y, 
         if movable[r]:
             was = 0.0
             for t in range(vf_indptr[r], vf_indptr[r + 1]):
-                f = vf_faces[t]
-                v0 = faces[f, 0]
-                v1 = faces[f, 1]
-                v2 = faces[f, 2]
-                # r is corner c; j is corner c + 1 and k corner c + 2
-                if v0 == r:
-                    j = v1
-                    k = v2
-                elif v1 == r:
-                    j = v2
-                    k = v0
-                else:
-                    j = v0
-                    k = v1
+                j, k = other_corners(faces, vf_faces[t], r)
                 # the edge (r, j) is opposite corner k, the edge (r, k) opposite corner j
                 wj = 0.5 * _corner_cot(P, k, r, j)
                 wk = 0.5 * _corner_cot(P, j, k, r)

@@ -1,0 +1,296 @@
+"""The linear system of one implicit mean-curvature-flow step, assembled and solved fast.
+
+One step solves ``(M - dt K) x = M x_old`` (Desbrun et al. 1999): ``K`` the cotangent
+stiffness (``igl.cotmatrix`` convention), ``M`` the lumped mass (mixed Voronoi or
+barycentric), both at ``x_old``, fixed vertices held as Dirichlet conditions (identity rows,
+their columns moved to the right-hand side), masses floored at ``1e-10`` times the mean
+positive mass. The reference is :mod:`meshsmooth.methods.mcf` (scipy.sparse and SuperLU).
+
+What is done here instead
+-------------------------
+* The sparsity pattern never changes: it is built once (:class:`ImplicitSystem`), and every
+  step refills its values with one pass over the vertices, each row gathered from the
+  vertex's incident faces (no sparse matrix products, no duplicate summation); every
+  reduction (the mean mass) is summed by fixed blocks in a fixed order, so results do not
+  depend on the thread count.
+* The matrix is symmetric positive definite: it is factored by the supernodal sparse
+  Cholesky factorization of CHOLMOD (the cholespy wheel), about twice as fast as SuperLU;
+  without cholespy, SuperLU runs in its symmetric mode (minimum degree on ``A + A^T``, no
+  pivoting), which keeps the fill of a symmetric factorization.
+
+Measured and rejected: a Jacobi-preconditioned conjugate gradient converges in 80-150
+iterations on the noisy bunny (139k vertices), but the small floored masses of badly shaped
+triangles make the system ill-conditioned enough that a relative residual of 1e-14 still
+leaves errors of 1e-9 against a direct solve; reverse Cuthill–McKee before SuperLU multiplies
+the fill by seven.
+
+References
+----------
+M. Desbrun, M. Meyer, P. Schroeder, A. H. Barr, "Implicit fairing of irregular meshes using
+diffusion and curvature flow", SIGGRAPH 1999. A. Belyaev and Y. Ohtake, "A Comparison of Mesh
+Smoothing Methods", Sec. 4.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import prange
+
+from .averaging import _corner_cot, face_cross, other_corners
+from .connectivity import CompactTopology
+from .jit import BLOCK, LAUNCH_LOCK, kernel, serial_kernel
+
+__all__ = ["ImplicitSystem", "MASS_FLOOR"]
+
+#: Floor of the masses, relative to the mean positive mass.
+MASS_FLOOR = 1e-10
+
+
+# -- pattern ------------------------------------------------------------------------------------
+@kernel
+def _pattern_counts(indptr, indices, movable, counts):
+    for r in prange(len(indptr) - 1):
+        c = 1
+        if movable[r]:
+            for q in range(indptr[r], indptr[r + 1]):
+                if movable[indices[q]]:
+                    c += 1
+        counts[r] = c
+
+
+@kernel
+def _pattern_fill(indptr, indices, movable, a_indptr, a_indices, vf_indptr, vf_faces, faces,
+                  slots):
+    """Columns of each row (diagonal first, then the movable neighbours in adjacency order)
+    and, for each (vertex, incident face), the positions in the row of the face's two other
+    vertices (-1 for a fixed one)."""
+    for r in prange(len(indptr) - 1):
+        o = a_indptr[r]
+        a_indices[o] = r
+        if not movable[r]:
+            continue
+        p = 1
+        for q in range(indptr[r], indptr[r + 1]):
+            if movable[indices[q]]:
+                a_indices[o + p] = indices[q]
+                p += 1
+        for t in range(vf_indptr[r], vf_indptr[r + 1]):
+            j, k = other_corners(faces, vf_faces[t], r)
+            for side in range(2):
+                other = j if side == 0 else k
+                slot = -1
+                for s in range(1, p):
+                    if a_indices[o + s] == other:
+                        slot = s
+                        break
+                slots[t, side] = slot
+
+
+# -- assembly -----------------------------------------------------------------------------------
+@serial_kernel(inline="always")
+def _sq(P, a, b):
+    d0 = P[a, 0] - P[b, 0]
+    d1 = P[a, 1] - P[b, 1]
+    d2 = P[a, 2] - P[b, 2]
+    return d0 * d0 + d1 * d1 + d2 * d2
+
+
+@serial_kernel(inline="always")
+def _add_edge(data, o, slot, dtw, P, j, fixed_rhs, r):
+    """The entry ``-dt K_rj`` of a movable neighbour ``j``; for a fixed one, its term
+    ``dt K_rj P_j`` of the right-hand side."""
+    if slot >= 0:
+        data[o + slot] -= dtw
+    else:
+        for c in range(3):
+            fixed_rhs[r, c] += dtw * P[j, c]
+
+
+@kernel
+def _assemble(vf_indptr, vf_faces, faces, slots, movable, a_indptr, P, dt, voronoi, data,
+              mass, fixed_rhs):
+    """Off-diagonal values ``-dt K_ij``, the diagonal without its mass ``dt sum_j K_ij``,
+    the mass of every vertex and ``dt sum_{j fixed} K_ij P_j`` of the movable rows."""
+    for r in prange(len(a_indptr) - 1):
+        o = a_indptr[r]
+        for q in range(o, a_indptr[r + 1]):
+            data[q] = 0.0
+        diag = 0.0
+        m = 0.0
+        for c in range(3):
+            fixed_rhs[r, c] = 0.0
+        for t in range(vf_indptr[r], vf_indptr[r + 1]):
+            f = vf_faces[t]
+            v0 = faces[f, 0]
+            v1 = faces[f, 1]
+            v2 = faces[f, 2]
+            j, k = other_corners(faces, f, r)
+            cot_j = _corner_cot(P, j, k, r)
+            cot_k = _corner_cot(P, k, r, j)
+            # mass: the corner of the face at r
+            cx, cy, cz = face_cross(P, v0, v1, v2)
+            area = 0.5 * math.sqrt(cx * cx + cy * cy + cz * cz)
+            if voronoi:
+                sq_rj = _sq(P, r, j)  # opposite corner k
+                sq_rk = _sq(P, k, r)  # opposite corner j
+                sq_jk = _sq(P, j, k)  # opposite corner r
+                if sq_jk > sq_rj + sq_rk:
+                    m += 0.5 * area
+                elif sq_rj > sq_jk + sq_rk or sq_rk > sq_jk + sq_rj:
+                    m += 0.25 * area
+                else:
+                    m += (sq_rj * cot_k + sq_rk * cot_j) / 8.0
+            else:
+                m += area / 3.0
+            if movable[r]:
+                wj = 0.5 * cot_k
+                wk = 0.5 * cot_j
+                diag += dt * (wj + wk)
+                _add_edge(data, o, slots[t, 0], dt * wj, P, j, fixed_rhs, r)
+                _add_edge(data, o, slots[t, 1], dt * wk, P, k, fixed_rhs, r)
+        mass[r] = m
+        data[o] = diag if movable[r] else 1.0
+
+
+@kernel
+def _positive_mean(values, block):
+    n = len(values)
+    nb = (n + block - 1) // block
+    total = np.zeros(max(nb, 1))
+    count = np.zeros(max(nb, 1))
+    for b in prange(nb):
+        s = 0.0
+        c = 0.0
+        for i in range(b * block, min(n, (b + 1) * block)):
+            if values[i] > 0:
+                s += values[i]
+                c += 1.0
+        total[b] = s
+        count[b] = c
+    s = 0.0
+    c = 0.0
+    for b in range(nb):
+        s += total[b]
+        c += count[b]
+    return s / c if c > 0 else 1.0
+
+
+@kernel
+def _finish(movable, a_indptr, P, mass, floor, fixed_rhs, data, rhs, diag):
+    for r in prange(len(a_indptr) - 1):
+        o = a_indptr[r]
+        if movable[r]:
+            m = max(mass[r], floor)
+            data[o] += m
+            for c in range(3):
+                rhs[r, c] = m * P[r, c] + fixed_rhs[r, c]
+        else:
+            for c in range(3):
+                rhs[r, c] = P[r, c]
+        diag[r] = data[o]
+
+
+class ImplicitSystem:
+    """``(M - dt K)`` with Dirichlet rows for the fixed vertices, on a fixed sparsity pattern.
+
+    Parameters
+    ----------
+    topo : CompactTopology
+        Connectivity (its ``movable`` mask gives the free vertices); positions are passed in
+        its internal numbering.
+    mass : {"voronoi", "barycentric"}
+
+    Attributes
+    ----------
+    indptr : (n + 1,) int64 array
+    indices : (nnz,) uint32 array
+        The pattern, internal numbering; each row holds its diagonal first.
+    data : (nnz,) float64 array
+        The values of the last :meth:`assemble`.
+    rhs : (n, 3) float64 array
+        The right-hand side of the last :meth:`assemble`.
+    last_solver : str
+        ``"cholesky"`` or ``"superlu"``: what factored the last system.
+    """
+
+    def __init__(self, topo: CompactTopology, *, mass: str = "voronoi"):
+        if mass not in ("voronoi", "barycentric"):
+            raise ValueError(f"unknown mass matrix kind {mass!r}; valid: voronoi, barycentric")
+        self.topo = topo
+        self.voronoi = mass == "voronoi"
+        n = topo.n_vertices
+        counts = np.empty(n, dtype=np.int64)
+        vf_indptr, vf_faces = topo.vertex_faces
+        self.slots = np.empty((len(vf_faces), 2), dtype=np.int32)
+        with LAUNCH_LOCK:
+            _pattern_counts(topo.indptr, topo.indices, topo.movable, counts)
+            self.indptr = np.zeros(n + 1, dtype=np.int64)
+            np.cumsum(counts, out=self.indptr[1:])
+            self.indices = np.empty(self.indptr[-1], dtype=np.uint32)
+            _pattern_fill(topo.indptr, topo.indices, topo.movable, self.indptr, self.indices,
+                          vf_indptr, vf_faces, topo.faces, self.slots)
+        self.data = np.zeros(len(self.indices))
+        self.rhs = np.zeros((n, 3))
+        self.diag = np.ones(n)
+        self.mass = np.zeros(n)
+        self._fixed_rhs = np.zeros((n, 3))
+        self.last_solver = ""
+
+    def assemble(self, P: np.ndarray, dt: float) -> None:
+        """Fill :attr:`data` and :attr:`rhs` for positions ``P`` (n, 3) and time step ``dt``."""
+        topo = self.topo
+        vf_indptr, vf_faces = topo.vertex_faces
+        with LAUNCH_LOCK:
+            _assemble(vf_indptr, vf_faces, topo.faces, self.slots, topo.movable, self.indptr,
+                      P, float(dt), self.voronoi, self.data, self.mass, self._fixed_rhs)
+            floor = MASS_FLOOR * _positive_mean(self.mass, BLOCK)
+            _finish(topo.movable, self.indptr, P, self.mass, floor, self._fixed_rhs,
+                    self.data, self.rhs, self.diag)
+
+    def matrix(self):
+        """The assembled matrix as a scipy.sparse CSR matrix (internal numbering)."""
+        import scipy.sparse as sp
+
+        n = self.topo.n_vertices
+        A = sp.csr_matrix((self.data.copy(), self.indices.astype(np.int64), self.indptr),
+                          shape=(n, n))
+        A.sort_indices()
+        return A
+
+    # -- solver ----------------------------------------------------------------------------
+    def solve(self) -> np.ndarray:
+        """Solution (n, 3) of the assembled system (internal numbering)."""
+        return self.factor()(self.rhs)
+
+    def factor(self):
+        """``solve(rhs)`` by a sparse Cholesky factorization of the assembled matrix
+        (cholespy), or scipy's SuperLU in symmetric mode without cholespy."""
+        import scipy.sparse as sp
+
+        A = self.matrix()
+        try:
+            import cholespy
+        except ImportError:
+            cholespy = None
+        if cholespy is not None:
+            lower = sp.tril(A, format="csc")
+            lower.sort_indices()
+            solver = cholespy.CholeskySolverD(
+                A.shape[0], lower.indptr.astype(np.int32), lower.indices.astype(np.int32),
+                lower.data, cholespy.MatrixType.CSC)
+
+            def solve(rhs):
+                out = np.zeros((A.shape[0], 3))
+                solver.solve(np.ascontiguousarray(rhs, dtype=np.float64), out)
+                return out
+
+            self.last_solver = "cholesky"
+            return solve
+        from scipy.sparse.linalg import splu
+
+        lu = splu(A.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                  options={"SymmetricMode": True})
+        self.last_solver = "superlu"
+        return lambda rhs: lu.solve(np.asarray(rhs, dtype=np.float64))
