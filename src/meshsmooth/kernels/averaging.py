@@ -155,65 +155,57 @@ def _inverse_distance_pass(indptr, indices, movable, P, Y, lam, floor, base, use
 
 # -- cotangent ----------------------------------------------------------------------------
 @serial_kernel(inline="always")
-def other_corners(faces, f, r):
-    """The vertices ``(j, k)`` at corners ``c + 1`` and ``c + 2`` of face ``f``, where ``r``
-    is at corner ``c``."""
-    v0 = faces[f, 0]
-    v1 = faces[f, 1]
-    v2 = faces[f, 2]
-    if v0 == r:
-        return v1, v2
-    if v1 == r:
-        return v2, v0
-    return v0, v1
+def triangle_at(P, r, j, k):
+    """Cotangents at corners ``j`` and ``k`` of the triangle ``(r, j, k)``, with its squared
+    edge lengths ``|rj|^2, |rk|^2, |jk|^2`` and ``|(p_j - p_r) x (p_k - p_r)|`` (twice its
+    area).
 
-
-@serial_kernel(inline="always")
-def face_cross(P, v0, v1, v2):
-    """``(p1 - p0) x (p2 - p0)`` as three scalars (twice the area times the unit normal)."""
-    e0 = P[v1, 0] - P[v0, 0]
-    e1 = P[v1, 1] - P[v0, 1]
-    e2 = P[v1, 2] - P[v0, 2]
-    g0 = P[v2, 0] - P[v0, 0]
-    g1 = P[v2, 1] - P[v0, 1]
-    g2 = P[v2, 2] - P[v0, 2]
-    return e1 * g2 - e2 * g1, e2 * g0 - e0 * g2, e0 * g1 - e1 * g0
-
-
-@serial_kernel(inline="always")
-def _corner_cot(P, c, u, v):
-    """Cotangent of the corner at ``c`` of the triangle (c, u, v), guarded as in
-    :func:`meshsmooth.operators.corner_cotangents` (``a = p_u - p_c``, ``b = p_v - p_c``)."""
-    a0 = P[u, 0] - P[c, 0]
-    a1 = P[u, 1] - P[c, 1]
-    a2 = P[u, 2] - P[c, 2]
-    b0 = P[v, 0] - P[c, 0]
-    b1 = P[v, 1] - P[c, 1]
-    b2 = P[v, 2] - P[c, 2]
-    dot = a0 * b0 + a1 * b1 + a2 * b2
-    x = a1 * b2 - a2 * b1
-    y = a2 * b0 - a0 * b2
-    z = a0 * b1 - a1 * b0
+    The cotangent at a corner is ``dot / max(|cross|, 1e-8 * scale)``, ``scale`` the larger
+    squared length of the corner's two edges, and 0 when that is 0: the guard of
+    :func:`meshsmooth.operators.corner_cotangents` (one cross product serves both corners).
+    """
+    u0 = P[j, 0] - P[r, 0]
+    u1 = P[j, 1] - P[r, 1]
+    u2 = P[j, 2] - P[r, 2]
+    v0 = P[k, 0] - P[r, 0]
+    v1 = P[k, 1] - P[r, 1]
+    v2 = P[k, 2] - P[r, 2]
+    w0 = v0 - u0
+    w1 = v1 - u1
+    w2 = v2 - u2
+    uu = u0 * u0 + u1 * u1 + u2 * u2
+    vv = v0 * v0 + v1 * v1 + v2 * v2
+    ww = w0 * w0 + w1 * w1 + w2 * w2
+    x = u1 * v2 - u2 * v1
+    y = u2 * v0 - u0 * v2
+    z = u0 * v1 - u1 * v0
     cross = math.sqrt(x * x + y * y + z * z)
-    scale = max(a0 * a0 + a1 * a1 + a2 * a2, b0 * b0 + b1 * b1 + b2 * b2)
-    denom = max(cross, _COT_FLOOR * scale)
-    if denom > 0:
-        return dot / denom
-    return 0.0
+    dot_j = -(w0 * u0 + w1 * u1 + w2 * u2)  # (p_k - p_j) . (p_r - p_j)
+    dot_k = v0 * w0 + v1 * w1 + v2 * w2  # (p_r - p_k) . (p_j - p_k)
+    if cross > 0 and cross >= _COT_FLOOR * max(uu, vv, ww):
+        inv = 1.0 / cross
+        return dot_j * inv, dot_k * inv, uu, vv, ww, cross
+    den_j = max(cross, _COT_FLOOR * max(ww, uu))
+    den_k = max(cross, _COT_FLOOR * max(vv, ww))
+    cot_j = dot_j / den_j if den_j > 0 else 0.0
+    cot_k = dot_k / den_k if den_k > 0 else 0.0
+    return cot_j, cot_k, uu, vv, ww, cross
 
 
 @kernel
-def _cotangent_pass(vf_indptr, vf_faces, faces, indptr, indices, movable, P, Y, lam, base,
-                    use_base, out):
+def _cotangent_pass(vf_indptr, corners, indptr, indices, movable, P, Y, lam, base, use_base,
+                    out):
     for r in prange(len(indptr) - 1):
         s0 = s1 = s2 = ws = 0.0
         if movable[r]:
             was = 0.0
             for t in range(vf_indptr[r], vf_indptr[r + 1]):
-                j, k = other_corners(faces, vf_faces[t], r)
+                j = corners[t, 0]
+                k = corners[t, 1]
                 # the edge (r, j) is opposite corner k, the edge (r, k) opposite corner j
-                wj = 0.5 * _corner_cot(P, k, r, j)
-                wk = 0.5 * _corner_cot(P, j, k, r)
+                cot_j, cot_k, _, _, _, _ = triangle_at(P, r, j, k)
+                wj = 0.5 * cot_k
+                wk = 0.5 * cot_j
                 s0 += wj * Y[j, 0] + wk * Y[k, 0]
                 s1 += wj * Y[j, 1] + wk * Y[k, 1]
                 s2 += wj * Y[j, 2] + wk * Y[k, 2]
@@ -285,10 +277,10 @@ def laplacian_pass(Y, topo: CompactTopology, weights: str, lam: float, *, P=None
             _inverse_distance_pass(topo.indptr, topo.indices, topo.movable, P, Y, lam, floor,
                                    b, use_base, out)
     else:
-        vf_indptr, vf_faces = topo.vertex_faces
+        vf_indptr, corners = topo.vertex_corners
         with LAUNCH_LOCK:
-            _cotangent_pass(vf_indptr, vf_faces, topo.faces, topo.indptr, topo.indices,
-                            topo.movable, P, Y, lam, b, use_base, out)
+            _cotangent_pass(vf_indptr, corners, topo.indptr, topo.indices, topo.movable, P, Y,
+                            lam, b, use_base, out)
     return out
 
 

@@ -64,9 +64,30 @@ def _renumber_csr(indptr, indices, order, rank, out_indptr, out_indices):
             out_indices[o + k] = rank[indices[a + k]]
 
 
+@kernel
+def _next_corners(indptr, vf, faces, corners):
+    for r in prange(len(indptr) - 1):
+        for t in range(indptr[r], indptr[r + 1]):
+            f = vf[t]
+            if faces[f, 0] == r:
+                corners[t, 0] = faces[f, 1]
+                corners[t, 1] = faces[f, 2]
+            elif faces[f, 1] == r:
+                corners[t, 0] = faces[f, 2]
+                corners[t, 1] = faces[f, 0]
+            else:
+                corners[t, 0] = faces[f, 0]
+                corners[t, 1] = faces[f, 1]
+
+
+def _pointer_dtype(nnz: int):
+    """uint32 row pointers where they fit (the loops over a row run measurably faster)."""
+    return np.uint32 if nnz < 2**32 else np.int64
+
+
 def _renumbered(indptr, indices, order, rank):
     counts = np.diff(indptr)[order]
-    out_indptr = np.zeros(len(order) + 1, dtype=np.int64)
+    out_indptr = np.zeros(len(order) + 1, dtype=_pointer_dtype(len(indices)))
     np.cumsum(counts, out=out_indptr[1:])
     out_indices = np.empty(len(indices), dtype=np.uint32)
     with LAUNCH_LOCK:
@@ -93,7 +114,7 @@ class CompactTopology:
         ``order[r]`` is the original index of internal vertex ``r``.
     rank : (n,) int64 array
         Inverse of ``order``: internal index of each original vertex.
-    indptr : (n + 1,) int64 array
+    indptr : (n + 1,) uint32 array (int64 beyond 2**32 entries)
     indices : (nnz,) uint32 array
         Adjacency in internal numbering; row ``r`` lists the neighbours of ``order[r]`` by
         increasing original index.
@@ -122,9 +143,11 @@ class CompactTopology:
         rank = np.empty(n, dtype=np.int64)
         rank[order] = np.arange(n, dtype=np.int64)
         self.order, self.rank = order, rank
+        self._order32, self._rank32 = order.astype(np.uint32), rank.astype(np.uint32)
         self.identity = reorder is None
         if self.identity:
-            self.indptr, self.indices = indptr, A.indices.astype(np.uint32)
+            self.indptr = indptr.astype(_pointer_dtype(len(A.indices)))
+            self.indices = A.indices.astype(np.uint32)
         else:
             self.indptr, self.indices = _renumbered(indptr, A.indices, order, rank)
         move = topology.referenced_vertices.copy()
@@ -167,22 +190,37 @@ class CompactTopology:
 
     @property
     def vertex_faces(self) -> tuple[np.ndarray, np.ndarray]:
-        """CSR pair ``(indptr (n+1,) int64, faces (3m,) uint32)`` of the internal faces at each
+        """CSR pair ``(indptr (n+1,) uint32, faces (3m,) uint32)`` of the internal faces at each
         internal vertex, by increasing original face index."""
         return self._face_data[3], self._face_data[4]
+
+    @cached_property
+    def vertex_corners(self) -> tuple[np.ndarray, np.ndarray]:
+        """CSR pair ``(indptr (n+1,), corners (3m, 2) uint32)``: for each incident face of
+        each internal vertex (in :attr:`vertex_faces` order), the internal vertices at the
+        next two corners of the face (``c + 1``, ``c + 2`` where the vertex is corner ``c``).
+
+        The per-vertex kernels read these pairs as one sequential stream instead of looking
+        the face up and finding the vertex's corner in it.
+        """
+        indptr, vf = self.vertex_faces
+        corners = np.empty((len(vf), 2), dtype=np.uint32)
+        with LAUNCH_LOCK:
+            _next_corners(indptr, vf, self.faces, corners)
+        return indptr, corners
 
     # -- positions -----------------------------------------------------------------------
     def to_internal(self, V: np.ndarray) -> np.ndarray:
         """Positions (n, 3) in original numbering -> a new array in internal numbering."""
         if self.identity:
             return np.array(V, dtype=np.float64, order="C")
-        return gather_rows(V, self.order)
+        return gather_rows(V, self._order32)
 
     def to_external(self, X: np.ndarray) -> np.ndarray:
         """Positions (n, 3) in internal numbering -> a new array in original numbering."""
         if self.identity:
             return np.array(X, dtype=np.float64, order="C")
-        return gather_rows(X, self.rank)
+        return gather_rows(X, self._rank32)
 
     def __repr__(self) -> str:
         return (f"CompactTopology(n_vertices={self.n_vertices}, n_faces={self.n_faces}, "

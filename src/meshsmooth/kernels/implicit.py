@@ -38,8 +38,8 @@ import math
 import numpy as np
 from numba import prange
 
-from .averaging import _corner_cot, face_cross, other_corners
-from .connectivity import CompactTopology
+from .averaging import triangle_at
+from .connectivity import CompactTopology, _pointer_dtype
 from .jit import BLOCK, LAUNCH_LOCK, kernel, serial_kernel
 
 __all__ = ["ImplicitSystem", "MASS_FLOOR"]
@@ -61,8 +61,7 @@ def _pattern_counts(indptr, indices, movable, counts):
 
 
 @kernel
-def _pattern_fill(indptr, indices, movable, a_indptr, a_indices, vf_indptr, vf_faces, faces,
-                  slots):
+def _pattern_fill(indptr, indices, movable, a_indptr, a_indices, vf_indptr, corners, slots):
     """Columns of each row (diagonal first, then the movable neighbours in adjacency order)
     and, for each (vertex, incident face), the positions in the row of the face's two other
     vertices (-1 for a fixed one)."""
@@ -77,9 +76,8 @@ def _pattern_fill(indptr, indices, movable, a_indptr, a_indices, vf_indptr, vf_f
                 a_indices[o + p] = indices[q]
                 p += 1
         for t in range(vf_indptr[r], vf_indptr[r + 1]):
-            j, k = other_corners(faces, vf_faces[t], r)
             for side in range(2):
-                other = j if side == 0 else k
+                other = corners[t, side]
                 slot = -1
                 for s in range(1, p):
                     if a_indices[o + s] == other:
@@ -89,14 +87,6 @@ def _pattern_fill(indptr, indices, movable, a_indptr, a_indices, vf_indptr, vf_f
 
 
 # -- assembly -----------------------------------------------------------------------------------
-@serial_kernel(inline="always")
-def _sq(P, a, b):
-    d0 = P[a, 0] - P[b, 0]
-    d1 = P[a, 1] - P[b, 1]
-    d2 = P[a, 2] - P[b, 2]
-    return d0 * d0 + d1 * d1 + d2 * d2
-
-
 @serial_kernel(inline="always")
 def _add_edge(data, o, slot, dtw, P, j, fixed_rhs, r):
     """The entry ``-dt K_rj`` of a movable neighbour ``j``; for a fixed one, its term
@@ -109,8 +99,8 @@ def _add_edge(data, o, slot, dtw, P, j, fixed_rhs, r):
 
 
 @kernel
-def _assemble(vf_indptr, vf_faces, faces, slots, movable, a_indptr, P, dt, voronoi, data,
-              mass, fixed_rhs):
+def _assemble(vf_indptr, corners, slots, movable, a_indptr, P, dt, voronoi, data, mass,
+              fixed_rhs):
     """Off-diagonal values ``-dt K_ij``, the diagonal without its mass ``dt sum_j K_ij``,
     the mass of every vertex and ``dt sum_{j fixed} K_ij P_j`` of the movable rows."""
     for r in prange(len(a_indptr) - 1):
@@ -122,20 +112,12 @@ def _assemble(vf_indptr, vf_faces, faces, slots, movable, a_indptr, P, dt, voron
         for c in range(3):
             fixed_rhs[r, c] = 0.0
         for t in range(vf_indptr[r], vf_indptr[r + 1]):
-            f = vf_faces[t]
-            v0 = faces[f, 0]
-            v1 = faces[f, 1]
-            v2 = faces[f, 2]
-            j, k = other_corners(faces, f, r)
-            cot_j = _corner_cot(P, j, k, r)
-            cot_k = _corner_cot(P, k, r, j)
-            # mass: the corner of the face at r
-            cx, cy, cz = face_cross(P, v0, v1, v2)
-            area = 0.5 * math.sqrt(cx * cx + cy * cy + cz * cz)
+            j = corners[t, 0]
+            k = corners[t, 1]
+            cot_j, cot_k, sq_rj, sq_rk, sq_jk, cross = triangle_at(P, r, j, k)
+            # mass: the corner of the face at r (sq_rj is opposite corner k, sq_rk corner j)
+            area = 0.5 * cross
             if voronoi:
-                sq_rj = _sq(P, r, j)  # opposite corner k
-                sq_rk = _sq(P, k, r)  # opposite corner j
-                sq_jk = _sq(P, j, k)  # opposite corner r
                 if sq_jk > sq_rj + sq_rk:
                     m += 0.5 * area
                 elif sq_rj > sq_jk + sq_rk or sq_rk > sq_jk + sq_rj:
@@ -204,7 +186,7 @@ class ImplicitSystem:
 
     Attributes
     ----------
-    indptr : (n + 1,) int64 array
+    indptr : (n + 1,) uint32 array (int64 beyond 2**32 entries)
     indices : (nnz,) uint32 array
         The pattern, internal numbering; each row holds its diagonal first.
     data : (nnz,) float64 array
@@ -222,15 +204,15 @@ class ImplicitSystem:
         self.voronoi = mass == "voronoi"
         n = topo.n_vertices
         counts = np.empty(n, dtype=np.int64)
-        vf_indptr, vf_faces = topo.vertex_faces
-        self.slots = np.empty((len(vf_faces), 2), dtype=np.int32)
+        vf_indptr, corners = topo.vertex_corners
+        self.slots = np.empty((len(corners), 2), dtype=np.int32)
         with LAUNCH_LOCK:
             _pattern_counts(topo.indptr, topo.indices, topo.movable, counts)
-            self.indptr = np.zeros(n + 1, dtype=np.int64)
+            self.indptr = np.zeros(n + 1, dtype=_pointer_dtype(int(counts.sum())))
             np.cumsum(counts, out=self.indptr[1:])
             self.indices = np.empty(self.indptr[-1], dtype=np.uint32)
             _pattern_fill(topo.indptr, topo.indices, topo.movable, self.indptr, self.indices,
-                          vf_indptr, vf_faces, topo.faces, self.slots)
+                          vf_indptr, corners, self.slots)
         self.data = np.zeros(len(self.indices))
         self.rhs = np.zeros((n, 3))
         self.diag = np.ones(n)
@@ -241,10 +223,10 @@ class ImplicitSystem:
     def assemble(self, P: np.ndarray, dt: float) -> None:
         """Fill :attr:`data` and :attr:`rhs` for positions ``P`` (n, 3) and time step ``dt``."""
         topo = self.topo
-        vf_indptr, vf_faces = topo.vertex_faces
+        vf_indptr, corners = topo.vertex_corners
         with LAUNCH_LOCK:
-            _assemble(vf_indptr, vf_faces, topo.faces, self.slots, topo.movable, self.indptr,
-                      P, float(dt), self.voronoi, self.data, self.mass, self._fixed_rhs)
+            _assemble(vf_indptr, corners, self.slots, topo.movable, self.indptr, P, float(dt),
+                      self.voronoi, self.data, self.mass, self._fixed_rhs)
             floor = MASS_FLOOR * _positive_mean(self.mass, BLOCK)
             _finish(topo.movable, self.indptr, P, self.mass, floor, self._fixed_rhs,
                     self.data, self.rhs, self.diag)
