@@ -7,6 +7,7 @@ set; when it is set, a missing file is an error (the test fails), not a skip.
 from __future__ import annotations
 
 import os
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -68,3 +69,26 @@ def grid_mesh(nx: int = 8, ny: int = 8, *, jitter: float = 0.0, seed: int = 0):
 @pytest.fixture
 def grid():
     return grid_mesh()
+
+
+@contextmanager
+def _unprivileged():
+    """Run a block as user ``nobody`` when the tests run as root, so permissions apply."""
+    if os.geteuid() != 0:
+        yield
+        return
+    os.setegid(65534)
+    os.seteuid(65534)
+    try:
+        yield
+    finally:
+        os.seteuid(0)
+        os.setegid(0)
+
+
+@pytest.fixture
+def unprivileged():
+    """Context manager under which file permissions are enforced, even for root."""
+    if not hasattr(os, "geteuid"):
+        pytest.skip("needs POSIX user ids to test file permissions")
+    return _unprivileged

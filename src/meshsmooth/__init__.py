@@ -25,6 +25,7 @@ _LAZY = {
     "MeshsmoothError": ("meshsmooth.errors", "MeshsmoothError"),
     "MeshValidationError": ("meshsmooth.errors", "MeshValidationError"),
     "MeshFormatError": ("meshsmooth.errors", "MeshFormatError"),
+    "MeshFormatWarning": ("meshsmooth.errors", "MeshFormatWarning"),
 }
 
 __all__ = ["__version__", *_LAZY]

@@ -7,7 +7,13 @@ line and exit with a non-zero code instead of a traceback.
 
 from __future__ import annotations
 
-__all__ = ["MeshsmoothError", "MeshValidationError", "MeshFormatError", "MissingDependencyError"]
+__all__ = [
+    "MeshsmoothError",
+    "MeshValidationError",
+    "MeshFormatError",
+    "MissingDependencyError",
+    "MeshFormatWarning",
+]
 
 
 class MeshsmoothError(ValueError):
@@ -19,7 +25,7 @@ class MeshValidationError(MeshsmoothError):
 
 
 class MeshFormatError(MeshsmoothError):
-    """A mesh file that cannot be read.
+    """A mesh file that cannot be read, or a path that a mesh cannot be written to.
 
     Parameters
     ----------
@@ -45,3 +51,8 @@ class MissingDependencyError(MeshsmoothError, ImportError):
         hint = f"pip install 'meshsmooth[{extra}]'" if extra else f"pip install {package}"
         what = f" for {feature}" if feature else ""
         super().__init__(f"{package} is needed{what}; install it with: {hint}")
+
+
+class MeshFormatWarning(UserWarning):
+    """A mesh file was read, but not literally: polygons were triangulated, the corners of an
+    STL triangle soup were merged into shared vertices, or precision was lost on writing."""

@@ -2,7 +2,8 @@
 
 Each sub-command lives in its own module with a ``register(subparsers)`` function that adds
 its parser and sets ``func``; heavy imports happen inside ``func`` so that ``--help`` stays
-fast. Expected errors (bad input) print one line on stderr and exit with code 2.
+fast. Expected errors (bad input) print one line on stderr and exit with code 2; warnings
+print one line each (``meshsmooth: warning: ...``).
 """
 
 from __future__ import annotations
@@ -10,6 +11,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+import warnings
 
 from .. import __version__
 
@@ -39,7 +41,9 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 2
     try:
-        return int(args.func(args) or 0)
+        with warnings.catch_warnings():
+            warnings.showwarning = _show_warning
+            return int(args.func(args) or 0)
     except MeshsmoothError as exc:
         print(f"meshsmooth: error: {exc}", file=sys.stderr)
         return 2
@@ -50,6 +54,10 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("meshsmooth: interrupted", file=sys.stderr)
         return 130
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    print(f"meshsmooth: warning: {message}", file=sys.stderr)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -1,0 +1,222 @@
+"""Reading and writing meshes, and taking meshes from other libraries' objects.
+
+:func:`load` reads OBJ, PLY (ASCII, binary little and big endian), STL (ASCII and binary) and
+OFF files, chosen by extension, and keeps the vertices exactly as the file lists them: same
+order, same count, unreferenced ones included. Two things are not literal, and both raise a
+:class:`~meshsmooth.errors.MeshFormatWarning`: faces with more than three corners are split
+into triangle fans, and STL files, which store separate triangles, have the corners with
+exactly equal coordinates merged into shared vertices.
+
+:func:`load` also accepts a :class:`~meshsmooth.mesh.Mesh`, a ``(V, F)`` pair, a
+``trimesh.Trimesh``, a ``pyvista.PolyData`` or an ``open3d.geometry.TriangleMesh``; none of
+those libraries is imported by meshsmooth (objects are recognised by their type's module and
+their attributes).
+
+:func:`save` writes by extension, atomically (a temporary file in the same folder, then
+:func:`os.replace`); text formats print coordinates with ``%.17g``, so every format but
+binary STL (float32) round-trips float64 coordinates exactly.
+
+A file that cannot be read raises :class:`~meshsmooth.errors.MeshFormatError` with one line
+naming the file, what is wrong and, for text formats, the line.
+
+Examples
+--------
+>>> import numpy as np, os, tempfile
+>>> from meshsmooth.io import load, save
+>>> V = np.array([[0.1, 0, 0], [1, 0, 0], [0, 1, 0]]); F = [[0, 1, 2]]
+>>> path = os.path.join(tempfile.mkdtemp(), "tri.ply")
+>>> save((V, F), path)
+>>> m = load(path)
+>>> bool((m.V == V).all()), m.F.tolist()
+(True, [[0, 1, 2]])
+"""
+
+from __future__ import annotations
+
+import os
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import MeshFormatError, MeshFormatWarning, MeshValidationError
+from ..mesh import Mesh
+from . import obj, off, ply, stl
+from ._common import atomic_write, fan_triangulate, polygon_note, read_file, to_mesh
+
+__all__ = ["load", "save", "from_object", "FORMATS"]
+
+_MODULES = {"obj": obj, "ply": ply, "stl": stl, "off": off}
+FORMATS = tuple(f".{name}" for name in _MODULES)
+_BINARY_FORMATS = ("ply", "stl")
+
+
+def load(source, *, format: str | None = None) -> Mesh:
+    """Load a mesh from a file or take it from an in-memory object.
+
+    Parameters
+    ----------
+    source : str, os.PathLike, Mesh, (V, F) pair, trimesh.Trimesh, pyvista.PolyData or \
+open3d.geometry.TriangleMesh
+        A path to an ``.obj``, ``.ply``, ``.stl`` or ``.off`` file, or an object (see
+        :func:`from_object`). A :class:`~meshsmooth.mesh.Mesh` is returned as it is.
+    format : {"obj", "ply", "stl", "off"}, optional
+        File format, when the extension does not tell it.
+
+    Returns
+    -------
+    Mesh
+        Vertices in file order and number (STL: merged corners, see :mod:`meshsmooth.io.stl`).
+
+    Warns
+    -----
+    MeshFormatWarning
+        When polygons were triangulated or STL corners merged.
+
+    Raises
+    ------
+    MeshFormatError
+        When the file is missing, a directory, unreadable, empty, of an unknown format, or
+        malformed (one line: file, line number for text formats, what is wrong).
+    MeshValidationError
+        When arrays given in memory do not form a valid mesh.
+    TypeError
+        For an object that is none of the above.
+    """
+    if isinstance(source, Mesh):
+        return source
+    if isinstance(source, (str, os.PathLike)):
+        mesh, notes = _load_file(source, format)
+        for note in notes:
+            warnings.warn(f"{os.fspath(source)}: {note}", MeshFormatWarning, stacklevel=2)
+        return mesh
+    if format is not None:
+        raise TypeError("format= applies to files only")
+    return from_object(source)
+
+
+def _load_file(source, format: str | None) -> tuple[Mesh, list[str]]:
+    path = os.fspath(source)
+    data = read_file(path)
+    name = (format or Path(path).suffix.lstrip(".")).lower()
+    if name not in _MODULES:
+        raise MeshFormatError(
+            path, f"unknown mesh format {name!r} (supported: {', '.join(FORMATS)})"
+        )
+    raw = _MODULES[name].read(path, data)
+    return to_mesh(path, raw), raw.notes
+
+
+def from_object(obj) -> Mesh:
+    """A :class:`~meshsmooth.mesh.Mesh` from another library's mesh object or a pair.
+
+    Parameters
+    ----------
+    obj : (V, F) pair, trimesh.Trimesh, pyvista.PolyData or open3d.geometry.TriangleMesh
+        ``(V, F)``: arrays of shape (n, 3) and (m, 3). ``trimesh.Trimesh``: its ``vertices``
+        and ``faces`` (as stored; build it with ``process=False`` to keep the file's vertices).
+        ``pyvista.PolyData``: its ``points`` and the flat ``faces`` cell array
+        ``[k, i_1, ..., i_k, ...]`` (polygons are fan-triangulated with a warning).
+        Anything else with ``vertices`` and ``triangles`` (open3d's ``TriangleMesh``).
+
+    Returns
+    -------
+    Mesh
+        Vertices copied in their order, unreferenced ones included.
+
+    Raises
+    ------
+    MeshValidationError
+        When the arrays are not a valid mesh.
+    TypeError
+        For an object of none of these kinds.
+    """
+    if isinstance(obj, (tuple, list)) and len(obj) == 2:
+        return Mesh(obj[0], obj[1])
+    package = type(obj).__module__.split(".")[0]
+    if package == "trimesh" and hasattr(obj, "vertices") and hasattr(obj, "faces"):
+        return Mesh(np.asarray(obj.vertices), np.asarray(obj.faces))
+    if package in ("pyvista", "vtkmodules") and hasattr(obj, "points") and hasattr(obj, "faces"):
+        return _from_cell_array(np.asarray(obj.points), np.asarray(obj.faces))
+    if hasattr(obj, "vertices") and hasattr(obj, "triangles"):
+        return Mesh(np.asarray(obj.vertices), np.asarray(obj.triangles))
+    raise TypeError(
+        f"cannot take a mesh from a {type(obj).__module__}.{type(obj).__qualname__}; give a "
+        "file path, a Mesh, a (V, F) pair, a trimesh.Trimesh, a pyvista.PolyData or an "
+        "open3d TriangleMesh"
+    )
+
+
+def _from_cell_array(points: np.ndarray, cells: np.ndarray) -> Mesh:
+    """Mesh from points and a VTK cell array ``[k, i_1, ..., i_k, k, ...]``."""
+    cells = cells.astype(np.int64, copy=False).ravel()
+    if len(cells) % 4 == 0 and (cells[0::4] == 3).all():
+        return Mesh(points, cells.reshape(-1, 4)[:, 1:])
+    counts, pos = [], 0
+    while pos < len(cells):
+        counts.append(int(cells[pos]))
+        pos += 1 + counts[-1]
+    counts_a = np.array(counts, dtype=np.int64)
+    if pos != len(cells) or (counts_a < 3).any():
+        raise MeshValidationError("the faces cell array is not a list of polygons [k, i_1..i_k, ...]")
+    starts = np.cumsum(np.concatenate([[0], counts_a[:-1] + 1]))
+    keep = np.ones(len(cells), dtype=bool)
+    keep[starts] = False
+    tri, _ = fan_triangulate(counts_a, cells[keep])
+    n_poly = int(np.count_nonzero(counts_a > 3))
+    if n_poly:
+        warnings.warn(polygon_note(n_poly, len(counts_a), len(tri)), MeshFormatWarning, stacklevel=3)
+    return Mesh(points, tri)
+
+
+def save(mesh, path, *, binary: bool | None = None) -> None:
+    """Write a mesh to a file whose extension picks the format, atomically.
+
+    Parameters
+    ----------
+    mesh : Mesh, (V, F) pair or any object :func:`from_object` accepts
+    path : str or os.PathLike
+        Ending in ``.obj``, ``.ply``, ``.stl`` or ``.off``.
+    binary : bool, optional
+        For ``.ply`` and ``.stl`` only; default ``True`` (binary little endian PLY with
+        ``double`` coordinates; binary STL, float32). Text formats print ``%.17g``.
+
+    Warns
+    -----
+    MeshFormatWarning
+        When binary STL rounds coordinates to float32, or STL drops unreferenced vertices.
+
+    Raises
+    ------
+    MeshFormatError
+        For an unknown extension, ``binary=True`` with a text-only format, coordinates beyond
+        float32 for a binary STL, a path that is a
+        directory, a folder that does not exist, or a folder that cannot be written to. No
+        partial file is left behind.
+    """
+    if not isinstance(mesh, Mesh):
+        if isinstance(mesh, (str, os.PathLike)):
+            raise TypeError("save() takes a mesh (or a (V, F) pair) first, then the path")
+        mesh = from_object(mesh)
+    name = Path(path).suffix.lstrip(".").lower()
+    if name not in _MODULES:
+        raise MeshFormatError(
+            path, f"cannot write: unknown extension {Path(path).suffix!r} (use {', '.join(FORMATS)})"
+        )
+    options = {}
+    if name in _BINARY_FORMATS:
+        options["binary"] = True if binary is None else bool(binary)
+    elif binary:
+        raise MeshFormatError(path, f"cannot write: .{name} is a text format (binary=True is for .ply and .stl)")
+    check = getattr(_MODULES[name], "problems", None)
+    problem = check(mesh.V, mesh.F, **options) if check else None
+    if problem:
+        raise MeshFormatError(path, f"cannot write: {problem}")
+    notes: list[str] = []
+
+    def write(fh):
+        notes.extend(_MODULES[name].write(fh, mesh.V, mesh.F, **options) or [])
+
+    atomic_write(path, write)
+    for note in notes:
+        warnings.warn(f"{os.fspath(path)}: {note}", MeshFormatWarning, stacklevel=2)

@@ -1,0 +1,240 @@
+"""Pieces shared by the format modules.
+
+* :func:`read_file`: the bytes of a file, with one-line errors for a missing, unreadable or
+  empty file or a directory;
+* :class:`RawMesh` and :func:`to_mesh`: what a reader found, checked against the file so that
+  an error names the element and, for text formats, the line;
+* :func:`fan_triangulate`: polygons with more than three sides split into triangle fans;
+* :func:`atomic_write`: a file written to a temporary name in the same folder and moved into
+  place with :func:`os.replace`, so that a reader never sees half a file.
+"""
+
+from __future__ import annotations
+
+import os
+import secrets
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import BinaryIO, Callable
+
+import numpy as np
+
+from ..errors import MeshFormatError, MeshValidationError
+from ..mesh import Mesh
+
+__all__ = ["read_file", "decode_text", "RawMesh", "to_mesh", "fan_triangulate", "atomic_write"]
+
+
+def read_file(path) -> bytes:
+    """All bytes of ``path``.
+
+    Raises
+    ------
+    MeshFormatError
+        If the file does not exist, is a directory, cannot be read (permissions are tested by
+        opening the file, so this also holds for a privileged user), or is empty.
+    """
+    try:
+        with open(path, "rb") as fh:
+            data = fh.read()
+    except FileNotFoundError:
+        raise MeshFormatError(path, "no such file") from None
+    except IsADirectoryError:
+        raise MeshFormatError(path, "is a directory, not a mesh file") from None
+    except PermissionError:
+        raise MeshFormatError(path, "permission denied: the file cannot be read") from None
+    except OSError as exc:
+        raise MeshFormatError(path, f"cannot be read: {exc.strerror or exc}") from None
+    if not data:
+        raise MeshFormatError(path, "empty file (0 bytes)")
+    return data
+
+
+def decode_text(path, data: bytes, *, first_line: int = 1) -> str:
+    """``data`` decoded as UTF-8 (a leading byte-order mark dropped).
+
+    Raises
+    ------
+    MeshFormatError
+        Naming the line of the first byte that is not valid UTF-8; ``first_line`` is the
+        number of the line ``data`` starts on.
+    """
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = first_line + data.count(b"\n", 0, exc.start)
+        bad = data[exc.start]
+        raise MeshFormatError(
+            path, f"not a text mesh file: byte 0x{bad:02x} is not valid UTF-8", line=line
+        ) from None
+    return text[1:] if text.startswith("\ufeff") else text
+
+
+@dataclass
+class RawMesh:
+    """Arrays as a reader found them, before they are checked.
+
+    Attributes
+    ----------
+    V : (n, 3) float64 array
+    F : (t, 3) int64 array
+        0-based vertex indices of the triangles, not yet range-checked.
+    vertex_lines : (n,) int array, optional
+        Line of the file each vertex was read from (text formats).
+    face_lines : (m,) int array, optional
+        Line of each face of the file (text formats).
+    tri_face : (t,) int array, optional
+        Face of the file each triangle comes from; ``None`` when triangles are the faces.
+    index_base : int
+        How the file numbers vertices and faces (1 for OBJ, else 0); used in messages.
+    face_name : str
+        What the format calls a face ("face", "facet").
+    notes : list of str
+        Things the reader did that the caller should hear of as warnings.
+    """
+
+    V: np.ndarray
+    F: np.ndarray
+    vertex_lines: np.ndarray | None = None
+    face_lines: np.ndarray | None = None
+    tri_face: np.ndarray | None = None
+    index_base: int = 0
+    face_name: str = "face"
+    notes: list[str] = field(default_factory=list)
+
+    def vertex_line(self, i: int) -> int | None:
+        return None if self.vertex_lines is None else int(self.vertex_lines[i])
+
+    def source_face(self, t: int) -> int:
+        return t if self.tri_face is None else int(self.tri_face[t])
+
+    def face_line(self, t: int) -> int | None:
+        return None if self.face_lines is None else int(self.face_lines[self.source_face(t)])
+
+
+def to_mesh(path, raw: RawMesh) -> Mesh:
+    """Check what a reader found and build the :class:`~meshsmooth.mesh.Mesh`.
+
+    Raises
+    ------
+    MeshFormatError
+        For no vertices, no faces, a non-finite coordinate, a vertex index that is negative
+        or beyond the vertex count, or a face that uses a vertex twice; the message names the
+        vertex or face (numbered as the file numbers them) and its line for text formats.
+    """
+    V, F, base = raw.V, raw.F, raw.index_base
+    if len(V) == 0:
+        raise MeshFormatError(path, "no vertices: not a mesh file")
+    if len(F) == 0:
+        raise MeshFormatError(path, f"{len(V)} vertices but no faces (a point cloud?)")
+    finite = np.isfinite(V).all(axis=1)
+    if not finite.all():
+        i = int(np.flatnonzero(~finite)[0])
+        coords = " ".join(repr(float(x)) for x in V[i])
+        raise MeshFormatError(
+            path, f"vertex {i + base} has a non-finite coordinate ({coords})", line=raw.vertex_line(i)
+        )
+    n = len(V)
+    bad = (F < 0) | (F >= n)
+    if bad.any():
+        t = int(np.flatnonzero(bad.any(axis=1))[0])
+        index = int(F[t][bad[t]][0])
+        face = f"{raw.face_name} {raw.source_face(t) + base}"
+        if index < 0:
+            what = f"{face} has a negative vertex index {index + base}"
+        else:
+            what = f"{face} refers to vertex {index + base}, but the file has {n} vertices"
+        raise MeshFormatError(path, what, line=raw.face_line(t))
+    repeat = (F[:, 0] == F[:, 1]) | (F[:, 1] == F[:, 2]) | (F[:, 2] == F[:, 0])
+    if repeat.any():
+        t = int(np.flatnonzero(repeat)[0])
+        corners = " ".join(str(int(v) + base) for v in F[t])
+        raise MeshFormatError(
+            path,
+            f"{raw.face_name} {raw.source_face(t) + base} uses a vertex twice ({corners})",
+            line=raw.face_line(t),
+        )
+    try:
+        return Mesh(V, F)
+    except MeshValidationError as exc:  # pragma: no cover - the checks above come first
+        raise MeshFormatError(path, str(exc)) from None
+
+
+def fan_triangulate(counts: np.ndarray, flat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Split polygons into triangle fans around their first corner.
+
+    Parameters
+    ----------
+    counts : (m,) int array
+        Number of corners of each polygon, at least 3.
+    flat : (sum(counts),) int array
+        The corners of all polygons, one after the other.
+
+    Returns
+    -------
+    triangles : (t, 3) int64 array
+        ``t = sum(counts - 2)``; polygon ``(a, b, c, d)`` gives ``(a, b, c), (a, c, d)``.
+    tri_face : (t,) int64 array
+        Polygon of each triangle.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> tri, src = fan_triangulate(np.array([3, 4]), np.array([0, 1, 2, 3, 4, 5, 6]))
+    >>> tri.tolist(), src.tolist()
+    ([[0, 1, 2], [3, 4, 5], [3, 5, 6]], [0, 1, 1])
+    """
+    counts = np.asarray(counts, dtype=np.int64)
+    flat = np.asarray(flat, dtype=np.int64)
+    first = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    n_tri = counts - 2
+    tri_face = np.repeat(np.arange(len(counts), dtype=np.int64), n_tri)
+    tri_start = np.concatenate([[0], np.cumsum(n_tri)[:-1]])
+    k = np.arange(len(tri_face), dtype=np.int64) - tri_start[tri_face] + 1
+    base = first[tri_face]
+    tri = np.stack([flat[base], flat[base + k], flat[base + k + 1]], axis=1)
+    return tri, tri_face
+
+
+def polygon_note(n_polygons: int, n_faces: int, n_triangles: int) -> str:
+    """The warning text for fan-triangulated polygons."""
+    return (
+        f"triangulated {n_polygons} faces with more than 3 sides (fan from the first corner): "
+        f"{n_faces} faces became {n_triangles} triangles"
+    )
+
+
+def atomic_write(path, write: Callable[[BinaryIO], None]) -> None:
+    """Write a file atomically: ``write(fh)`` fills a temporary file beside ``path``, which
+    then replaces ``path`` in one step.
+
+    Raises
+    ------
+    MeshFormatError
+        When ``path`` is a directory, its folder does not exist or is not a folder, or the
+        folder cannot be written to. No partial file is left behind on any error.
+    """
+    path = Path(path)
+    folder = path.parent
+    if os.path.isdir(path):
+        raise MeshFormatError(path, "cannot write: is a directory")
+    tmp = folder / f".{path.name}.{secrets.token_hex(4)}.tmp"
+    try:
+        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+    except FileNotFoundError:
+        raise MeshFormatError(path, f"cannot write: folder {str(folder)!r} does not exist") from None
+    except NotADirectoryError:
+        raise MeshFormatError(path, f"cannot write: {str(folder)!r} is not a folder") from None
+    except PermissionError:
+        raise MeshFormatError(path, "cannot write: permission denied") from None
+    except OSError as exc:
+        raise MeshFormatError(path, f"cannot write: {exc.strerror or exc}") from None
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            write(fh)
+        os.replace(tmp, path)
+    except BaseException as exc:
+        tmp.unlink(missing_ok=True)
+        if isinstance(exc, OSError):
+            raise MeshFormatError(path, f"cannot write: {exc.strerror or exc}") from None
+        raise

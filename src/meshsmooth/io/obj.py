@@ -1,0 +1,208 @@
+"""Wavefront OBJ: ``v x y z`` vertex lines and ``f`` face lines.
+
+Reading keeps every ``v`` line as a vertex, in file order, referenced or not. Face corners may
+be written ``v``, ``v/vt``, ``v/vt/vn`` or ``v//vn``; only the position index is used. Indices
+count from 1; negative indices are relative to the vertices defined so far (``-1`` is the
+last one), as the OBJ specification allows. Faces with more than three corners are split
+into triangle fans (with a warning). Texture coordinates, normals, groups, materials, lines,
+points and free-form geometry are ignored.
+
+A file whose lines are all simple (no line continuations, no leading white space before
+``v``/``f``) is parsed block-wise with numpy; any other file, and any file with an error, is
+parsed line by line, which names the offending line.
+"""
+
+from __future__ import annotations
+
+import io
+
+import numpy as np
+
+from ..errors import MeshFormatError
+from ._common import RawMesh, decode_text, fan_triangulate, polygon_note
+from ._text import COORD, Lines, float_tokens, write_rows
+
+__all__ = ["read", "write"]
+
+_SPACE, _TAB, _SLASH = 32, 9, 47
+_CHUNK = 1 << 18  # bytes per numpy pass over face text (kept cache-sized)
+
+
+def read(path, data: bytes) -> RawMesh:
+    """Parse the bytes of an OBJ file (see the module notes)."""
+    decode_text(path, data)  # names the line of a byte that is not UTF-8
+    raw = _read_blocks(data)
+    return raw if raw is not None else _read_lines(path, data)
+
+
+# -- fast path: whole blocks with numpy ----------------------------------------------------------
+def _read_blocks(data: bytes) -> RawMesh | None:
+    """Parse with numpy, or return ``None`` when the file needs the line-by-line parse."""
+    if b"\\\n" in data or b"\\\r\n" in data:
+        return None
+    lines = Lines(data)
+    first = lines.first_bytes()
+    indented = np.flatnonzero((first == _SPACE) | (first == _TAB))
+    if any(lines.text(i).lstrip()[:2].rstrip() in ("v", "f") for i in indented):
+        return None
+    d = np.frombuffer(data, dtype=np.uint8)
+    second = np.full(len(lines), 10, dtype=np.uint8)
+    long_enough = lines.starts + 1 < lines.ends
+    second[long_enough] = d[lines.starts[long_enough] + 1]
+    gap = (second == _SPACE) | (second == _TAB)
+    keyword = (first == ord("v")) | (first == ord("f"))
+    if (keyword & ((second == 10) | (second == 13) | (second == ord("#")))).any():
+        return None  # a bare "v" or "f": let the careful parse report it
+    is_v = (first == ord("v")) & gap
+    is_f = (first == ord("f")) & gap
+    if not is_v.any() or not is_f.any():
+        return None
+    blanked = np.frombuffer(bytearray(data), dtype=np.uint8)
+    blanked[lines.starts[is_v | is_f]] = _SPACE  # drop the keywords
+    text = blanked.tobytes()
+    v_lines, f_lines = np.flatnonzero(is_v), np.flatnonzero(is_f)
+
+    V = _loadtxt(_join_lines(text, lines, is_v), np.float64)
+    if V is None or len(V) != len(v_lines) or V.shape[1] < 3:
+        return None
+    face_text = _join_lines(text, lines, is_f)
+    if b"/" in face_text:
+        face_text = _drop_after_slash(face_text)
+        if face_text is None:
+            return None
+    P = _loadtxt(face_text, np.int64)
+    if P is None or len(P) != len(f_lines) or P.shape[1] < 3 or (P == 0).any():
+        return None
+    if (P < 0).any():
+        defined = np.searchsorted(v_lines, f_lines)  # vertices defined before each face line
+        P = np.where(P < 0, defined[:, None] + P, P - 1)
+        if (P < 0).any():
+            return None
+    else:
+        P = P - 1
+    raw = RawMesh(
+        np.ascontiguousarray(V[:, :3]), P, vertex_lines=v_lines + 1, face_lines=f_lines + 1,
+        index_base=1,
+    )
+    if P.shape[1] > 3:
+        raw.F, raw.tri_face = fan_triangulate(np.full(len(P), P.shape[1]), P.ravel())
+        raw.notes.append(polygon_note(len(P), len(P), len(raw.F)))
+    return raw
+
+
+def _loadtxt(block: bytes, dtype):
+    try:
+        return np.loadtxt(io.BytesIO(block), dtype=dtype, comments="#", ndmin=2)
+    except ValueError:
+        return None
+
+
+def _join_lines(text: bytes, lines: Lines, mask: np.ndarray) -> bytes:
+    """The lines selected by ``mask``, joined run by run."""
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], mask.astype(np.int8), [0]])))
+    return b"\n".join(
+        text[lines.starts[b] : lines.ends[e - 1]] for b, e in zip(edges[0::2], edges[1::2])
+    )
+
+
+def _drop_after_slash(block: bytes) -> bytes | None:
+    """Blank out ``/vt/vn`` after each corner index; ``None`` if a word starts with ``/``."""
+    arr = np.frombuffer(bytearray(block), dtype=np.uint8)
+    start = 0
+    while start < len(arr):
+        stop = block.find(b"\n", min(start + _CHUNK, len(arr)))
+        stop = len(arr) if stop < 0 else stop + 1
+        seg = arr[start:stop]
+        word = seg > _SPACE
+        tail = seg == _SLASH
+        if tail[0] or (tail[1:] & ~word[:-1]).any():
+            return None
+        while True:  # grow each tail by one byte per pass, up to the end of its word
+            grown = tail[:-1] & word[1:] & ~tail[1:]
+            if not grown.any():
+                break
+            tail[1:] |= grown
+        seg[tail] = _SPACE
+        start = stop
+    return arr.tobytes()
+
+
+# -- careful path: line by line ----------------------------------------------------------------
+def _read_lines(path, data: bytes) -> RawMesh:
+    text = decode_text(path, data)
+    V, v_lines = [], []
+    counts, flat, f_lines = [], [], []
+    physical = text.split("\n")
+    lineno = 0
+    while lineno < len(physical):
+        start = lineno + 1
+        line = physical[lineno].rstrip("\r")
+        lineno += 1
+        while line.endswith("\\") and lineno < len(physical):  # line continuation
+            line = line[:-1] + " " + physical[lineno].rstrip("\r")
+            lineno += 1
+        parts = line.split("#", 1)[0].split()
+        if not parts:
+            continue
+        if parts[0] == "v":
+            if len(parts) < 4:
+                raise MeshFormatError(
+                    path, f"vertex needs 3 coordinates, found {len(parts) - 1}", line=start
+                )
+            V.append(float_tokens(path, parts[1:4], start))
+            v_lines.append(start)
+        elif parts[0] == "f":
+            corners = parts[1:]
+            if len(corners) < 3:
+                raise MeshFormatError(
+                    path, f"face has {len(corners)} corners (at least 3 needed)", line=start
+                )
+            flat.extend(_corner_index(path, c, len(V), start) for c in corners)
+            counts.append(len(corners))
+            f_lines.append(start)
+    raw = RawMesh(
+        np.array(V, dtype=np.float64).reshape(-1, 3),
+        np.empty((0, 3), dtype=np.int64),
+        vertex_lines=np.array(v_lines),
+        face_lines=np.array(f_lines),
+        index_base=1,
+    )
+    if counts:
+        counts_a = np.array(counts, dtype=np.int64)
+        raw.F, tri_face = fan_triangulate(counts_a, np.array(flat, dtype=np.int64))
+        n_poly = int(np.count_nonzero(counts_a > 3))
+        if n_poly:
+            raw.tri_face = tri_face
+            raw.notes.append(polygon_note(n_poly, len(counts_a), len(raw.F)))
+    return raw
+
+
+def _corner_index(path, corner: str, n_defined: int, line: int) -> int:
+    """0-based vertex index of a face corner ``v``, ``v/vt``, ``v/vt/vn`` or ``v//vn``."""
+    head = corner.split("/", 1)[0]
+    try:
+        index = int(head)
+    except ValueError:
+        raise MeshFormatError(path, f"cannot read face corner {corner!r}", line=line) from None
+    if index == 0:
+        raise MeshFormatError(
+            path, "vertex index 0 is invalid (OBJ counts vertices from 1)", line=line
+        )
+    if index > 0:
+        return index - 1
+    if n_defined + index < 0:
+        raise MeshFormatError(
+            path,
+            f"relative vertex index {index} reaches before the first vertex "
+            f"(only {n_defined} defined above this line)",
+            line=line,
+        )
+    return n_defined + index
+
+
+# -- writing -------------------------------------------------------------------------------------
+def write(fh, V: np.ndarray, F: np.ndarray) -> None:
+    """Write ``v`` lines with ``%.17g`` coordinates and 1-based ``f`` lines."""
+    fh.write(f"# {len(V)} vertices, {len(F)} faces\n".encode("ascii"))
+    write_rows(fh, f"v {COORD} {COORD} {COORD}\n", V)
+    write_rows(fh, "f %d %d %d\n", F + 1)

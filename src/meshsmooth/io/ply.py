@@ -1,0 +1,358 @@
+"""Stanford PLY: ASCII, binary little endian and binary big endian.
+
+Reading keeps the ``vertex`` element as it is (order and count); ``x``, ``y``, ``z`` may be of
+any numeric type. Faces come from the ``vertex_indices`` (or ``vertex_index``) list of the
+``face`` element; faces with more than three corners are split into triangle fans (with a
+warning). Other elements and properties are skipped. Binary elements are read with
+:func:`numpy.frombuffer` and a structured dtype (a list property whose length is the same in
+every record, such as the triangle lists of most files, is read that way too); the sizes the
+header claims are compared with the size of the file before anything is read.
+
+Writing stores ``double`` coordinates, so binary files round-trip bit for bit, and ASCII files
+print ``%.17g``, which round-trips exactly.
+"""
+
+from __future__ import annotations
+
+import struct
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import MeshFormatError
+from ._common import RawMesh, decode_text, fan_triangulate, polygon_note
+from ._text import COORD, Lines, float_tokens, polygons_from_rows, read_table, write_rows
+
+__all__ = ["read", "write"]
+
+_TYPES = {
+    "char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1",
+    "short": "i2", "int16": "i2", "ushort": "u2", "uint16": "u2",
+    "int": "i4", "int32": "i4", "uint": "u4", "uint32": "u4",
+    "float": "f4", "float32": "f4", "double": "f8", "float64": "f8",
+}  # fmt: skip
+_FORMATS = {"ascii": None, "binary_little_endian": "<", "binary_big_endian": ">"}
+_FACE_LISTS = ("vertex_indices", "vertex_index")
+
+
+@dataclass
+class _Property:
+    name: str
+    type: str  # numpy type code of the value (of the items, for a list)
+    count_type: str | None = None  # numpy type code of the list length; None for a scalar
+
+
+@dataclass
+class _Element:
+    name: str
+    count: int
+    line: int
+    props: list[_Property]
+
+    def prop(self, name: str) -> _Property | None:
+        return next((p for p in self.props if p.name == name), None)
+
+
+def read(path, data: bytes) -> RawMesh:
+    """Parse the bytes of a PLY file (see the module notes)."""
+    byteorder, elements, body, n_header_lines = _parse_header(path, data)
+    vertex = next((e for e in elements if e.name == "vertex"), None)
+    face = next((e for e in elements if e.name == "face"), None)
+    if vertex is None:
+        raise MeshFormatError(path, "the header declares no 'vertex' element")
+    for axis in "xyz":
+        p = vertex.prop(axis)
+        if p is None or p.count_type is not None:
+            raise MeshFormatError(path, f"element 'vertex' has no scalar property {axis!r}", line=vertex.line)
+    if face is None:
+        raise MeshFormatError(path, "the header declares no 'face' element (a point cloud?)")
+    face_list = next((face.prop(n) for n in _FACE_LISTS if face.prop(n) is not None), None)
+    if face_list is None or face_list.count_type is None:
+        raise MeshFormatError(path, "element 'face' has no 'vertex_indices' list", line=face.line)
+    if face_list.type[0] == "f" or face_list.count_type[0] == "f":
+        raise MeshFormatError(path, "face vertex indices must be integers", line=face.line)
+    wanted = {"vertex": vertex, "face": face}
+    if byteorder is None:
+        values, lines_of = _read_ascii(path, data[body:], n_header_lines + 1, elements, wanted)
+    else:
+        values, lines_of = _read_binary(path, data, body, byteorder, elements, wanted), {}
+    V = np.stack([np.asarray(values["vertex"][a], dtype=np.float64) for a in "xyz"], axis=1)
+    counts, flat = values["face"][face_list.name]
+    raw = RawMesh(V, np.empty((0, 3), dtype=np.int64),
+                  vertex_lines=lines_of.get("vertex"), face_lines=lines_of.get("face"))
+    if len(counts) and (counts == 3).all():
+        raw.F = flat.reshape(-1, 3)
+        return raw
+    short = np.flatnonzero(counts < 3)
+    if len(short):
+        j = int(short[0])
+        raise MeshFormatError(
+            path, f"face {j} has {counts[j]} corners (at least 3 needed)", line=raw.face_line(j)
+        )
+    raw.F, raw.tri_face = fan_triangulate(counts, flat)
+    if len(counts):
+        raw.notes.append(polygon_note(int(np.count_nonzero(counts > 3)), len(counts), len(raw.F)))
+    return raw
+
+
+# -- header --------------------------------------------------------------------------------------
+def _parse_header(path, data: bytes):
+    """Returns (byte order or None for ASCII, elements, offset of the body, header lines)."""
+    if not data.startswith(b"ply"):
+        raise MeshFormatError(path, "not a PLY file (it does not start with 'ply')", line=1)
+    end = data.find(b"end_header")
+    if end < 0:
+        raise MeshFormatError(path, "the header has no 'end_header' line (truncated?)")
+    newline = data.find(b"\n", end)
+    body = len(data) if newline < 0 else newline + 1
+    try:
+        header = data[:body].decode("ascii")
+    except UnicodeDecodeError as exc:
+        line = data.count(b"\n", 0, exc.start) + 1
+        raise MeshFormatError(path, "the header is not ASCII text", line=line) from None
+    lines = [s.rstrip("\r") for s in header.split("\n")]
+    if lines[0].strip() != "ply":
+        raise MeshFormatError(path, "not a PLY file (first line is not 'ply')", line=1)
+    byteorder = fmt_seen = None
+    elements: list[_Element] = []
+    for lineno, text in enumerate(lines[1:], 2):
+        words = text.split()
+        if not words or words[0] in ("comment", "obj_info"):
+            continue
+        key = words[0]
+        if key == "end_header":
+            break
+        if key == "format":
+            if len(words) != 3 or words[1] not in _FORMATS:
+                raise MeshFormatError(path, f"unknown format line {text.strip()!r}", line=lineno)
+            if words[2] != "1.0":
+                raise MeshFormatError(path, f"unsupported PLY version {words[2]!r}", line=lineno)
+            byteorder, fmt_seen = _FORMATS[words[1]], True
+        elif key == "element":
+            if len(words) != 3 or not words[2].isdigit():
+                raise MeshFormatError(path, f"malformed element line {text.strip()!r}", line=lineno)
+            elements.append(_Element(words[1], int(words[2]), lineno, []))
+        elif key == "property":
+            if not elements:
+                raise MeshFormatError(path, "property before any element", line=lineno)
+            elements[-1].props.append(_parse_property(path, words, lineno))
+        else:
+            raise MeshFormatError(path, f"unknown header keyword {key!r}", line=lineno)
+    if not fmt_seen:
+        raise MeshFormatError(path, "the header has no 'format' line")
+    return byteorder, elements, body, len(lines) - (1 if newline >= 0 else 0)
+
+
+def _parse_property(path, words: list[str], lineno: int) -> _Property:
+    def code(t: str) -> str:
+        if t not in _TYPES:
+            raise MeshFormatError(path, f"unknown property type {t!r}", line=lineno)
+        return _TYPES[t]
+
+    if len(words) == 3 and words[1] != "list":
+        return _Property(words[2], code(words[1]))
+    if len(words) == 5 and words[1] == "list":
+        count_type = code(words[2])
+        if count_type[0] == "f":
+            raise MeshFormatError(path, "a list length must have an integer type", line=lineno)
+        return _Property(words[4], code(words[3]), count_type)
+    raise MeshFormatError(path, f"malformed property line {' '.join(words)!r}", line=lineno)
+
+
+# -- binary body ---------------------------------------------------------------------------------
+def _read_binary(path, data: bytes, offset: int, bo: str, elements, wanted) -> dict:
+    values = {}
+    for el in elements:
+        values[el.name], offset = _binary_element(path, data, offset, bo, el)
+        if all(name in values for name in wanted):
+            break
+    return values
+
+
+def _truncated(path, el: _Element, need: int, have: int) -> MeshFormatError:
+    return MeshFormatError(
+        path,
+        f"the header claims {el.count} '{el.name}' elements needing at least {need} bytes, "
+        f"but only {have} bytes are left in the file (truncated?)",
+    )
+
+
+def _binary_element(path, data: bytes, offset: int, bo: str, el: _Element):
+    """Values of one binary element: scalar property -> array, list -> (counts, flat)."""
+    have = len(data) - offset
+    fixed = sum(np.dtype(p.count_type or p.type).itemsize for p in el.props)
+    if el.count * fixed > have:  # also catches absurd counts before anything is allocated
+        raise _truncated(path, el, el.count * fixed, have)
+    lists = [p for p in el.props if p.count_type is not None]
+    if el.count == 0:
+        return {p.name: (np.zeros(0, np.int64), np.zeros(0, np.int64)) if p.count_type
+                else np.zeros(0) for p in el.props}, offset
+    lengths = _first_record_lengths(path, data, offset, bo, el) if lists else {}
+    fields = []
+    for p in el.props:
+        if p.count_type is None:
+            fields.append((p.name, bo + p.type))
+        else:
+            fields += [(f"{p.name}#n", bo + p.count_type), (p.name, bo + p.type, (lengths[p.name],))]
+    dtype = np.dtype(fields)
+    if el.count * dtype.itemsize <= have:
+        rec = np.frombuffer(data, dtype=dtype, count=el.count, offset=offset)
+        if all((rec[f"{p.name}#n"] == lengths[p.name]).all() for p in lists):
+            out = {}
+            for p in el.props:
+                if p.count_type is None:
+                    out[p.name] = rec[p.name]
+                else:
+                    items = rec[p.name].astype(np.int64).reshape(-1)
+                    out[p.name] = (np.full(el.count, lengths[p.name], dtype=np.int64), items)
+            return out, offset + el.count * dtype.itemsize
+    if not lists:
+        raise _truncated(path, el, el.count * dtype.itemsize, have)
+    return _binary_records(path, data, offset, bo, el)
+
+
+def _first_record_lengths(path, data, offset, bo, el) -> dict[str, int]:
+    lengths, pos = {}, offset
+    for p in el.props:
+        if p.count_type is None:
+            pos += np.dtype(p.type).itemsize
+            continue
+        if pos + np.dtype(p.count_type).itemsize > len(data):
+            raise _truncated(path, el, pos + np.dtype(p.count_type).itemsize - offset,
+                             len(data) - offset)
+        (n,) = struct.unpack_from(bo + _struct_code(p.count_type), data, pos)
+        lengths[p.name] = int(n)
+        pos += np.dtype(p.count_type).itemsize + int(n) * np.dtype(p.type).itemsize
+    return lengths
+
+
+def _struct_code(code: str) -> str:
+    return {"i1": "b", "u1": "B", "i2": "h", "u2": "H", "i4": "i", "u4": "I",
+            "f4": "f", "f8": "d"}[code]  # fmt: skip
+
+
+def _binary_records(path, data: bytes, offset: int, bo: str, el: _Element):
+    """Record-by-record reading, for lists whose length varies (mixed polygons)."""
+    scalars = {p.name: [] for p in el.props if p.count_type is None}
+    counts = {p.name: np.empty(el.count, dtype=np.int64) for p in el.props if p.count_type}
+    items = {p.name: [] for p in el.props if p.count_type}
+    pos, end = offset, len(data)
+    for r in range(el.count):
+        for p in el.props:
+            size = np.dtype(p.count_type or p.type).itemsize
+            if pos + size > end:
+                raise _truncated(path, el, pos + size - offset, end - offset)
+            value = struct.unpack_from(bo + _struct_code(p.count_type or p.type), data, pos)[0]
+            pos += size
+            if p.count_type is None:
+                scalars[p.name].append(value)
+                continue
+            n, item = int(value), np.dtype(p.type).itemsize
+            if pos + n * item > end:
+                raise _truncated(path, el, pos + n * item - offset, end - offset)
+            counts[p.name][r] = n
+            items[p.name].append(struct.unpack_from(f"{bo}{n}{_struct_code(p.type)}", data, pos))
+            pos += n * item
+    out = {name: np.array(v) for name, v in scalars.items()}
+    for name in counts:
+        flat = [i for rec in items[name] for i in rec]
+        out[name] = (counts[name], np.array(flat, dtype=np.int64))
+    return out, pos
+
+
+# -- ASCII body ----------------------------------------------------------------------------------
+def _read_ascii(path, body: bytes, first_line: int, elements, wanted):
+    decode_text(path, body, first_line=first_line)
+    lines = Lines(body, first_line=first_line)
+    rec = lines.content()
+    values, lines_of, r = {}, {}, 0
+    for el in elements:
+        left = len(rec) - r
+        if el.count > left:
+            raise MeshFormatError(
+                path,
+                f"the header claims {el.count} '{el.name}' elements, but only {left} lines are "
+                "left in the file (truncated?)",
+            )
+        block = rec[r : r + el.count]
+        r += el.count
+        if el.name in wanted:
+            values[el.name] = _ascii_element(path, lines, block, el)
+            lines_of[el.name] = lines.first_line + block
+            if all(name in values for name in wanted):
+                break
+    return values, lines_of
+
+
+def _ascii_element(path, lines: Lines, block: np.ndarray, el: _Element) -> dict:
+    table = read_table(lines, block)
+    scalar_only = all(p.count_type is None for p in el.props)
+    if scalar_only and isinstance(table, np.ndarray) and table.shape[1:] == (len(el.props),):
+        return {p.name: table[:, i] for i, p in enumerate(el.props)}
+    if len(el.props) == 1 and el.props[0].count_type is not None:
+        counts, flat = polygons_from_rows(
+            path, table, lines.first_line + block, trailing_ok=False, name=el.name
+        ) if el.count else (np.zeros(0, np.int64), np.zeros(0, np.int64))
+        return {el.props[0].name: (counts, flat)}
+    return _ascii_records(path, lines, block, el)
+
+
+def _ascii_records(path, lines: Lines, block: np.ndarray, el: _Element) -> dict:
+    """Record-by-record reading, for elements that mix lists and scalars."""
+    scalars = {p.name: [] for p in el.props if p.count_type is None}
+    counts = {p.name: [] for p in el.props if p.count_type}
+    items = {p.name: [] for p in el.props if p.count_type}
+    for j, i in enumerate(block):
+        line = lines.number(i)
+        words = float_tokens(path, lines.tokens(i), line)
+        pos = 0
+        for p in el.props:
+            if pos >= len(words):
+                raise MeshFormatError(path, f"{el.name} {j}: too few values", line=line)
+            if p.count_type is None:
+                scalars[p.name].append(words[pos])
+                pos += 1
+                continue
+            n = words[pos]
+            if n != int(n) or n < 0:
+                raise MeshFormatError(path, f"{el.name} {j}: bad list length {n!r}", line=line)
+            n = int(n)
+            if pos + 1 + n > len(words):
+                raise MeshFormatError(path, f"{el.name} {j}: too few values", line=line)
+            values = words[pos + 1 : pos + 1 + n]
+            if any(v != int(v) for v in values):
+                raise MeshFormatError(path, f"{el.name} {j}: an index is not an integer", line=line)
+            counts[p.name].append(n)
+            items[p.name].extend(int(v) for v in values)
+            pos += 1 + n
+        if pos != len(words):
+            raise MeshFormatError(path, f"{el.name} {j}: too many values", line=line)
+    out = {name: np.array(v, dtype=np.float64) for name, v in scalars.items()}
+    for name in counts:
+        out[name] = (np.array(counts[name], dtype=np.int64), np.array(items[name], dtype=np.int64))
+    return out
+
+
+# -- writing -------------------------------------------------------------------------------------
+def write(fh, V: np.ndarray, F: np.ndarray, *, binary: bool = True) -> None:
+    """Write ``double`` vertices and ``list uchar int`` triangles, binary little endian or ASCII."""
+    index_type = "int" if len(V) < 2**31 else "uint"
+    header = (
+        "ply\n"
+        f"format {'binary_little_endian' if binary else 'ascii'} 1.0\n"
+        f"element vertex {len(V)}\n"
+        "property double x\nproperty double y\nproperty double z\n"
+        f"element face {len(F)}\n"
+        f"property list uchar {index_type} vertex_indices\n"
+        "end_header\n"
+    )
+    fh.write(header.encode("ascii"))
+    if binary:
+        fh.write(np.ascontiguousarray(V, dtype="<f8").tobytes())
+        rec = np.empty(len(F), dtype=[("n", "u1"), ("i", "<" + _TYPES[index_type], (3,))])
+        rec["n"] = 3
+        rec["i"] = F
+        fh.write(rec.tobytes())
+    else:
+        write_rows(fh, f"{COORD} {COORD} {COORD}\n", V)
+        write_rows(fh, "3 %d %d %d\n", F)
