@@ -11,8 +11,18 @@ PLY_TYPES = {"float": "f4", "double": "f8", "int": "i4", "uint": "u4", "uchar": 
              "short": "i2", "char": "i1", "ushort": "u2"}  # fmt: skip
 
 
-def ply_binary(V, faces, *, endian: str = "<", vtype: str = "float", count_type: str = "uchar",
-               index_type: str = "int", n_vertices=None, n_faces=None, extra: bytes = b"") -> bytes:
+def ply_binary(
+    V,
+    faces,
+    *,
+    endian: str = "<",
+    vtype: str = "float",
+    count_type: str = "uchar",
+    index_type: str = "int",
+    n_vertices=None,
+    n_faces=None,
+    extra: bytes = b"",
+) -> bytes:
     """A binary PLY; ``faces`` is a list of index lists (any lengths); counts can be faked."""
     fmt = {"<": "binary_little_endian", ">": "binary_big_endian"}[endian]
     V = np.asarray(V, dtype=float)
@@ -46,7 +56,9 @@ def ply_ascii(V, faces, *, n_vertices=None, n_faces=None, vtype: str = "float") 
 def stl_binary(triangles, *, header: bytes = b"test", n_claimed=None) -> bytes:
     """A binary STL of ``triangles`` (t, 3, 3); the triangle count can be faked."""
     T = np.asarray(triangles, dtype="<f4").reshape(-1, 3, 3)
-    out = header.ljust(80, b" ")[:80] + struct.pack("<I", len(T) if n_claimed is None else n_claimed)
+    out = header.ljust(80, b" ")[:80] + struct.pack(
+        "<I", len(T) if n_claimed is None else n_claimed
+    )
     for tri in T:
         out += struct.pack("<3f", 0, 0, 0) + tri.tobytes() + struct.pack("<H", 0)
     return out

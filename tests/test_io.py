@@ -17,7 +17,15 @@ from conftest import shared_dir
 from mesh_bytes import obj_text, off_text, ply_ascii, ply_binary, stl_ascii, stl_binary
 
 import meshsmooth
-from meshsmooth import Mesh, MeshFormatError, MeshFormatWarning, MeshValidationError, load, models, save
+from meshsmooth import (
+    Mesh,
+    MeshFormatError,
+    MeshFormatWarning,
+    MeshValidationError,
+    load,
+    models,
+    save,
+)
 
 SRC = Path(__file__).resolve().parents[1] / "src"
 
@@ -40,7 +48,9 @@ def readme_counts(folder: Path) -> dict[str, tuple[int, int]]:
 def _readme_entries():
     folder = shared_dir()
     if folder is None or not (folder / "README.md").is_file():
-        return [pytest.param(None, marks=pytest.mark.skip(reason="MESHSMOOTH_SHARED_MESHES is not set"))]
+        return [
+            pytest.param(None, marks=pytest.mark.skip(reason="MESHSMOOTH_SHARED_MESHES is not set"))
+        ]
     return sorted(readme_counts(folder))
 
 
@@ -276,7 +286,9 @@ TRI_F = [[0, 1, 2], [1, 3, 2]]
 )
 def test_obj_face_forms_and_relative_indices(tmp_path, faces):
     path = tmp_path / "t.obj"
-    path.write_text("# header\nmtllib x.mtl\n" + TRI_V + "vt 0 0\nvn 0 0 1\ng part\nusemtl m\ns 1\n" + faces)
+    path.write_text(
+        "# header\nmtllib x.mtl\n" + TRI_V + "vt 0 0\nvn 0 0 1\ng part\nusemtl m\ns 1\n" + faces
+    )
     mesh = load(path)
     assert mesh.F.tolist() == TRI_F
     assert mesh.V.tolist() == [[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0]]
@@ -307,10 +319,14 @@ def test_obj_keeps_vertex_order_and_unreferenced_vertices(tmp_path):
 
 # -- PLY variants --------------------------------------------------------------------------------
 @pytest.mark.parametrize("endian", ["<", ">"])
-@pytest.mark.parametrize("vtype, index_type", [("float", "int"), ("double", "uint"), ("float", "ushort")])
+@pytest.mark.parametrize(
+    "vtype, index_type", [("float", "int"), ("double", "uint"), ("float", "ushort")]
+)
 def test_binary_ply_types_and_byte_orders(tmp_path, endian, vtype, index_type):
     V = np.array([[0.5, -1.25, 3.0], [1, 0, 0], [0, 1, 0], [1, 1, 1e-3]])
-    (tmp_path / "t.ply").write_bytes(ply_binary(V, TRI_F, endian=endian, vtype=vtype, index_type=index_type))
+    (tmp_path / "t.ply").write_bytes(
+        ply_binary(V, TRI_F, endian=endian, vtype=vtype, index_type=index_type)
+    )
     mesh = load(tmp_path / "t.ply")
     assert np.array_equal(mesh.V, V.astype(np.float32) if vtype == "float" else V)
     assert mesh.F.tolist() == TRI_F
@@ -318,13 +334,14 @@ def test_binary_ply_types_and_byte_orders(tmp_path, endian, vtype, index_type):
 
 def test_ply_skips_other_properties_and_elements(tmp_path):
     header = (
-        "ply\nformat binary_little_endian 1.0\nobj_info made by hand\n"
-        "element vertex 4\nproperty uchar flag\nproperty float x\nproperty float y\n"
-        "property float z\nproperty float nx\n"
-        "element material 2\nproperty list uchar float rgb\nproperty int id\n"
-        "element face 2\nproperty int tag\nproperty list uchar int vertex_index\nproperty uchar red\n"
-        "end_header\n"
-    ).encode()
+        b"ply\nformat binary_little_endian 1.0\nobj_info made by hand\n"
+        b"element vertex 4\nproperty uchar flag\nproperty float x\nproperty float y\n"
+        b"property float z\nproperty float nx\n"
+        b"element material 2\nproperty list uchar float rgb\nproperty int id\n"
+        b"element face 2\nproperty int tag\nproperty list uchar int vertex_index\n"
+        b"property uchar red\n"
+        b"end_header\n"
+    )
     vert = np.zeros(4, dtype=[("flag", "u1"), ("xyz", "<f4", 3), ("nx", "<f4")])
     vert["xyz"] = [[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0]]
     material = bytes([3]) + np.array([1, 2, 3], "<f4").tobytes() + np.array([7], "<i4").tobytes()
@@ -404,7 +421,9 @@ def test_optional_libraries_are_never_imported(tmp_path):
         "print(sorted(n for n in ('trimesh', 'pyvista', 'open3d', 'vtk') if n in sys.modules))\n"
     )
     env = {**os.environ, "PYTHONPATH": str(SRC)}
-    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+    out = subprocess.run(
+        [sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True
+    )
     assert out.stdout.strip() == "[]"
 
 

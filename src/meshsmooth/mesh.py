@@ -63,8 +63,11 @@ def validate_arrays(vertices, faces) -> tuple[np.ndarray, np.ndarray]:
     bad = (F < 0) | (F >= len(V))
     if bad.any():
         f = int(np.flatnonzero(bad.any(axis=1))[0])
-        kind = "negative index" if (F[f] < 0).any() else f"index out of range (n_vertices={len(V)})"
-        raise MeshValidationError(f"face {f} {F[f].tolist()} has a {kind}")
+        if (F[f] < 0).any():
+            kind = "a negative index"
+        else:
+            kind = f"an index out of range (n_vertices={len(V)})"
+        raise MeshValidationError(f"face {f} {F[f].tolist()} has {kind}")
     repeat = (F[:, 0] == F[:, 1]) | (F[:, 1] == F[:, 2]) | (F[:, 2] == F[:, 0])
     if repeat.any():
         f = int(np.flatnonzero(repeat)[0])

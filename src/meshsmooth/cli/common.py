@@ -20,13 +20,16 @@ def load_mesh(spec: str):
 
     if not os.path.exists(spec) and spec in models.names():
         return models.get(spec)
-    if not os.path.exists(spec):
-        raise MeshFormatError(
-            spec, f"no such file (built-in models: {', '.join(models.names())})"
-        )
     from ..io import load
 
-    return load(spec)
+    try:
+        return load(spec)
+    except MeshFormatError as exc:
+        if exc.reason != "no such file":
+            raise
+        raise MeshFormatError(
+            spec, f"no such file (built-in models: {', '.join(models.names())})"
+        ) from None
 
 
 def print_table(rows: list[dict], columns: list[str], file=None) -> None:

@@ -24,9 +24,9 @@ Examples
 >>> import numpy as np, os, tempfile
 >>> from meshsmooth.io import load, save
 >>> V = np.array([[0.1, 0, 0], [1, 0, 0], [0, 1, 0]]); F = [[0, 1, 2]]
->>> path = os.path.join(tempfile.mkdtemp(), "tri.ply")
->>> save((V, F), path)
->>> m = load(path)
+>>> with tempfile.TemporaryDirectory() as folder:
+...     save((V, F), os.path.join(folder, "tri.ply"))
+...     m = load(os.path.join(folder, "tri.ply"))
 >>> bool((m.V == V).all()), m.F.tolist()
 (True, [[0, 1, 2]])
 """
@@ -158,14 +158,18 @@ def _from_cell_array(points: np.ndarray, cells: np.ndarray) -> Mesh:
         pos += 1 + counts[-1]
     counts_a = np.array(counts, dtype=np.int64)
     if pos != len(cells) or (counts_a < 3).any():
-        raise MeshValidationError("the faces cell array is not a list of polygons [k, i_1..i_k, ...]")
+        raise MeshValidationError(
+            "the faces cell array is not a list of polygons [k, i_1..i_k, ...]"
+        )
     starts = np.cumsum(np.concatenate([[0], counts_a[:-1] + 1]))
     keep = np.ones(len(cells), dtype=bool)
     keep[starts] = False
     tri, _ = fan_triangulate(counts_a, cells[keep])
     n_poly = int(np.count_nonzero(counts_a > 3))
     if n_poly:
-        warnings.warn(polygon_note(n_poly, len(counts_a), len(tri)), MeshFormatWarning, stacklevel=3)
+        warnings.warn(
+            polygon_note(n_poly, len(counts_a), len(tri)), MeshFormatWarning, stacklevel=3
+        )
     return Mesh(points, tri)
 
 
@@ -201,13 +205,16 @@ def save(mesh, path, *, binary: bool | None = None) -> None:
     name = Path(path).suffix.lstrip(".").lower()
     if name not in _MODULES:
         raise MeshFormatError(
-            path, f"cannot write: unknown extension {Path(path).suffix!r} (use {', '.join(FORMATS)})"
+            path,
+            f"cannot write: unknown extension {Path(path).suffix!r} (use {', '.join(FORMATS)})",
         )
     options = {}
     if name in _BINARY_FORMATS:
         options["binary"] = True if binary is None else bool(binary)
     elif binary:
-        raise MeshFormatError(path, f"cannot write: .{name} is a text format (binary=True is for .ply and .stl)")
+        raise MeshFormatError(
+            path, f"cannot write: .{name} is a text format (binary=True is for .ply and .stl)"
+        )
     check = getattr(_MODULES[name], "problems", None)
     problem = check(mesh.V, mesh.F, **options) if check else None
     if problem:

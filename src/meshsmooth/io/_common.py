@@ -13,9 +13,10 @@ from __future__ import annotations
 
 import os
 import secrets
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import BinaryIO, Callable
+from typing import BinaryIO
 
 import numpy as np
 
@@ -132,7 +133,9 @@ def to_mesh(path, raw: RawMesh) -> Mesh:
         i = int(np.flatnonzero(~finite)[0])
         coords = " ".join(repr(float(x)) for x in V[i])
         raise MeshFormatError(
-            path, f"vertex {i + base} has a non-finite coordinate ({coords})", line=raw.vertex_line(i)
+            path,
+            f"vertex {i + base} has a non-finite coordinate ({coords})",
+            line=raw.vertex_line(i),
         )
     n = len(V)
     bad = (F < 0) | (F >= n)
@@ -222,7 +225,9 @@ def atomic_write(path, write: Callable[[BinaryIO], None]) -> None:
     try:
         fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
     except FileNotFoundError:
-        raise MeshFormatError(path, f"cannot write: folder {str(folder)!r} does not exist") from None
+        raise MeshFormatError(
+            path, f"cannot write: folder {str(folder)!r} does not exist"
+        ) from None
     except NotADirectoryError:
         raise MeshFormatError(path, f"cannot write: {str(folder)!r} is not a folder") from None
     except PermissionError:

@@ -16,7 +16,15 @@ import numpy as np
 
 from ..errors import MeshFormatError
 
-__all__ = ["Lines", "read_table", "float_tokens", "polygons_from_rows", "write_rows", "COORD"]
+__all__ = [
+    "Lines",
+    "read_table",
+    "float_tokens",
+    "as_integers",
+    "polygons_from_rows",
+    "write_rows",
+    "COORD",
+]
 
 COORD = "%.17g"  # shortest printf format that round-trips every float64
 
@@ -116,24 +124,32 @@ def read_table(lines: Lines, rec: np.ndarray, *, comment: str | None = None):
 
 
 def float_tokens(path, words: list[str], line: int | None) -> list[float]:
-    """``words`` as floats; a word that is not a number is an error naming it and the line."""
+    """``words`` as floats; a word that is not a number is an error naming it and the line.
+
+    Python's digit separators (``1_0``) are refused, as by :func:`numpy.loadtxt`.
+    """
     try:
-        return [float(w) for w in words]
+        values = [float(w) for w in words]
+        if not any("_" in w for w in words):
+            return values
     except ValueError:
-        for w in words:
-            try:
-                float(w)
-            except ValueError:
-                raise MeshFormatError(path, f"cannot read {w!r} as a number", line=line) from None
-        raise  # pragma: no cover
+        pass
+    for w in words:
+        try:
+            if "_" in w:
+                raise ValueError(w)
+            float(w)
+        except ValueError:
+            raise MeshFormatError(path, f"cannot read {w[:40]!r} as a number", line=line) from None
+    raise AssertionError("unreachable")  # pragma: no cover
 
 
-def _as_indices(path, values, line, what) -> list[int]:
+def as_integers(path, values, line, what, label="vertex index") -> list[int]:
+    """Floats that must be integers (indices, counts) as ints; an error names the culprit."""
     out = []
-    for v in values:
-        x = float(v)
-        if not (x == int(x) if np.isfinite(x) and abs(x) < _INT_LIMIT else False):
-            raise MeshFormatError(path, f"{what}: vertex index {v!r} is not an integer", line=line)
+    for x in values:
+        if not (np.isfinite(x) and abs(x) < _INT_LIMIT and x == int(x)):
+            raise MeshFormatError(path, f"{what}: {label} {x!r} is not a valid integer", line=line)
         out.append(int(x))
     return out
 
@@ -172,7 +188,7 @@ def polygons_from_rows(path, rows, lines_of, *, trailing_ok: bool, name: str = "
         values = float_tokens(path, words, line)
         if not values:
             raise MeshFormatError(path, f"{what} is empty", line=line)
-        (k,) = _as_indices(path, values[:1], line, what)
+        (k,) = as_integers(path, values[:1], line, what, "corner count")
         if k < 3:
             raise MeshFormatError(path, f"{what} has {k} corners (at least 3 needed)", line=line)
         if len(values) < 1 + k:
@@ -184,7 +200,7 @@ def polygons_from_rows(path, rows, lines_of, *, trailing_ok: bool, name: str = "
                 path, f"{what} announces {k} corners but lists {len(values) - 1}", line=line
             )
         counts.append(k)
-        flat.extend(_as_indices(path, values[1 : 1 + k], line, what))
+        flat.extend(as_integers(path, values[1 : 1 + k], line, what))
     return np.array(counts, dtype=np.int64), np.array(flat, dtype=np.int64)
 
 

@@ -26,6 +26,7 @@ __all__ = ["read", "write"]
 
 _SPACE, _TAB, _SLASH = 32, 9, 47
 _CHUNK = 1 << 18  # bytes per numpy pass over face text (kept cache-sized)
+_INDEX_LIMIT = 2**62
 
 
 def read(path, data: bytes) -> RawMesh:
@@ -81,7 +82,10 @@ def _read_blocks(data: bytes) -> RawMesh | None:
     else:
         P = P - 1
     raw = RawMesh(
-        np.ascontiguousarray(V[:, :3]), P, vertex_lines=v_lines + 1, face_lines=f_lines + 1,
+        np.ascontiguousarray(V[:, :3]),
+        P,
+        vertex_lines=v_lines + 1,
+        face_lines=f_lines + 1,
         index_base=1,
     )
     if P.shape[1] > 3:
@@ -93,7 +97,7 @@ def _read_blocks(data: bytes) -> RawMesh | None:
 def _loadtxt(block: bytes, dtype):
     try:
         return np.loadtxt(io.BytesIO(block), dtype=dtype, comments="#", ndmin=2)
-    except ValueError:
+    except (ValueError, OverflowError):
         return None
 
 
@@ -101,7 +105,8 @@ def _join_lines(text: bytes, lines: Lines, mask: np.ndarray) -> bytes:
     """The lines selected by ``mask``, joined run by run."""
     edges = np.flatnonzero(np.diff(np.concatenate([[0], mask.astype(np.int8), [0]])))
     return b"\n".join(
-        text[lines.starts[b] : lines.ends[e - 1]] for b, e in zip(edges[0::2], edges[1::2])
+        text[lines.starts[b] : lines.ends[e - 1]]
+        for b, e in zip(edges[0::2], edges[1::2], strict=True)
     )
 
 
@@ -184,6 +189,10 @@ def _corner_index(path, corner: str, n_defined: int, line: int) -> int:
         index = int(head)
     except ValueError:
         raise MeshFormatError(path, f"cannot read face corner {corner!r}", line=line) from None
+    if "_" in head or abs(index) >= _INDEX_LIMIT:
+        raise MeshFormatError(
+            path, f"face corner {corner[:40]!r} is not a valid vertex index", line=line
+        )
     if index == 0:
         raise MeshFormatError(
             path, "vertex index 0 is invalid (OBJ counts vertices from 1)", line=line

@@ -32,10 +32,14 @@ def read(path, data: bytes) -> RawMesh:
     match = _KEYWORD.match(words[0])
     if match is None:
         raise MeshFormatError(
-            path, f"not an OFF file (first word {words[0][:40]!r}, expected 'OFF')", line=lines.number(rec[0])
+            path,
+            f"not an OFF file (first word {words[0][:40]!r}, expected 'OFF')",
+            line=lines.number(rec[0]),
         )
     if match.group(2) or match.group(3):
-        raise MeshFormatError(path, f"{words[0]!r}: only 3-D OFF is supported", line=lines.number(rec[0]))
+        raise MeshFormatError(
+            path, f"{words[0]!r}: only 3-D OFF is supported", line=lines.number(rec[0])
+        )
     r = 1
     counts = words[1:]
     if counts[:1] == ["BINARY"]:
@@ -46,7 +50,9 @@ def read(path, data: bytes) -> RawMesh:
         counts, r = lines.tokens(rec[1], "#"), 2
     line = lines.number(rec[r - 1])
     if len(counts) < 2 or not all(c.isdigit() for c in counts[:3]):
-        raise MeshFormatError(path, f"expected 'n_vertices n_faces n_edges', got {' '.join(counts)!r}", line=line)
+        raise MeshFormatError(
+            path, f"expected 'n_vertices n_faces n_edges', got {' '.join(counts)!r}", line=line
+        )
     n_v, n_f = int(counts[0]), int(counts[1])
     left = len(rec) - r
     if n_v + n_f > left:
@@ -60,15 +66,21 @@ def read(path, data: bytes) -> RawMesh:
     V = _vertices(path, lines, v_rec)
     f_lines = lines.first_line + f_rec
     if n_f:
-        counts_a, flat = polygons_from_rows(path, read_table(lines, f_rec, comment="#"), f_lines, trailing_ok=True)
+        counts_a, flat = polygons_from_rows(
+            path, read_table(lines, f_rec, comment="#"), f_lines, trailing_ok=True
+        )
     else:
         counts_a, flat = np.zeros(0, np.int64), np.zeros(0, np.int64)
-    raw = RawMesh(V, np.empty((0, 3), np.int64), vertex_lines=lines.first_line + v_rec, face_lines=f_lines)
+    raw = RawMesh(
+        V, np.empty((0, 3), np.int64), vertex_lines=lines.first_line + v_rec, face_lines=f_lines
+    )
     if len(counts_a) and (counts_a == 3).all():
         raw.F = flat.reshape(-1, 3)
     elif len(counts_a):
         raw.F, raw.tri_face = fan_triangulate(counts_a, flat)
-        raw.notes.append(polygon_note(int(np.count_nonzero(counts_a > 3)), len(counts_a), len(raw.F)))
+        raw.notes.append(
+            polygon_note(int(np.count_nonzero(counts_a > 3)), len(counts_a), len(raw.F))
+        )
     return raw
 
 
@@ -84,7 +96,9 @@ def _vertices(path, lines: Lines, v_rec: np.ndarray) -> np.ndarray:
     for j, words in enumerate(table):
         line = lines.number(v_rec[j])
         if len(words) < 3:
-            raise MeshFormatError(path, f"vertex {j} needs 3 coordinates, found {len(words)}", line=line)
+            raise MeshFormatError(
+                path, f"vertex {j} needs 3 coordinates, found {len(words)}", line=line
+            )
         V[j] = float_tokens(path, words[:3], line)
     return V
 

@@ -21,7 +21,15 @@ import numpy as np
 
 from ..errors import MeshFormatError
 from ._common import RawMesh, decode_text, fan_triangulate, polygon_note
-from ._text import COORD, Lines, float_tokens, polygons_from_rows, read_table, write_rows
+from ._text import (
+    COORD,
+    Lines,
+    as_integers,
+    float_tokens,
+    polygons_from_rows,
+    read_table,
+    write_rows,
+)
 
 __all__ = ["read", "write"]
 
@@ -63,7 +71,9 @@ def read(path, data: bytes) -> RawMesh:
     for axis in "xyz":
         p = vertex.prop(axis)
         if p is None or p.count_type is not None:
-            raise MeshFormatError(path, f"element 'vertex' has no scalar property {axis!r}", line=vertex.line)
+            raise MeshFormatError(
+                path, f"element 'vertex' has no scalar property {axis!r}", line=vertex.line
+            )
     if face is None:
         raise MeshFormatError(path, "the header declares no 'face' element (a point cloud?)")
     face_list = next((face.prop(n) for n in _FACE_LISTS if face.prop(n) is not None), None)
@@ -78,8 +88,12 @@ def read(path, data: bytes) -> RawMesh:
         values, lines_of = _read_binary(path, data, body, byteorder, elements, wanted), {}
     V = np.stack([np.asarray(values["vertex"][a], dtype=np.float64) for a in "xyz"], axis=1)
     counts, flat = values["face"][face_list.name]
-    raw = RawMesh(V, np.empty((0, 3), dtype=np.int64),
-                  vertex_lines=lines_of.get("vertex"), face_lines=lines_of.get("face"))
+    raw = RawMesh(
+        V,
+        np.empty((0, 3), dtype=np.int64),
+        vertex_lines=lines_of.get("vertex"),
+        face_lines=lines_of.get("face"),
+    )
     if len(counts) and (counts == 3).all():
         raw.F = flat.reshape(-1, 3)
         return raw
@@ -177,6 +191,10 @@ def _truncated(path, el: _Element, need: int, have: int) -> MeshFormatError:
     )
 
 
+def _negative_length(path, el: _Element, r: int, n: int) -> MeshFormatError:
+    return MeshFormatError(path, f"{el.name} {r}: negative list length {n}")
+
+
 def _binary_element(path, data: bytes, offset: int, bo: str, el: _Element):
     """Values of one binary element: scalar property -> array, list -> (counts, flat)."""
     have = len(data) - offset
@@ -185,15 +203,20 @@ def _binary_element(path, data: bytes, offset: int, bo: str, el: _Element):
         raise _truncated(path, el, el.count * fixed, have)
     lists = [p for p in el.props if p.count_type is not None]
     if el.count == 0:
-        return {p.name: (np.zeros(0, np.int64), np.zeros(0, np.int64)) if p.count_type
-                else np.zeros(0) for p in el.props}, offset
+        return {
+            p.name: (np.zeros(0, np.int64), np.zeros(0, np.int64)) if p.count_type else np.zeros(0)
+            for p in el.props
+        }, offset
     lengths = _first_record_lengths(path, data, offset, bo, el) if lists else {}
     fields = []
     for p in el.props:
         if p.count_type is None:
             fields.append((p.name, bo + p.type))
         else:
-            fields += [(f"{p.name}#n", bo + p.count_type), (p.name, bo + p.type, (lengths[p.name],))]
+            fields += [
+                (f"{p.name}#n", bo + p.count_type),
+                (p.name, bo + p.type, (lengths[p.name],)),
+            ]
     dtype = np.dtype(fields)
     if el.count * dtype.itemsize <= have:
         rec = np.frombuffer(data, dtype=dtype, count=el.count, offset=offset)
@@ -218,11 +241,16 @@ def _first_record_lengths(path, data, offset, bo, el) -> dict[str, int]:
             pos += np.dtype(p.type).itemsize
             continue
         if pos + np.dtype(p.count_type).itemsize > len(data):
-            raise _truncated(path, el, pos + np.dtype(p.count_type).itemsize - offset,
-                             len(data) - offset)
+            raise _truncated(
+                path, el, pos + np.dtype(p.count_type).itemsize - offset, len(data) - offset
+            )
         (n,) = struct.unpack_from(bo + _struct_code(p.count_type), data, pos)
+        if n < 0:
+            raise _negative_length(path, el, 0, n)
         lengths[p.name] = int(n)
         pos += np.dtype(p.count_type).itemsize + int(n) * np.dtype(p.type).itemsize
+        if pos > len(data):
+            raise _truncated(path, el, pos - offset, len(data) - offset)
     return lengths
 
 
@@ -248,6 +276,8 @@ def _binary_records(path, data: bytes, offset: int, bo: str, el: _Element):
                 scalars[p.name].append(value)
                 continue
             n, item = int(value), np.dtype(p.type).itemsize
+            if n < 0:
+                raise _negative_length(path, el, r, n)
             if pos + n * item > end:
                 raise _truncated(path, el, pos + n * item - offset, end - offset)
             counts[p.name][r] = n
@@ -290,9 +320,13 @@ def _ascii_element(path, lines: Lines, block: np.ndarray, el: _Element) -> dict:
     if scalar_only and isinstance(table, np.ndarray) and table.shape[1:] == (len(el.props),):
         return {p.name: table[:, i] for i, p in enumerate(el.props)}
     if len(el.props) == 1 and el.props[0].count_type is not None:
-        counts, flat = polygons_from_rows(
-            path, table, lines.first_line + block, trailing_ok=False, name=el.name
-        ) if el.count else (np.zeros(0, np.int64), np.zeros(0, np.int64))
+        counts, flat = (
+            polygons_from_rows(
+                path, table, lines.first_line + block, trailing_ok=False, name=el.name
+            )
+            if el.count
+            else (np.zeros(0, np.int64), np.zeros(0, np.int64))
+        )
         return {el.props[0].name: (counts, flat)}
     return _ascii_records(path, lines, block, el)
 
@@ -313,17 +347,15 @@ def _ascii_records(path, lines: Lines, block: np.ndarray, el: _Element) -> dict:
                 scalars[p.name].append(words[pos])
                 pos += 1
                 continue
-            n = words[pos]
-            if n != int(n) or n < 0:
-                raise MeshFormatError(path, f"{el.name} {j}: bad list length {n!r}", line=line)
-            n = int(n)
+            (n,) = as_integers(path, words[pos : pos + 1], line, f"{el.name} {j}", "list length")
+            if n < 0:
+                raise MeshFormatError(path, f"{el.name} {j}: negative list length {n}", line=line)
             if pos + 1 + n > len(words):
                 raise MeshFormatError(path, f"{el.name} {j}: too few values", line=line)
-            values = words[pos + 1 : pos + 1 + n]
-            if any(v != int(v) for v in values):
-                raise MeshFormatError(path, f"{el.name} {j}: an index is not an integer", line=line)
             counts[p.name].append(n)
-            items[p.name].extend(int(v) for v in values)
+            items[p.name].extend(
+                as_integers(path, words[pos + 1 : pos + 1 + n], line, f"{el.name} {j}")
+            )
             pos += 1 + n
         if pos != len(words):
             raise MeshFormatError(path, f"{el.name} {j}: too many values", line=line)

@@ -21,7 +21,6 @@ import io
 
 import numpy as np
 
-from .. import geometry
 from ..errors import MeshFormatError
 from ._common import RawMesh, decode_text, fan_triangulate, polygon_note
 from ._text import COORD, Lines, float_tokens, write_rows
@@ -42,14 +41,23 @@ def read(path, data: bytes) -> RawMesh:
     finite = np.isfinite(corners).all(axis=1)
     if not finite.all():
         c = int(np.flatnonzero(~finite)[0])
-        facet = int(np.searchsorted(np.cumsum(counts), c, side="right")) if counts is not None else c // 3
+        facet = (
+            int(np.searchsorted(np.cumsum(counts), c, side="right"))
+            if counts is not None
+            else c // 3
+        )
         line = None if corner_lines is None else int(corner_lines[c])
         raise MeshFormatError(
             path, f"facet {facet} has a non-finite coordinate {corners[c].tolist()}", line=line
         )
     V, corner_vertex, first = merge_equal_points(corners)
-    raw = RawMesh(V, np.empty((0, 3), np.int64), face_name="facet", face_lines=facet_lines,
-                  vertex_lines=None if corner_lines is None else corner_lines[first])
+    raw = RawMesh(
+        V,
+        np.empty((0, 3), np.int64),
+        face_name="facet",
+        face_lines=facet_lines,
+        vertex_lines=None if corner_lines is None else corner_lines[first],
+    )
     if counts is None or (counts == 3).all():
         raw.F = corner_vertex.reshape(-1, 3)
     else:
@@ -146,15 +154,17 @@ def _is_binary(data: bytes) -> bool:
 def _read_binary(path, data: bytes) -> np.ndarray:
     if len(data) < 84:
         raise MeshFormatError(
-            path, f"not an STL file: {len(data)} bytes is too short for a binary STL and it "
-            "does not start with 'solid'"
+            path,
+            f"not an STL file: {len(data)} bytes is too short for a binary STL and it "
+            "does not start with 'solid'",
         )
     n = int(np.frombuffer(data, dtype="<u4", count=1, offset=80)[0])
     need = 84 + 50 * n
     if len(data) < need:
         raise MeshFormatError(
-            path, f"binary STL header claims {n} triangles ({need} bytes), but the file has "
-            f"{len(data)} bytes (truncated, or not an STL file)"
+            path,
+            f"binary STL header claims {n} triangles ({need} bytes), but the file has "
+            f"{len(data)} bytes (truncated, or not an STL file)",
         )
     if n == 0:
         raise MeshFormatError(path, "binary STL with 0 triangles")
@@ -201,6 +211,14 @@ def _ascii_blocks(data: bytes) -> np.ndarray | None:
     return c.reshape(-1, 3)
 
 
+_EXPECTED = {  # keywords allowed in each state of the ASCII parse
+    "outside": ("solid",),
+    "solid": ("facet", "endsolid"),
+    "facet": ("outer", "endfacet"),
+    "loop": ("vertex", "endloop"),
+}
+
+
 def _ascii_lines(path, data: bytes):
     lines = Lines(data)
     corners, corner_lines, counts, facet_lines = [], [], [], []
@@ -211,11 +229,12 @@ def _ascii_lines(path, data: bytes):
             continue
         line = lines.number(i)
         key = words[0]
-        expected = {"outside": ("solid",), "solid": ("facet", "endsolid"), "facet": ("outer", "endfacet"),
-                    "loop": ("vertex", "endloop")}[state]  # fmt: skip
+        expected = _EXPECTED[state]
         if key not in expected:
             raise MeshFormatError(
-                path, f"expected {' or '.join(repr(e) for e in expected)}, found {key[:40]!r}", line=line
+                path,
+                f"expected {' or '.join(repr(e) for e in expected)}, found {key[:40]!r}",
+                line=line,
             )
         if key == "solid":
             state = "solid"
@@ -231,13 +250,19 @@ def _ascii_lines(path, data: bytes):
             state = "loop"
         elif key == "vertex":
             if len(words) != 4:
-                raise MeshFormatError(path, f"vertex needs 3 coordinates, found {len(words) - 1}", line=line)
+                raise MeshFormatError(
+                    path, f"vertex needs 3 coordinates, found {len(words) - 1}", line=line
+                )
             corners.append(float_tokens(path, words[1:], line))
             corner_lines.append(line)
             counts[-1] += 1
         elif key == "endloop":
             if counts[-1] < 3:
-                raise MeshFormatError(path, f"facet {len(counts) - 1} has {counts[-1]} corners (at least 3 needed)", line=line)
+                raise MeshFormatError(
+                    path,
+                    f"facet {len(counts) - 1} has {counts[-1]} corners (at least 3 needed)",
+                    line=line,
+                )
             state = "facet"
         elif key == "endfacet":
             if counts[-1] == 0:
@@ -247,8 +272,12 @@ def _ascii_lines(path, data: bytes):
         raise MeshFormatError(path, "the file ends inside a solid (truncated?)")
     if not counts:
         raise MeshFormatError(path, "no facets: an empty solid")
-    return (np.array(corners, dtype=np.float64), np.array(counts, dtype=np.int64),
-            np.array(corner_lines), np.array(facet_lines))
+    return (
+        np.array(corners, dtype=np.float64),
+        np.array(counts, dtype=np.int64),
+        np.array(corner_lines),
+        np.array(facet_lines),
+    )
 
 
 # -- writing -------------------------------------------------------------------------------------
@@ -298,6 +327,10 @@ def write(fh, V: np.ndarray, F: np.ndarray, *, binary: bool = True) -> list[str]
     fh.write(b"solid meshsmooth\n")
     rows = np.concatenate([normals, V[F].reshape(len(F), 9)], axis=1)
     vertex = f"      vertex {COORD} {COORD} {COORD}\n"
-    write_rows(fh, f"  facet normal %.9g %.9g %.9g\n    outer loop\n{vertex * 3}    endloop\n  endfacet\n", rows)
+    write_rows(
+        fh,
+        f"  facet normal %.9g %.9g %.9g\n    outer loop\n{vertex * 3}    endloop\n  endfacet\n",
+        rows,
+    )
     fh.write(b"endsolid meshsmooth\n")
     return notes

@@ -1,0 +1,120 @@
+"""The ``info`` and ``models`` commands, run as a user runs them."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+
+from meshsmooth import load, models
+
+SRC = Path(__file__).resolve().parents[1] / "src"
+INFO_KEYS = [
+    "vertices", "faces", "boundary_edges", "non_manifold_edges", "degenerate_faces",
+    "unreferenced_vertices", "components", "mean_edge_length", "bbox_diagonal",
+]  # fmt: skip
+
+
+def cli(*args, cwd=None) -> subprocess.CompletedProcess:
+    env = {**os.environ, "PYTHONPATH": str(SRC)}
+    return subprocess.run([sys.executable, "-m", "meshsmooth", *map(str, args)], env=env,
+                          capture_output=True, text=True, cwd=cwd, timeout=120)  # fmt: skip
+
+
+def independent_summary(path: Path) -> dict:
+    """The info figures of an OBJ of triangles, computed here from the text with numpy."""
+    lines = [s.split() for s in path.read_text().splitlines()]
+    V = np.array([[float(x) for x in w[1:4]] for w in lines if w[:1] == ["v"]])
+    F = np.array([[int(c.split("/")[0]) - 1 for c in w[1:]] for w in lines if w[:1] == ["f"]])
+    edges, counts = np.unique(np.sort(F[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1),
+                              axis=0, return_counts=True)  # fmt: skip
+    a, b, c = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
+    area = 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1)
+    longest2 = np.max([((b - a) ** 2).sum(1), ((c - b) ** 2).sum(1), ((a - c) ** 2).sum(1)], axis=0)
+    used = np.unique(F)
+    graph = coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(len(V), len(V)))
+    n_parts = connected_components(graph, directed=False)[0] - (len(V) - len(used))
+    return {
+        "vertices": len(V),
+        "faces": len(F),
+        "boundary_edges": int((counts == 1).sum()),
+        "non_manifold_edges": int((counts > 2).sum()),
+        "degenerate_faces": int((area <= 1e-12 * longest2).sum()),
+        "unreferenced_vertices": len(V) - len(used),
+        "components": int(n_parts),
+        "mean_edge_length": float(np.linalg.norm(V[edges[:, 1]] - V[edges[:, 0]], axis=1).mean()),
+        "bbox_diagonal": float(np.linalg.norm(V.max(0) - V.min(0))),
+    }
+
+
+@pytest.mark.shared
+def test_info_json_on_fandisk(shared_meshes):
+    path = shared_meshes / "fandisk.obj"
+    run = cli("info", path, "--json")
+    assert run.returncode == 0 and run.stderr == ""
+    got = json.loads(run.stdout)
+    assert list(got) == INFO_KEYS
+    expected = independent_summary(path)
+    assert (got["vertices"], got["faces"]) == (6475, 12946)  # the shared README's figures
+    for key in INFO_KEYS:
+        assert got[key] == pytest.approx(expected[key], rel=1e-12), key
+    assert got["boundary_edges"] == 0 and got["components"] == 1  # fandisk is closed
+
+
+def test_info_on_a_built_in_model():
+    run = cli("info", "sphere", "--json")
+    assert run.returncode == 0
+    got = json.loads(run.stdout)
+    assert (got["vertices"], got["faces"], got["boundary_edges"], got["components"]) == (
+        2562,
+        5120,
+        0,
+        1,
+    )
+    text = cli("info", "cad-part")
+    assert text.returncode == 0
+    first = text.stdout.splitlines()[0].split()
+    assert first[0] == "vertices" and int(first[1]) == models.get("cad-part").n_vertices
+
+
+@pytest.mark.parametrize("ext", ["ply", "obj", "off"])
+def test_models_writes_a_file_that_loads_back_the_same(tmp_path, ext):
+    out = tmp_path / f"sphere.{ext}"
+    run = cli("models", "sphere", out)
+    assert run.returncode == 0 and run.stderr == ""
+    assert "2562 vertices" in run.stdout
+    back, original = load(out), models.get("sphere")
+    assert np.array_equal(back.V, original.V) and np.array_equal(back.F, original.F)
+
+
+def test_models_lists_the_built_in_models():
+    run = cli("models")
+    assert run.returncode == 0
+    assert [line.split()[0] for line in run.stdout.splitlines()] == models.names()
+
+
+def test_warnings_are_one_line_each_and_do_not_fail(tmp_path):
+    (tmp_path / "quad.obj").write_text("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3 4\n")
+    run = cli("info", tmp_path / "quad.obj", "--json")
+    assert run.returncode == 0 and json.loads(run.stdout)["faces"] == 2
+    assert run.stderr.splitlines() == [
+        f"meshsmooth: warning: {tmp_path / 'quad.obj'}: triangulated 1 faces with more than 3 "
+        "sides (fan from the first corner): 1 faces became 2 triangles"
+    ]
+
+
+def test_usage_errors_are_one_line(tmp_path):
+    run = cli("models", "sphere")
+    assert run.returncode == 2 and run.stderr.splitlines() == [
+        "meshsmooth: error: give an output file to write model 'sphere' to"
+    ]
+    run = cli("models", "sphere", tmp_path / "nowhere" / "s.ply")
+    assert run.returncode == 2 and len(run.stderr.splitlines()) == 1
+    assert "does not exist" in run.stderr and "Traceback" not in run.stderr

@@ -1,0 +1,76 @@
+"""Built-in models: closed, manifold, connected, outward oriented, deterministic."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from meshsmooth import geometry, models
+
+BUILDERS = {"sphere": lambda: models.icosphere(4), "cad-part": models.cad_part, "blob": models.blob}
+
+
+@pytest.fixture(scope="module", params=models.names())
+def model(request):
+    return request.param, models.get(request.param)
+
+
+def test_names_and_builders_agree():
+    assert models.names() == ["sphere", "cad-part", "blob"] == list(BUILDERS)
+    assert set(models.describe()) == set(models.names())
+
+
+def test_closed_manifold_single_component(model):
+    name, m = model
+    t = m.topology
+    assert len(t.boundary_edges) == 0 and len(t.non_manifold_edges) == 0
+    assert (t.edge_face_counts == 2).all()
+    assert t.n_components == 1
+    assert t.referenced_vertices.all()
+    # vertex-manifold: the faces around each vertex form one closed fan, so each vertex has
+    # as many incident faces as incident edges, and its link is a single cycle
+    indptr, faces = t.vertex_faces
+    degree = np.diff(t.vertex_adjacency.indptr)
+    assert np.array_equal(np.diff(indptr), degree)
+    for v in range(0, m.n_vertices, max(1, m.n_vertices // 200)):
+        link = {}
+        for f in m.F[faces[indptr[v] : indptr[v + 1]]].tolist():
+            i = f.index(v)
+            link[f[(i + 1) % 3]] = f[(i + 2) % 3]  # next corner -> the one after, around v
+        start = next(iter(link))
+        walk, u = 1, link[start]
+        while u != start:
+            u, walk = link[u], walk + 1
+        assert walk == len(link) == degree[v]
+
+
+def test_consistently_oriented_outward(model):
+    name, m = model
+    he = m.topology.halfedges
+    assert len(np.unique(he, axis=0)) == len(he)  # each directed edge once: consistent
+    assert geometry.enclosed_volume(m.V, m.F) > 0  # outward normals enclose positive volume
+    assert len(m.degenerate_faces()) == 0
+
+
+def test_deterministic(model):
+    name, m = model
+    again = BUILDERS[name]()
+    assert np.array_equal(again.V, m.V) and np.array_equal(again.F, m.F)
+
+
+def test_sphere_is_unit_and_sized_by_subdivision():
+    m = models.get("sphere")
+    assert np.abs(np.linalg.norm(m.V, axis=1) - 1.0).max() < 1e-15
+    for s in range(4):
+        ico = models.icosphere(s, radius=2.5)
+        assert (ico.n_vertices, ico.n_faces) == (10 * 4**s + 2, 20 * 4**s)
+        assert np.allclose(np.linalg.norm(ico.V, axis=1), 2.5, rtol=0, atol=1e-14)
+    # the enclosed volume approaches that of the ball from below
+    assert 0.98 * 4 / 3 * np.pi < geometry.enclosed_volume(m.V, m.F) < 4 / 3 * np.pi
+
+
+def test_unknown_model_lists_the_valid_names():
+    with pytest.raises(
+        KeyError, match="unknown model 'cube'; built-in models: sphere, cad-part, blob"
+    ):
+        models.get("cube")
