@@ -1,0 +1,95 @@
+"""Mesh smoothing methods behind one interface.
+
+* :func:`smooth` — one call: positions (or a Mesh) in, smoothed positions (or Mesh) out;
+* :func:`smoother` — a :class:`~meshsmooth.methods.base.Smoother` that precomputes what it
+  can once and then offers ``step(V)`` and ``iterate(V, n)``.
+
+The methods (names as the API and the command line spell them): ``laplacian``, ``taubin``,
+``bilaplacian``, ``mcf`` (implicit mean curvature flow) and ``normal-mean`` (iterative mean
+filtering on mesh normals); :mod:`~meshsmooth.methods.registry` lists their parameters.
+
+Examples
+--------
+>>> import meshsmooth
+>>> mesh = meshsmooth.models.icosphere(2)
+>>> sm = meshsmooth.smoother(mesh, "taubin", weights="cotangent")
+>>> sm.name, sm.weights, sm.params["lam"]
+('taubin', 'cotangent', 0.6307)
+>>> out = meshsmooth.smooth(mesh, method="laplacian", iterations=3)
+>>> out.n_vertices == mesh.n_vertices
+True
+
+References
+----------
+A. Belyaev and Y. Ohtake, "A Comparison of Mesh Smoothing Methods".
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..mesh import Mesh
+from . import registry
+from .base import ParameterError, Smoother, SmoothingError, as_mesh
+
+__all__ = ["smooth", "smoother", "registry", "Smoother", "SmoothingError", "ParameterError"]
+
+
+def smoother(mesh, method: str, *, weights: str | None = None, **params) -> Smoother:
+    """A smoother for ``mesh`` that precomputes topology and fixed operators once.
+
+    Parameters
+    ----------
+    mesh : Mesh or (V, F) pair
+    method : str
+        A name of :func:`meshsmooth.methods.registry.names`.
+    weights : str, optional
+        Edge weighting (``uniform``, ``inverse-distance``, ``cotangent``) where the method has
+        one; default the method's default.
+    **params
+        Method parameters; unknown names raise :class:`ParameterError` listing the valid ones.
+
+    Returns
+    -------
+    Smoother
+        With ``step(V) -> V``, ``iterate(V, n)`` (generator of ``V_1 ... V_n``), ``name``,
+        ``weights`` and ``params``.
+    """
+    return registry.get(method)(as_mesh(mesh), weights=weights, **params)
+
+
+def smooth(mesh_or_V, F=None, *, method: str, iterations: int, weights: str | None = None,
+           **params):
+    """Smooth a mesh by ``iterations`` iterations of ``method``.
+
+    Parameters
+    ----------
+    mesh_or_V : Mesh or (n, 3) array_like
+        A mesh, or vertex positions with ``F``.
+    F : (m, 3) array_like, optional
+        Faces, when ``mesh_or_V`` holds positions.
+    method : str
+    iterations : int
+        Number of iterations (>= 0; see the methods for what one iteration is).
+    weights : str, optional
+    **params
+        Method parameters.
+
+    Returns
+    -------
+    Mesh or (n, 3) float64 array
+        A new Mesh (same topology) when given a Mesh, else new positions. The inputs are not
+        modified.
+    """
+    if isinstance(mesh_or_V, Mesh):
+        if F is not None:
+            raise ParameterError("give faces F only with a vertex array, not with a Mesh")
+        mesh = mesh_or_V
+    else:
+        if F is None:
+            raise ParameterError("faces F are needed when smoothing a vertex array")
+        mesh = Mesh(mesh_or_V, F)
+    V = smoother(mesh, method, weights=weights, **params).run(mesh.V, iterations)
+    if isinstance(mesh_or_V, Mesh):
+        return mesh.with_vertices(V)
+    return np.asarray(V)
