@@ -14,7 +14,7 @@ import sys
 from .. import __version__
 
 # sub-command modules, in the order of ``meshsmooth --help``
-COMMANDS = ["info", "models"]
+COMMANDS = ["info", "models", "methods", "smooth"]
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,0 +1,31 @@
+"""``meshsmooth methods [--json]``: the smoothing methods, their weightings and parameters."""
+
+from __future__ import annotations
+
+import json
+
+
+def register(sub) -> None:
+    p = sub.add_parser("methods", help="list the smoothing methods and their parameters")
+    p.add_argument("--json", action="store_true", help="print the registry as JSON")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from ..methods import registry
+
+    entries = registry.describe()
+    if args.json:
+        print(json.dumps({"methods": entries, "default_variants": registry.default_variants()},
+                         indent=2))
+        return 0
+    width = max(len(p["name"]) + len(repr(p["default"])) for e in entries for p in e["parameters"])
+    for entry in entries:
+        print(f"{entry['name']}: {entry['summary']}")
+        if entry["weightings"]:
+            weights = ", ".join(entry["weightings"])
+            print(f"  weights: {weights} (default {entry['default_weights']})")
+        for p in entry["parameters"]:
+            setting = f"{p['name']}={p['default']!r}"
+            print(f"  {setting:<{width + 1}}  {p['doc']}")
+    return 0

@@ -1,0 +1,72 @@
+"""``meshsmooth smooth IN OUT --method NAME --iterations N [...]``: smooth a mesh file."""
+
+from __future__ import annotations
+
+import os
+
+from .common import load_mesh
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "smooth",
+        help="smooth a mesh with one of the methods (see 'meshsmooth methods')",
+        description="Smooth IN (a mesh file or a built-in model name) and write OUT.",
+    )
+    p.add_argument("input", metavar="IN", help="mesh file or built-in model name")
+    p.add_argument("output", metavar="OUT", help="output mesh file (never the input)")
+    p.add_argument("--method", required=True, help="smoothing method")
+    p.add_argument("--weights", help="edge weights: uniform, inverse-distance or cotangent")
+    p.add_argument("--iterations", type=int, required=True, help="number of iterations")
+    p.add_argument("--lambda", dest="lam", type=float, metavar="X", help="step size lambda")
+    p.add_argument("--mu", type=float, metavar="X", help="Taubin's mu (negative)")
+    p.add_argument("--dt", type=float, metavar="X",
+                   help="mcf time step, in squared mean edge lengths")
+    p.add_argument("--param", action="append", default=[], metavar="KEY=VALUE",
+                   help="any other method parameter (repeatable)")
+    p.set_defaults(func=run)
+
+
+def parse_params(args) -> dict:
+    """Method parameters from ``--lambda/--mu/--dt`` and ``--param key=value``."""
+    from ..methods.base import ParameterError
+
+    params = {}
+    for item in args.param:
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise ParameterError(f"--param expects KEY=VALUE, got {item!r}")
+        params[key.strip()] = value.strip()
+    for key in ("lam", "mu", "dt"):
+        value = getattr(args, key)
+        if value is not None:
+            params[key] = value
+    return params
+
+
+def check_not_input(input_spec: str, output: str) -> None:
+    """Raise if ``output`` names the same file as ``input_spec``."""
+    from ..errors import MeshsmoothError
+
+    same = os.path.realpath(input_spec) == os.path.realpath(output)
+    if not same and os.path.exists(input_spec) and os.path.exists(output):
+        same = os.path.samefile(input_spec, output)
+    if same:
+        raise MeshsmoothError(f"refusing to overwrite the input {input_spec}; choose another OUT")
+
+
+def run(args) -> int:
+    from ..io import save
+    from ..methods import registry, smooth
+
+    cls = registry.get(args.method)
+    params = parse_params(args)
+    cls.resolve_params(params)  # reject unknown or invalid parameters before any work
+    check_not_input(args.input, args.output)
+    mesh = load_mesh(args.input)
+    out = smooth(mesh, method=args.method, iterations=args.iterations, weights=args.weights,
+                 **params)
+    save(out, args.output)
+    print(f"wrote {args.output}: {args.method} x {args.iterations} "
+          f"({out.n_vertices} vertices, {out.n_faces} faces)")
+    return 0
