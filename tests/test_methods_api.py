@@ -1,0 +1,242 @@
+"""The smoothing interface: smooth(), smoother(), the registry, parameters and errors."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import meshsmooth
+from meshsmooth import Mesh, MeshsmoothError, MeshValidationError
+from meshsmooth.methods import ParameterError, SmoothingError, registry
+from meshsmooth.methods import laplacian, mcf, normal_filter
+
+from conftest import grid_mesh
+
+VARIANTS = registry.all_variants()
+IDS = [m if w is None else f"{m}-{w}" for m, w in VARIANTS]
+
+
+@pytest.fixture(scope="module")
+def bumpy():
+    g = grid_mesh(10, 10, jitter=0.3)
+    V = g.V.copy()
+    V[:, 2] = np.random.default_rng(0).normal(0, 0.03, len(V))
+    return Mesh(V, g.F)
+
+
+def test_registry_names_and_variants():
+    assert registry.names() == ["laplacian", "taubin", "bilaplacian", "mcf", "normal-mean"]
+    assert registry.default_variants() == [
+        ("laplacian", "uniform"),
+        ("taubin", "uniform"),
+        ("taubin", "inverse-distance"),
+        ("taubin", "cotangent"),
+        ("bilaplacian", "uniform"),
+        ("mcf", "cotangent"),
+        ("normal-mean", None),
+    ]
+    assert len(registry.all_variants()) == 11
+
+
+def test_registry_describes_the_issue_defaults():
+    d = {e["name"]: e for e in registry.describe()}
+    defaults = {n: {p["name"]: p["default"] for p in e["parameters"]} for n, e in d.items()}
+    assert defaults["laplacian"]["lam"] == 0.5
+    assert (defaults["taubin"]["lam"], defaults["taubin"]["mu"]) == (0.6307, -0.6732)
+    # Taubin's pass band k_PB = 1/lam + 1/mu is about 0.1
+    assert 1 / 0.6307 + 1 / -0.6732 == pytest.approx(0.1, abs=2e-3)
+    for name, entry in d.items():
+        assert entry["summary"] and "\n" not in entry["summary"]
+        assert defaults[name]["fix_boundary"] is True
+        assert all(p["doc"] for p in entry["parameters"])
+    assert d["mcf"]["weightings"] == ["cotangent"]
+    assert d["normal-mean"]["weightings"] == []
+
+
+@pytest.mark.parametrize(("method", "weights"), VARIANTS, ids=IDS)
+def test_smoother_exposes_name_weights_params(bumpy, method, weights):
+    sm = meshsmooth.smoother(bumpy, method, weights=weights)
+    assert sm.name == method
+    assert sm.weights == weights
+    entry = registry.describe(method)
+    assert sm.params == {p["name"]: p["default"] for p in entry["parameters"]}
+
+
+@pytest.mark.parametrize(("method", "weights"), VARIANTS, ids=IDS)
+def test_iterate_equals_repeated_steps_and_inputs_are_untouched(bumpy, method, weights):
+    V0 = bumpy.V.copy()
+    V0.setflags(write=True)
+    keep = V0.copy()
+    sm = meshsmooth.smoother(bumpy, method, weights=weights)
+    states = list(sm.iterate(V0, 3))
+    assert len(states) == 3
+    X = V0
+    for state in states:
+        X = sm.step(X)
+        np.testing.assert_array_equal(state, X)
+        assert state.dtype == np.float64 and not np.shares_memory(state, V0)
+    np.testing.assert_array_equal(V0, keep)
+    np.testing.assert_array_equal(bumpy.V, keep)
+    out = meshsmooth.smooth(V0, bumpy.F, method=method, weights=weights, iterations=3)
+    np.testing.assert_array_equal(out, states[-1])
+    np.testing.assert_array_equal(V0, keep)
+
+
+def test_smooth_returns_a_mesh_for_a_mesh(bumpy):
+    out = meshsmooth.smooth(bumpy, method="taubin", iterations=2)
+    assert isinstance(out, Mesh) and out.topology is bumpy.topology
+    same = meshsmooth.smooth(bumpy, method="taubin", iterations=0)
+    np.testing.assert_array_equal(same.V, bumpy.V)
+
+
+def test_default_weights_and_frozen_variants_differ_where_they_should(bumpy):
+    a = meshsmooth.smooth(bumpy, method="laplacian", iterations=3)
+    b = meshsmooth.smooth(bumpy, method="laplacian", weights="uniform", iterations=3)
+    np.testing.assert_array_equal(a.V, b.V)
+    live = meshsmooth.smooth(bumpy, method="taubin", weights="cotangent", iterations=3)
+    frozen = meshsmooth.smooth(bumpy, method="taubin", weights="cotangent", iterations=3,
+                               freeze_weights=True)
+    assert np.abs(live.V - frozen.V).max() > 1e-9
+    # with one iteration the lambda step uses the input weights either way
+    one_live = meshsmooth.smoother(bumpy, "laplacian", weights="cotangent").step()
+    one_frozen = meshsmooth.smoother(bumpy, "laplacian", weights="cotangent",
+                                     freeze_weights=True).step()
+    np.testing.assert_array_equal(one_live, one_frozen)
+
+
+def count_calls(monkeypatch, module, name):
+    calls = []
+    original = getattr(module, name)
+
+    def wrapper(*args, **kwargs):
+        calls.append(1)
+        return original(*args, **kwargs)
+
+    monkeypatch.setattr(module, name, wrapper)
+    return calls
+
+
+def test_fixed_operators_are_built_once(bumpy, monkeypatch):
+    calls = count_calls(monkeypatch, laplacian, "averaging_laplacian")
+    for method, kwargs in (("laplacian", {}), ("taubin", {}), ("bilaplacian", {}),
+                           ("taubin", {"weights": "cotangent", "freeze_weights": True})):
+        calls.clear()
+        sm = meshsmooth.smoother(bumpy, method, **kwargs)
+        assert len(calls) == 1
+        list(sm.iterate(bumpy.V, 4))
+        assert len(calls) == 1, method
+    calls.clear()
+    list(meshsmooth.smoother(bumpy, "taubin", weights="inverse-distance").iterate(bumpy.V, 4))
+    assert len(calls) == 8  # recomputed before the lambda and the mu step
+
+
+def test_mcf_factors_once_when_frozen(bumpy, monkeypatch):
+    calls = count_calls(monkeypatch, mcf, "factor")
+    sm = meshsmooth.smoother(bumpy, "mcf", freeze_operator=True)
+    list(sm.iterate(bumpy.V, 4))
+    assert len(calls) == 1
+    calls.clear()
+    list(meshsmooth.smoother(bumpy, "mcf").iterate(bumpy.V, 4))
+    assert len(calls) == 4  # cotangent weights and mass change with the positions
+
+
+def test_normal_mean_builds_rings_once(bumpy, monkeypatch):
+    calls = count_calls(monkeypatch, normal_filter, "face_ring_matrix")
+    list(meshsmooth.smoother(bumpy, "normal-mean", cg_steps=3).iterate(bumpy.V, 3))
+    assert len(calls) == 1
+
+
+@pytest.mark.parametrize(("method", "weights"), VARIANTS, ids=IDS)
+def test_boundary_fixed_by_default_and_free_with_the_option(bumpy, method, weights):
+    boundary = bumpy.topology.boundary_vertices
+    fixed = meshsmooth.smooth(bumpy, method=method, weights=weights, iterations=2)
+    np.testing.assert_array_equal(fixed.V[boundary], bumpy.V[boundary])
+    free = meshsmooth.smooth(bumpy, method=method, weights=weights, iterations=2,
+                             fix_boundary=False)
+    assert np.abs(free.V[boundary] - bumpy.V[boundary]).max() > 1e-5
+
+
+# -- errors -----------------------------------------------------------------------------------
+def test_unknown_method_lists_the_valid_ones(bumpy):
+    with pytest.raises(ParameterError, match=r"unknown method 'foo'; valid: laplacian, taubin, "
+                                             r"bilaplacian, mcf, normal-mean"):
+        meshsmooth.smoother(bumpy, "foo")
+
+
+def test_unknown_parameter_lists_the_valid_ones(bumpy):
+    with pytest.raises(ParameterError, match=r"taubin: unknown parameter 'dt'; valid: lam, mu, "
+                                             r"freeze_weights, fix_boundary"):
+        meshsmooth.smooth(bumpy, method="taubin", iterations=1, dt=0.1)
+
+
+@pytest.mark.parametrize(("method", "params", "match"), [
+    ("laplacian", {"lam": -0.5}, r"'lam' must be a finite number > 0, got -0.5"),
+    ("laplacian", {"lam": "abc"}, r"'lam' must be a finite number"),
+    ("laplacian", {"lam": float("nan")}, r"'lam' must be a finite number"),
+    ("taubin", {"mu": 0.5}, r"'mu' must be a finite number < 0"),
+    ("mcf", {"dt": 0}, r"'dt' must be a finite number > 0"),
+    ("mcf", {"mass": "cotan"}, r"'mass' must be one of voronoi, barycentric"),
+    ("normal-mean", {"cg_steps": 0}, r"'cg_steps' must be an integer >= 1"),
+    ("normal-mean", {"cg_steps": 2.5}, r"'cg_steps' must be an integer"),
+    ("laplacian", {"fix_boundary": "maybe"}, r"'fix_boundary' must be true or false"),
+    ("laplacian", {"weights": "cot"}, r"unknown weights 'cot'; valid: uniform, inverse-distance"),
+    ("mcf", {"weights": "uniform"}, r"mcf: unknown weights 'uniform'; valid: cotangent"),
+    ("normal-mean", {"weights": "uniform"}, r"unknown weights 'uniform'; valid: none"),
+])
+def test_invalid_parameters(bumpy, method, params, match):
+    with pytest.raises(ParameterError, match=match):
+        meshsmooth.smoother(bumpy, method, **params)
+
+
+def test_parameters_from_strings(bumpy):
+    sm = meshsmooth.smoother(bumpy, "mcf", dt="0.5", preserve_volume="false",
+                             fix_boundary="no", freeze_operator="1")
+    assert sm.params == {"dt": 0.5, "mass": "voronoi", "preserve_volume": False,
+                         "freeze_operator": True, "fix_boundary": False}
+    assert meshsmooth.smoother(bumpy, "normal-mean", cg_steps="7").params["cg_steps"] == 7
+
+
+def test_iterations_must_be_a_non_negative_integer(bumpy):
+    for bad in (-1, 2.5, "x", True):
+        with pytest.raises(ParameterError, match="iterations must be a non-negative integer"):
+            meshsmooth.smooth(bumpy, method="laplacian", iterations=bad)
+
+
+def test_positions_are_validated(bumpy):
+    sm = meshsmooth.smoother(bumpy, "laplacian")
+    with pytest.raises(MeshValidationError, match=r"vertices must have shape \(121, 3\)"):
+        sm.step(bumpy.V[:-1])
+    V = bumpy.V.copy()
+    V[7, 1] = np.nan
+    with pytest.raises(MeshValidationError, match="vertex 7 has a non-finite coordinate"):
+        sm.step(V)
+
+
+def test_smooth_argument_errors(bumpy):
+    with pytest.raises(ParameterError, match="faces F are needed"):
+        meshsmooth.smooth(bumpy.V, method="laplacian", iterations=1)
+    with pytest.raises(ParameterError, match="give faces F only with a vertex array"):
+        meshsmooth.smooth(bumpy, bumpy.F, method="laplacian", iterations=1)
+    with pytest.raises(MeshValidationError, match="expected a Mesh or a"):
+        meshsmooth.smoother("not a mesh", "laplacian")
+
+
+def test_preserve_volume_needs_a_closed_mesh(bumpy):
+    with pytest.raises(ParameterError, match="preserve_volume needs a closed mesh; this one has "
+                                             r"40 boundary edges"):
+        meshsmooth.smoother(bumpy, "mcf", preserve_volume=True)
+
+
+@pytest.mark.filterwarnings("ignore:overflow encountered")
+def test_a_diverging_step_raises_instead_of_returning_inf(bumpy):
+    sm = meshsmooth.smoother(bumpy, "bilaplacian", lam=1e300)
+    with pytest.raises(SmoothingError, match=r"bilaplacian \(uniform\): vertex \d+ became "
+                                             "non-finite"):
+        list(sm.iterate(bumpy.V, 3))
+    assert issubclass(SmoothingError, MeshsmoothError)
+
+
+def test_smoothers_from_vertex_face_pairs(bumpy):
+    a = meshsmooth.smoother((bumpy.V, bumpy.F), "taubin").step()
+    b = meshsmooth.smoother(bumpy, "taubin").step()
+    np.testing.assert_array_equal(a, b)

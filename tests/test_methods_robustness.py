@@ -1,0 +1,113 @@
+"""Degenerate input: boundaries, zero-area faces, non-manifold edges, unreferenced vertices.
+
+Every method and weighting must return finite positions, leave fixed and unreferenced
+vertices exactly in place, and be scale-invariant with its default parameters.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import meshsmooth
+from meshsmooth import Mesh
+from meshsmooth.methods import registry
+
+from conftest import grid_mesh
+
+VARIANTS = registry.all_variants()
+IDS = [m if w is None else f"{m}-{w}" for m, w in VARIANTS]
+
+
+def bumpy_grid(seed: int = 1) -> Mesh:
+    """A jittered grid with noisy heights: a mesh with a boundary."""
+    g = grid_mesh(8, 8, jitter=0.3, seed=seed)
+    V = g.V.copy()
+    V[:, 2] = np.random.default_rng(seed).normal(0, 0.03, len(V))
+    return Mesh(V, g.F)
+
+
+def with_zero_area_faces() -> Mesh:
+    """Two coincident vertices (faces with a zero-length edge) and a face with collinear
+    corners, in the interior of the grid."""
+    m = bumpy_grid()
+    V = m.V.copy()
+    # grid index (i, j) -> i * 9 + j; 30 = (3, 3), 31 = (3, 4), 40 = (4, 4)
+    V[31] = V[30]
+    V[50] = 0.5 * (V[49] + V[59])  # (5,5) onto the segment (5,4)-(6,5)
+    return Mesh(V, m.F)
+
+
+def with_non_manifold_edge() -> Mesh:
+    """A fin: two extra triangles on interior edges, giving edges with three faces."""
+    m = bumpy_grid()
+    V = np.vstack([m.V, [[0.4, 0.4, 0.3], [0.6, 0.6, 0.25]]])
+    n = len(m.V)
+    F = np.vstack([m.F, [[30, 40, n], [40, 50, n + 1]]])
+    out = Mesh(V, F)
+    assert len(out.topology.non_manifold_edges) >= 2
+    return out
+
+
+def with_unreferenced_vertices() -> Mesh:
+    m = bumpy_grid()
+    V = np.vstack([m.V[:40], [[5.0, 5.0, 5.0]], m.V[40:], [[-3.0, 1.0, 2.0]]])
+    F = m.F.copy()
+    F[F >= 40] += 1
+    out = Mesh(V, F)
+    assert np.count_nonzero(~out.topology.referenced_vertices) == 2
+    return out
+
+
+CASES = {
+    "boundary": bumpy_grid,
+    "zero-area": with_zero_area_faces,
+    "non-manifold": with_non_manifold_edge,
+    "unreferenced": with_unreferenced_vertices,
+}
+
+
+@pytest.mark.parametrize("case", list(CASES))
+@pytest.mark.parametrize(("method", "weights"), VARIANTS, ids=IDS)
+def test_finite_and_fixed_vertices_kept(case, method, weights):
+    mesh = CASES[case]()
+    sm = meshsmooth.smoother(mesh, method, weights=weights)
+    fixed = mesh.topology.boundary_vertices | ~mesh.topology.referenced_vertices
+    for V in sm.iterate(mesh.V, 5):
+        assert np.isfinite(V).all()
+    np.testing.assert_array_equal(V[fixed], mesh.V[fixed])
+    assert np.abs(V[~fixed] - mesh.V[~fixed]).max() > 0
+
+
+@pytest.mark.parametrize(("method", "weights"), VARIANTS, ids=IDS)
+def test_free_boundary_is_finite_and_moves(method, weights):
+    mesh = with_unreferenced_vertices()
+    V = meshsmooth.smooth(mesh.V, mesh.F, method=method, weights=weights, iterations=3,
+                          fix_boundary=False)
+    assert np.isfinite(V).all()
+    boundary = mesh.topology.boundary_vertices
+    assert np.abs(V[boundary] - mesh.V[boundary]).max() > 1e-6
+    unreferenced = ~mesh.topology.referenced_vertices
+    np.testing.assert_array_equal(V[unreferenced], mesh.V[unreferenced])
+
+
+def noisy_sphere(seed: int = 2) -> Mesh:
+    s = meshsmooth.models.icosphere(3)
+    V = s.V * (1 + np.random.default_rng(seed).normal(0, 0.02, (len(s.V), 1)))
+    return Mesh(V, s.F)
+
+
+@pytest.mark.parametrize(("method", "weights"), VARIANTS, ids=IDS)
+@pytest.mark.parametrize("mesh_maker", [noisy_sphere, bumpy_grid], ids=["closed", "open"])
+def test_scale_invariance(method, weights, mesh_maker):
+    """Default parameters are relative to the mesh size, so a mesh scaled by 1000 gives the
+    scaled result. Two iterations: the normal mean filter's fit is nonconvex and amplifies
+    round-off (by ~30x per iteration on the noisy open grid), so that after many
+    iterations the two runs agree only statistically, not to 1e-9."""
+    mesh = mesh_maker()
+    small = meshsmooth.smooth(mesh, method=method, weights=weights, iterations=2)
+    big_mesh = Mesh(1000.0 * mesh.V, mesh.F)
+    big = meshsmooth.smooth(big_mesh, method=method, weights=weights, iterations=2)
+    size = 1000.0 * mesh.bbox_diagonal
+    assert np.abs(big.V - 1000.0 * small.V).max() <= 1e-9 * size
+    assert np.abs(small.V - mesh.V).max() > 1e-4 * mesh.bbox_diagonal  # it did smooth
