@@ -240,3 +240,13 @@ def test_smoothers_from_vertex_face_pairs(bumpy):
     a = meshsmooth.smoother((bumpy.V, bumpy.F), "taubin").step()
     b = meshsmooth.smoother(bumpy, "taubin").step()
     np.testing.assert_array_equal(a, b)
+
+
+def test_mcf_factor_falls_back_to_pivoting_and_reports_singular_systems():
+    import scipy.sparse as sp
+
+    needs_pivoting = sp.csc_matrix(np.array([[0.0, 2.0], [2.0, 1.0]]))
+    rhs = np.array([[2.0], [3.0]])
+    np.testing.assert_allclose(mcf.factor(needs_pivoting)(rhs), [[1.0], [1.0]], atol=1e-15)
+    with pytest.raises(SmoothingError, match="mcf: the implicit system is singular"):
+        mcf.factor(sp.csc_matrix(np.array([[1.0, 1.0], [1.0, 1.0]])))(rhs)
