@@ -16,7 +16,7 @@ import warnings
 from .. import __version__
 
 # sub-command modules, in the order of ``meshsmooth --help``
-COMMANDS = ["info", "models", "metrics", "noise"]
+COMMANDS = ["info", "models", "methods", "smooth", "noise", "metrics"]
 
 
 def build_parser() -> argparse.ArgumentParser:
