@@ -25,9 +25,13 @@ _LAZY = {
     "Reference": ("meshsmooth.metrics", "Reference"),
     "error_metrics": ("meshsmooth.metrics", "error_metrics"),
     "add_noise": ("meshsmooth.noise", "add_noise"),
+    "smooth": ("meshsmooth.methods", "smooth"),
+    "smoother": ("meshsmooth.methods", "smoother"),
+    "methods": ("meshsmooth.methods", None),
     "MeshsmoothError": ("meshsmooth.errors", "MeshsmoothError"),
     "MeshValidationError": ("meshsmooth.errors", "MeshValidationError"),
     "MeshFormatError": ("meshsmooth.errors", "MeshFormatError"),
+    "MeshFormatWarning": ("meshsmooth.errors", "MeshFormatWarning"),
 }
 
 __all__ = ["__version__", *_LAZY]
