@@ -83,16 +83,11 @@ def test_no_fixed_vertex_and_a_constant_field():
     np.testing.assert_allclose(system.solve(), x + [3.0, -2.0, 1.0], atol=1e-12)
 
 
-def test_superlu_fallback_matches_cholesky(monkeypatch):
+def test_without_cholespy_cholesky_returns_none(monkeypatch):
     import builtins
 
-    mesh = defective_mesh()
-    V = bumpy(mesh, seed=6)
-    topo = CompactTopology(mesh.topology, fixed=mesh.topology.boundary_vertices)
-    system = ImplicitSystem(topo)
-    system.assemble(topo.to_internal(V), mesh.mean_edge_length**2)
-    x = system.solve()
-    assert system.last_solver == "cholesky"
+    from meshsmooth.kernels.implicit import cholesky
+
     real_import = builtins.__import__
 
     def no_cholespy(name, *args, **kwargs):
@@ -101,9 +96,7 @@ def test_superlu_fallback_matches_cholesky(monkeypatch):
         return real_import(name, *args, **kwargs)
 
     monkeypatch.setattr(builtins, "__import__", no_cholespy)
-    y = system.solve()
-    assert system.last_solver == "superlu"
-    assert rel_diff(y, x) <= RTOL
+    assert cholesky(sp.identity(3, format="csr")) is None
 
 
 def test_unknown_mass_kind_raises():

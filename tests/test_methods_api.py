@@ -117,21 +117,29 @@ def count_calls(monkeypatch, module, name):
 
 
 def test_fixed_operators_are_built_once(bumpy, monkeypatch):
+    # the reference path (scipy operators) builds a fixed operator once; the kernels that
+    # iterate() runs evaluate the weights on the fly and build no sparse matrix at all
     calls = count_calls(monkeypatch, laplacian, "averaging_laplacian")
     for method, kwargs in (("laplacian", {}), ("taubin", {}), ("bilaplacian", {}),
                            ("taubin", {"weights": "cotangent", "freeze_weights": True})):
         calls.clear()
         sm = meshsmooth.smoother(bumpy, method, **kwargs)
-        assert len(calls) == 1
         list(sm.iterate(bumpy.V, 4))
+        assert len(calls) == 0, method
+        V = bumpy.V
+        for _ in range(4):
+            V = sm.reference_step(V)
         assert len(calls) == 1, method
     calls.clear()
-    list(meshsmooth.smoother(bumpy, "taubin", weights="inverse-distance").iterate(bumpy.V, 4))
+    sm = meshsmooth.smoother(bumpy, "taubin", weights="inverse-distance")
+    V = bumpy.V
+    for _ in range(4):
+        V = sm.reference_step(V)
     assert len(calls) == 8  # recomputed before the lambda and the mu step
 
 
 def test_mcf_factors_once_when_frozen(bumpy, monkeypatch):
-    calls = count_calls(monkeypatch, mcf, "factor")
+    calls = count_calls(monkeypatch, mcf, "fast_factor")
     sm = meshsmooth.smoother(bumpy, "mcf", freeze_operator=True)
     list(sm.iterate(bumpy.V, 4))
     assert len(calls) == 1

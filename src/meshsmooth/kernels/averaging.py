@@ -78,10 +78,14 @@ def _finish_row(out, r, Y, base, use_base, lam, s0, s1, s2, ws):
         d0 = lam * (s0 * inv - Y[r, 0])
         d1 = lam * (s1 * inv - Y[r, 1])
         d2 = lam * (s2 * inv - Y[r, 2])
-    if use_base:
+    if use_base and ws > 0:
         out[r, 0] = base[r, 0] + d0
         out[r, 1] = base[r, 1] + d1
         out[r, 2] = base[r, 2] + d2
+    elif use_base:  # a zero row of L: the base itself, bit for bit
+        out[r, 0] = base[r, 0]
+        out[r, 1] = base[r, 1]
+        out[r, 2] = base[r, 2]
     else:
         out[r, 0] = d0
         out[r, 1] = d1
@@ -284,28 +288,34 @@ def laplacian_pass(Y, topo: CompactTopology, weights: str, lam: float, *, P=None
     return out
 
 
-def averaging_step(X, topo: CompactTopology, weights: str, lam: float, *, out=None):
-    """One explicit step ``X + lam * L(X) X`` (weights from ``X``), internal numbering."""
-    return laplacian_pass(X, topo, weights, lam, base=X, out=out)
+def averaging_step(X, topo: CompactTopology, weights: str, lam: float, *, weights_at=None,
+                   out=None):
+    """One explicit step ``X + lam * L X``, internal numbering.
+
+    ``L`` takes its weights from ``weights_at`` (n, 3) when given (frozen weights), else from
+    ``X``.
+    """
+    return laplacian_pass(X, topo, weights, lam, P=weights_at, base=X, out=out)
 
 
 def taubin_iteration(X, topo: CompactTopology, weights: str, lam: float, mu: float, *,
-                     work=None, out=None):
+                     weights_at=None, work=None, out=None):
     """One lambda|mu iteration: a ``lam`` step then a ``mu`` step, weights recomputed from
-    the current positions before each; internal numbering.
+    the current positions before each (or taken from ``weights_at``); internal numbering.
 
     ``work`` and ``out`` are optional (n, 3) buffers (distinct from ``X``).
     """
-    Y = averaging_step(X, topo, weights, lam, out=work)
-    return averaging_step(Y, topo, weights, mu, out=out)
+    Y = averaging_step(X, topo, weights, lam, weights_at=weights_at, out=work)
+    return averaging_step(Y, topo, weights, mu, weights_at=weights_at, out=out)
 
 
-def bilaplacian_step(X, topo: CompactTopology, weights: str, lam: float, *, work=None,
-                     out=None):
-    """One bilaplacian step ``X - lam * L (L X)``, ``L`` from the weights at ``X`` (the
-    inner ``L X`` is zero at fixed vertices); internal numbering."""
-    D = laplacian_pass(X, topo, weights, 1.0, P=X, out=work)
-    return laplacian_pass(D, topo, weights, -lam, P=X, base=X, out=out)
+def bilaplacian_step(X, topo: CompactTopology, weights: str, lam: float, *, weights_at=None,
+                     work=None, out=None):
+    """One bilaplacian step ``X - lam * L (L X)``, ``L`` from the weights at ``X`` (or at
+    ``weights_at``); the inner ``L X`` is zero at fixed vertices; internal numbering."""
+    P = X if weights_at is None else weights_at
+    D = laplacian_pass(X, topo, weights, 1.0, P=P, out=work)
+    return laplacian_pass(D, topo, weights, -lam, P=P, base=X, out=out)
 
 
 # -- references (original numbering) -----------------------------------------------------------

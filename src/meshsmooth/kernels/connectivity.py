@@ -26,7 +26,7 @@ from functools import cached_property
 import numpy as np
 from numba import prange
 
-from .jit import LAUNCH_LOCK, kernel
+from .jit import BLOCK, LAUNCH_LOCK, kernel, n_blocks
 
 __all__ = ["CompactTopology", "REORDERINGS", "gather_rows"]
 
@@ -41,6 +41,27 @@ def _gather_rows(X, index, out):
         out[r, 0] = X[i, 0]
         out[r, 1] = X[i, 1]
         out[r, 2] = X[i, 2]
+
+
+@kernel
+def _external_checked(X, rank, start, keep, out, first_bad, block):
+    """``out[v] = start[v]`` where ``keep[v]``, else ``X[rank[v]]``; per block, the first
+    vertex with a non-finite coordinate (or -1)."""
+    n = len(rank)
+    for b in prange(len(first_bad)):
+        bad = -1
+        for v in range(b * block, min(n, (b + 1) * block)):
+            src = start if keep[v] else X
+            i = v if keep[v] else rank[v]
+            x = src[i, 0]
+            y = src[i, 1]
+            z = src[i, 2]
+            out[v, 0] = x
+            out[v, 1] = y
+            out[v, 2] = z
+            if bad < 0 and not (np.isfinite(x) and np.isfinite(y) and np.isfinite(z)):
+                bad = v
+        first_bad[b] = bad
 
 
 def gather_rows(X: np.ndarray, index: np.ndarray) -> np.ndarray:
@@ -221,6 +242,31 @@ class CompactTopology:
         if self.identity:
             return np.array(X, dtype=np.float64, order="C")
         return gather_rows(X, self._rank32)
+
+    def to_external_checked(self, X: np.ndarray, start: np.ndarray, keep: np.ndarray):
+        """:meth:`to_external` that also puts back ``start`` where ``keep`` and finds the
+        first non-finite row, in one pass.
+
+        Parameters
+        ----------
+        X : (n, 3) float64 array, internal numbering
+        start : (n, 3) float64 array, original numbering
+        keep : (n,) uint8 array, original numbering
+            Rows taken from ``start`` (the fixed vertices).
+
+        Returns
+        -------
+        out : (n, 3) float64 array
+            A new array, original numbering.
+        bad : int
+            The first (original) vertex index with a non-finite coordinate, or -1.
+        """
+        out = np.empty((self.n_vertices, 3))
+        first_bad = np.empty(n_blocks(self.n_vertices), dtype=np.int64)
+        with LAUNCH_LOCK:
+            _external_checked(X, self._rank32, start, keep, out, first_bad, BLOCK)
+        bad = first_bad[first_bad >= 0]
+        return out, int(bad[0]) if len(bad) else -1
 
     def __repr__(self) -> str:
         return (f"CompactTopology(n_vertices={self.n_vertices}, n_faces={self.n_faces}, "

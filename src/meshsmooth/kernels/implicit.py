@@ -13,10 +13,10 @@ What is done here instead
   vertex's incident faces (no sparse matrix products, no duplicate summation); every
   reduction (the mean mass) is summed by fixed blocks in a fixed order, so results do not
   depend on the thread count.
-* The matrix is symmetric positive definite: it is factored by the supernodal sparse
-  Cholesky factorization of CHOLMOD (the cholespy wheel), about twice as fast as SuperLU;
-  without cholespy, SuperLU runs in its symmetric mode (minimum degree on ``A + A^T``, no
-  pivoting), which keeps the fill of a symmetric factorization.
+* The matrix is symmetric positive definite (for a mesh without degenerate faces): it is
+  factored by the supernodal sparse Cholesky factorization of CHOLMOD (the cholespy wheel),
+  about twice as fast as SuperLU in symmetric mode; :mod:`meshsmooth.methods.mcf` checks the
+  residual and falls back on its SuperLU factorization where Cholesky fails.
 
 Measured and rejected: a Jacobi-preconditioned conjugate gradient converges in 80-150
 iterations on the noisy bunny (139k vertices), but the small floored masses of badly shaped
@@ -42,7 +42,7 @@ from .averaging import triangle_at
 from .connectivity import CompactTopology, _pointer_dtype
 from .jit import BLOCK, LAUNCH_LOCK, kernel, serial_kernel
 
-__all__ = ["ImplicitSystem", "MASS_FLOOR"]
+__all__ = ["ImplicitSystem", "cholesky", "MASS_FLOOR"]
 
 #: Floor of the masses, relative to the mean positive mass.
 MASS_FLOOR = 1e-10
@@ -193,8 +193,6 @@ class ImplicitSystem:
         The values of the last :meth:`assemble`.
     rhs : (n, 3) float64 array
         The right-hand side of the last :meth:`assemble`.
-    last_solver : str
-        ``"cholesky"`` or ``"superlu"``: what factored the last system.
     """
 
     def __init__(self, topo: CompactTopology, *, mass: str = "voronoi"):
@@ -218,7 +216,6 @@ class ImplicitSystem:
         self.diag = np.ones(n)
         self.mass = np.zeros(n)
         self._fixed_rhs = np.zeros((n, 3))
-        self.last_solver = ""
 
     def assemble(self, P: np.ndarray, dt: float) -> None:
         """Fill :attr:`data` and :attr:`rhs` for positions ``P`` (n, 3) and time step ``dt``."""
@@ -243,36 +240,49 @@ class ImplicitSystem:
 
     # -- solver ----------------------------------------------------------------------------
     def solve(self) -> np.ndarray:
-        """Solution (n, 3) of the assembled system (internal numbering)."""
-        return self.factor()(self.rhs)
+        """Solution (n, 3) of the assembled system (internal numbering), by sparse Cholesky;
+        raises ``RuntimeError`` where that is not available or fails."""
+        solve = cholesky(self.matrix())
+        if solve is None:
+            raise RuntimeError("sparse Cholesky factorization not available or failed")
+        return solve(self.rhs)
 
-    def factor(self):
-        """``solve(rhs)`` by a sparse Cholesky factorization of the assembled matrix
-        (cholespy), or scipy's SuperLU in symmetric mode without cholespy."""
-        import scipy.sparse as sp
 
-        A = self.matrix()
-        try:
-            import cholespy
-        except ImportError:
-            cholespy = None
-        if cholespy is not None:
-            lower = sp.tril(A, format="csc")
-            lower.sort_indices()
-            solver = cholespy.CholeskySolverD(
-                A.shape[0], lower.indptr.astype(np.int32), lower.indices.astype(np.int32),
-                lower.data, cholespy.MatrixType.CSC)
+def cholesky(A):
+    """``solve(rhs)`` by the sparse Cholesky factorization (CHOLMOD, via cholespy) of a
+    symmetric positive definite matrix; None without cholespy or when it fails.
 
-            def solve(rhs):
-                out = np.zeros((A.shape[0], 3))
-                solver.solve(np.ascontiguousarray(rhs, dtype=np.float64), out)
-                return out
+    Parameters
+    ----------
+    A : (n, n) scipy.sparse matrix
+        Symmetric; only its lower triangle is read.
 
-            self.last_solver = "cholesky"
-            return solve
-        from scipy.sparse.linalg import splu
+    Returns
+    -------
+    callable or None
+        ``solve(rhs)`` for (n,) or (n, k) right-hand sides, returning a new array.
+    """
+    try:
+        import cholespy
+    except ImportError:
+        return None
+    import scipy.sparse as sp
 
-        lu = splu(A.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
-                  options={"SymmetricMode": True})
-        self.last_solver = "superlu"
-        return lambda rhs: lu.solve(np.asarray(rhs, dtype=np.float64))
+    lower = sp.tril(A, format="csc")
+    lower.sort_indices()
+    n = A.shape[0]
+    try:
+        solver = cholespy.CholeskySolverD(n, lower.indptr.astype(np.int32),
+                                          lower.indices.astype(np.int32),
+                                          np.ascontiguousarray(lower.data, dtype=np.float64),
+                                          cholespy.MatrixType.CSC)
+    except (RuntimeError, ValueError):
+        return None
+
+    def solve(rhs):
+        b = np.ascontiguousarray(rhs, dtype=np.float64)
+        out = np.zeros_like(b)
+        solver.solve(b, out)
+        return out
+
+    return solve

@@ -292,12 +292,14 @@ class Smoother:
         Y[self.fixed] = X[self.fixed]
         finite = np.isfinite(Y).all(axis=1)
         if not finite.all():
-            i = int(np.flatnonzero(~finite)[0])
-            raise SmoothingError(
-                f"{self.name} ({self.weights or 'no weights'}): vertex {i} became non-finite; "
-                "the step is unstable for this mesh (try a smaller step size)"
-            )
+            raise self._unstable(int(np.flatnonzero(~finite)[0]))
         return Y
+
+    def _unstable(self, i: int) -> SmoothingError:
+        return SmoothingError(
+            f"{self.name} ({self.weights or 'no weights'}): vertex {i} became non-finite; "
+            "the step is unstable for this mesh (try a smaller step size)"
+        )
 
     def iterate(self, V=None, n: int = 1) -> Iterator[np.ndarray]:
         """Generator of the positions after 1, 2, ..., ``n`` iterations.

@@ -26,6 +26,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
+from ..kernels.averaging import bilaplacian_step as kernel_bilaplacian_step
 from .base import FIX_BOUNDARY, Param, positive
 from .laplacian import FREEZE_WEIGHTS, ExplicitSmoother
 
@@ -60,6 +61,9 @@ class BilaplacianSmoother(ExplicitSmoother):
         FIX_BOUNDARY,
     )
 
-    def _step(self, V: np.ndarray) -> np.ndarray:
-        L = self.operator(V)
-        return bilaplacian_step(V, L, self.params["lam"])
+    def _kernel_step(self, X, out, work):
+        return kernel_bilaplacian_step(X, self._topo, self.weights, self.params["lam"],
+                                       weights_at=self._weights_at, work=work, out=out)
+
+    def reference_step(self, V: np.ndarray) -> np.ndarray:
+        return bilaplacian_step(V, self.operator(V), self.params["lam"])

@@ -14,11 +14,14 @@ SIGGRAPH 1995 (the umbrella operator and its weights).
 
 from __future__ import annotations
 
+from typing import Iterator
+
 import numpy as np
 import scipy.sparse as sp
 
+from ..kernels.averaging import averaging_step
 from ..operators import WEIGHTS, averaging_laplacian
-from .base import FIX_BOUNDARY, Param, Smoother, positive
+from .base import FIX_BOUNDARY, Param, Smoother, check_iterations, positive
 
 __all__ = ["laplacian_step", "ExplicitSmoother", "LaplacianSmoother", "FREEZE_WEIGHTS"]
 
@@ -54,25 +57,73 @@ class ExplicitSmoother(Smoother):
     """Base of the explicit filters built on the averaging Laplacian (Laplacian, Taubin,
     bilaplacian).
 
-    The uniform operator, and with ``freeze_weights=True`` the inverse-distance and
-    cotangent ones, are built once from the smoother's mesh; otherwise :meth:`operator`
-    rebuilds the weights from the positions it is given.
+    Iterations run on the fused kernels of :mod:`meshsmooth.kernels.averaging`, on positions
+    kept in the kernels' internal vertex numbering (reverse Cuthill–McKee) between
+    iterations; every yielded array is in the input numbering. The weights are evaluated on
+    the fly: from the current positions, or with ``freeze_weights=True`` from the
+    smoother's mesh. :meth:`reference_step` is the same iteration with the scipy.sparse
+    operator of :meth:`operator`, the reference the kernels are tested against.
     """
 
     weightings = WEIGHTS
     default_weights = "uniform"
 
     def _setup(self) -> None:
-        self._frozen = None
-        if self.weights == "uniform" or self.params["freeze_weights"]:
-            self._frozen = self._build(self.mesh.V)
+        from ..kernels.connectivity import CompactTopology
+
+        self._frozen = None  # scipy operator of the reference path, built on first use
+        self._topo = CompactTopology(self.mesh.topology, fixed=self.fixed, reorder="rcm")
+        self._keep = self.fixed.astype(np.uint8)
+        self._weights_at = None
+        if self.weights != "uniform" and self.params["freeze_weights"]:
+            self._weights_at = self._topo.to_internal(self.mesh.V)
 
     def _build(self, V: np.ndarray) -> sp.csr_matrix:
         return averaging_laplacian(V, self.mesh.topology, self.weights, fixed=self.fixed)
 
     def operator(self, V: np.ndarray) -> sp.csr_matrix:
-        """The averaging Laplacian to apply at positions ``V`` (n, 3)."""
-        return self._frozen if self._frozen is not None else self._build(V)
+        """The averaging Laplacian to apply at positions ``V`` (n, 3), as scipy.sparse."""
+        if self.weights == "uniform" or self.params["freeze_weights"]:
+            if self._frozen is None:
+                self._frozen = self._build(self.mesh.V)
+            return self._frozen
+        return self._build(V)
+
+    # -- kernels -------------------------------------------------------------------------
+    def _kernel_step(self, X: np.ndarray, out: np.ndarray, work: np.ndarray) -> np.ndarray:
+        """One iteration on internal positions ``X`` into ``out`` (``work`` is scratch)."""
+        raise NotImplementedError
+
+    def reference_step(self, V: np.ndarray) -> np.ndarray:
+        """One iteration with scipy.sparse operators (original numbering, fixed rows zero)."""
+        raise NotImplementedError
+
+    def _step(self, V: np.ndarray) -> np.ndarray:
+        topo = self._topo
+        X = topo.to_internal(V)
+        return topo.to_external(self._kernel_step(X, np.empty_like(X), np.empty_like(X)))
+
+    def step(self, V=None) -> np.ndarray:
+        return next(self._run_kernels(self.check_positions(V), 1))
+
+    step.__doc__ = Smoother.step.__doc__
+
+    def iterate(self, V=None, n: int = 1) -> Iterator[np.ndarray]:
+        n = check_iterations(n)
+        return self._run_kernels(self.check_positions(V), n)
+
+    iterate.__doc__ = Smoother.iterate.__doc__
+
+    def _run_kernels(self, X0: np.ndarray, n: int) -> Iterator[np.ndarray]:
+        topo = self._topo
+        X = topo.to_internal(X0)
+        buffers = [np.empty_like(X) for _ in range(3)]
+        for i in range(n):
+            X = self._kernel_step(X, buffers[i % 2], buffers[2])
+            Y, bad = topo.to_external_checked(X, X0, self._keep)
+            if bad >= 0:
+                raise self._unstable(bad)
+            yield Y
 
 
 class LaplacianSmoother(ExplicitSmoother):
@@ -87,5 +138,9 @@ class LaplacianSmoother(ExplicitSmoother):
         FIX_BOUNDARY,
     )
 
-    def _step(self, V: np.ndarray) -> np.ndarray:
+    def _kernel_step(self, X, out, work):
+        return averaging_step(X, self._topo, self.weights, self.params["lam"],
+                              weights_at=self._weights_at, out=out)
+
+    def reference_step(self, V: np.ndarray) -> np.ndarray:
         return laplacian_step(V, self.operator(V), self.params["lam"])

@@ -8,9 +8,12 @@ where ``K`` is the cotangent stiffness matrix (``igl.cotmatrix`` convention: neg
 semi-definite, zero row sums) and ``M`` the lumped mass matrix, both evaluated at ``x_old``
 (recomputed every iteration), so that ``M^-1 K x`` approximates the Laplace–Beltrami
 operator and the iteration is a backward-Euler step of ``dx/dt = Δx`` (mean curvature flow:
-a sphere of radius r obeys ``r(t)^2 = r0^2 - 4t``). The sparse system is solved with a
-direct LU factorization (SuperLU, symmetric mode); fixed vertices enter as Dirichlet
-conditions.
+a sphere of radius r obeys ``r(t)^2 = r0^2 - 4t``). Fixed vertices enter as Dirichlet
+conditions. The system is assembled on a fixed sparsity pattern by the kernels of
+:mod:`meshsmooth.kernels.implicit` and solved by a sparse Cholesky factorization (CHOLMOD,
+cholespy), with SuperLU (:func:`factor`) where Cholesky fails; :func:`mcf_operators`,
+:func:`mcf_system` and :func:`mcf_step` are the scipy.sparse reference of that path
+(``MeanCurvatureFlowSmoother.reference_step``).
 
 Time step
 ---------
@@ -47,6 +50,8 @@ __all__ = [
     "mcf_operators",
     "mcf_system",
     "mcf_step",
+    "factor",
+    "fast_factor",
     "solid_centroid",
     "rescale_to_volume",
     "MeanCurvatureFlowSmoother",
@@ -177,6 +182,39 @@ def factor(A: sp.csc_matrix):
     return solve
 
 
+def fast_factor(A: sp.spmatrix):
+    """``solve(rhs)`` for ``A x = rhs`` by sparse Cholesky (CHOLMOD via cholespy), with the
+    residual check of :func:`factor`, falling back on :func:`factor` where Cholesky is not
+    available, fails, or leaves a residual above round-off (a degenerate mesh can make ``A``
+    indefinite).
+
+    Raises
+    ------
+    SmoothingError
+        When ``A`` is singular.
+    """
+    from ..kernels.implicit import cholesky
+
+    chol = cholesky(A)
+    if chol is None:
+        return factor(A.tocsc())
+    scale = abs(A).sum(axis=1).max()
+    fallback = []
+
+    def solve(rhs):
+        x = chol(rhs)
+        residual = np.abs(A @ x - rhs).max()
+        if np.isfinite(x).all() and residual <= _RESIDUAL_TOL * (
+            scale * np.abs(x).max() + np.abs(rhs).max()
+        ):
+            return x
+        if not fallback:
+            fallback.append(factor(A.tocsc()))
+        return fallback[0](rhs)
+
+    return solve
+
+
 def solid_centroid(V: np.ndarray, F: np.ndarray) -> np.ndarray:
     """Centroid of the solid enclosed by a closed mesh (vertex centroid if the volume is 0)."""
     p0, p1, p2 = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
@@ -236,18 +274,41 @@ class MeanCurvatureFlowSmoother(Smoother):
             )
         self.time_step = self.params["dt"] * mesh.mean_edge_length**2
         self._frozen = None
+        self._system = None
         if self.params["freeze_operator"]:
             K, M = mcf_operators(mesh.V, mesh.F, mass=self.params["mass"])
-            self._frozen = (K, M, factor(mcf_system(K, M, self.time_step, self.free)))
+            self._frozen = (K, M, fast_factor(mcf_system(K, M, self.time_step, self.free)))
+        else:
+            from ..kernels.connectivity import CompactTopology
+            from ..kernels.implicit import ImplicitSystem
+
+            topo = CompactTopology(mesh.topology, fixed=self.fixed, reorder="rcm")
+            self._system = ImplicitSystem(topo, mass=self.params["mass"])
 
     def _step(self, V: np.ndarray) -> np.ndarray:
-        F = self.mesh.F
         if self._frozen is not None:
             K, M, solve = self._frozen
+            out = mcf_step(V, K, M, self.time_step, self.free, solve)
+        else:
+            # the system assembled by the kernels (internal numbering), Cholesky-factored
+            system = self._system
+            topo = system.topo
+            system.assemble(topo.to_internal(V), self.time_step)
+            out = topo.to_external(fast_factor(system.matrix())(system.rhs))
+        if self.params["preserve_volume"]:
+            out = rescale_to_volume(out, self.mesh.F, enclosed_volume(V, self.mesh.F), self.free)
+        return out
+
+    def reference_step(self, V: np.ndarray) -> np.ndarray:
+        """One iteration with the scipy operators and SuperLU (:func:`mcf_step`), the
+        reference of the kernel path (fixed rows not yet put back)."""
+        F = self.mesh.F
+        if self._frozen is not None:
+            K, M = self._frozen[:2]
         else:
             K, M = mcf_operators(V, F, mass=self.params["mass"])
-            solve = None
-        out = mcf_step(V, K, M, self.time_step, self.free, solve)
+        out = mcf_step(V, K, M, self.time_step, self.free, factor(mcf_system(
+            K, M, self.time_step, self.free)))
         if self.params["preserve_volume"]:
             out = rescale_to_volume(out, F, enclosed_volume(V, F), self.free)
         return out

@@ -25,6 +25,7 @@ from typing import Callable
 
 import numpy as np
 
+from ..kernels.averaging import taubin_iteration
 from .base import FIX_BOUNDARY, Param, negative, positive
 from .laplacian import FREEZE_WEIGHTS, ExplicitSmoother, laplacian_step
 
@@ -63,5 +64,10 @@ class TaubinSmoother(ExplicitSmoother):
         FIX_BOUNDARY,
     )
 
-    def _step(self, V: np.ndarray) -> np.ndarray:
+    def _kernel_step(self, X, out, work):
+        return taubin_iteration(X, self._topo, self.weights, self.params["lam"],
+                                self.params["mu"], weights_at=self._weights_at, work=work,
+                                out=out)
+
+    def reference_step(self, V: np.ndarray) -> np.ndarray:
         return taubin_step(V, self.operator, self.params["lam"], self.params["mu"])
