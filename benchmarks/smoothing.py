@@ -185,8 +185,15 @@ def mcf(size: str, repeats: int = 5) -> dict:
     mesh = subdivided(size, levels(size)["medium"])
     V = noisy(mesh)
     task = "implicit MCF step (operators rebuilt, system factored)"
-    dt_rel = 1.0
-    dt = dt_rel * mesh.mean_edge_length ** 2
+    if not methods_available():
+        return {"title": "Implicit mean curvature flow", "rows": [], "targets": [
+            {"target": "MCF step: >= 1.5x faster than libigl + splu", "measured":
+             "n/a (meshsmooth.methods not available)", "met": None}], "notes": []}
+    import meshsmooth
+
+    sm = meshsmooth.smoother(mesh, "mcf", fix_boundary=False)
+    dt_rel = sm.params["dt"]
+    dt = sm.time_step
     cases, missing = {}, {}
     recipe = "libigl cotmatrix + massmatrix + scipy splu"
     try:
@@ -194,22 +201,15 @@ def mcf(size: str, repeats: int = 5) -> dict:
     except peers.PeerMissing as exc:
         missing[recipe] = str(exc)
     rows, targets = [], []
-    if not methods_available():
-        return {"title": "Implicit mean curvature flow", "rows": [], "targets": [
-            {"target": "MCF step: >= 1.5x faster than libigl + splu", "measured":
-             "n/a (meshsmooth.methods not available)", "met": None}], "notes": []}
     ours = "meshsmooth Smoother.step"
-    import meshsmooth
-
-    sm = meshsmooth.smoother(mesh, "mcf", dt=dt_rel, fix_boundary=False)
     cases[ours] = (lambda: sm.step(V), 1)
     timings = time_cases(cases, repeats=repeats)
     rows += _rows(task, mesh, timings, missing, ours)
     targets.append(_target("implicit MCF step: >= 1.5x faster than " + recipe,
                            _ratio(timings, recipe, ours), 1.5))
     return {"title": "Implicit mean curvature flow", "rows": rows, "targets": targets,
-            "notes": [f"dt = {dt_rel} h^2 (h the mean edge length); no fixed vertices in "
-                      "either (the recipe has none)."]}
+            "notes": [f"dt = {dt_rel} h^2 (meshsmooth's default; h the mean edge length) in "
+                      "both; no fixed vertices in either (the recipe has none)."]}
 
 
 def normal_mean(size: str, repeats: int = 5) -> dict:

@@ -95,3 +95,48 @@ def test_unstable_step_raises_with_the_vertex():
     sm = meshsmooth.smoother(mesh, "laplacian", lam=1e308)
     with pytest.raises(meshsmooth.methods.SmoothingError, match=r"vertex \d+ became non-finite"):
         list(sm.iterate(bumpy(mesh, seed=8), 3))
+
+
+@pytest.mark.parametrize("fix_boundary", [True, False])
+def test_normal_mean_one_iteration_small_meshes(fix_boundary):
+    for mesh in (grid_mesh(8, 9, jitter=0.3, seed=1), defective_mesh()):
+        V = bumpy(mesh, seed=9)
+        V[:, 2] += 0.3 * np.sin(4 * V[:, 0])  # not planar: a real fit
+        sm = meshsmooth.smoother(mesh, "normal-mean", cg_steps=10, fix_boundary=fix_boundary)
+        assert_matches(sm, V, n=1)
+
+
+@pytest.mark.shared
+@pytest.mark.parametrize(("cg_steps", "rtol"), [(10, RTOL), (50, 1e-10)])
+def test_normal_mean_shared_mesh(shared_mesh, cg_steps, rtol):
+    # the fit is nonconvex and amplifies round-off: with the default 50 CG steps the kernel
+    # and reference iterations (summing in different orders) agree to about 5e-12
+    mesh = shared_mesh("pairs/Fandisk0.3/noisy.obj")
+    sm = meshsmooth.smoother(mesh, "normal-mean", cg_steps=cg_steps)
+    assert_matches(sm, mesh.V, n=1, rtol=rtol)
+
+
+def test_normal_mean_pieces_match_reference():
+    from meshsmooth.kernels.connectivity import CompactTopology
+    from meshsmooth.kernels.normals import NormalFilterKernels
+    from meshsmooth.methods import normal_filter as nf
+
+    mesh = defective_mesh()
+    V = bumpy(mesh, seed=10)
+    topo = CompactTopology(mesh.topology, fixed=mesh.topology.boundary_vertices)
+    kern = NormalFilterKernels(topo)
+    X = topo.to_internal(V)
+    m_ref = nf.mean_face_normals(V, mesh.F, nf.face_ring_matrix(mesh.topology))
+    m = kern.mean_face_normals(X)
+    assert rel_diff(m, m_ref[topo.face_order]) <= RTOL
+    ops = nf.EdgeOperators(mesh.F, mesh.n_vertices)
+    G_ref = nf.fit_gradient(V, m_ref, ops)
+    G_ref[mesh.topology.boundary_vertices] = 0.0
+    G = topo.to_external(kern.fit_gradient(X, m)[0])
+    assert rel_diff(G, G_ref) <= RTOL
+    D = -G_ref
+    t_max = 0.5 * mesh.mean_edge_length / np.abs(D).max()
+    t_ref = nf.line_minimum(V, m_ref, D, ops, t_max)
+    t = nf.line_search(kern.line_derivatives(X, topo.to_internal(D), m), t_max)
+    assert 0 < t_ref <= t_max
+    assert abs(t - t_ref) <= 1e-9 * t_max  # both stop within the line search's 1e-12 tolerances

@@ -149,8 +149,14 @@ def test_mcf_factors_once_when_frozen(bumpy, monkeypatch):
 
 
 def test_normal_mean_builds_rings_once(bumpy, monkeypatch):
+    # the kernels read the topology's rings; the reference builds its ring matrix once
     calls = count_calls(monkeypatch, normal_filter, "face_ring_matrix")
-    list(meshsmooth.smoother(bumpy, "normal-mean", cg_steps=3).iterate(bumpy.V, 3))
+    sm = meshsmooth.smoother(bumpy, "normal-mean", cg_steps=3)
+    list(sm.iterate(bumpy.V, 3))
+    assert len(calls) == 0
+    V = bumpy.V
+    for _ in range(3):
+        V = sm.reference_step(V)
     assert len(calls) == 1
 
 

@@ -25,8 +25,9 @@ import numba
 
 __all__ = ["kernel", "serial_kernel", "LAUNCH_LOCK", "BLOCK", "n_blocks"]
 
-#: Held while a parallel kernel runs (numba's ``workqueue`` layer is not re-entrant).
-LAUNCH_LOCK = threading.Lock()
+#: Held while a parallel kernel runs (numba's ``workqueue`` layer is not re-entrant);
+#: reentrant, since preparing the arguments of a kernel may launch another one.
+LAUNCH_LOCK = threading.RLock()
 
 #: Items per block of the deterministic block reductions.
 BLOCK = 4096

@@ -77,7 +77,9 @@ __all__ = [
     "fit_energy",
     "fit_gradient",
     "line_minimum",
+    "line_search",
     "fit_to_normals",
+    "nonlinear_cg",
     "NormalMeanSmoother",
 ]
 
@@ -242,6 +244,23 @@ def line_minimum(V, m, D, ops, t_max: float) -> float:
         d2 = ((0.5 * ddq - slope**2) * inv).sum() - 2.0 * a2
         return d1, d2
 
+    return line_search(derivatives, t_max)
+
+
+def line_search(derivatives, t_max: float) -> float:
+    """The safeguarded Newton iteration of :func:`line_minimum`.
+
+    Parameters
+    ----------
+    derivatives : callable
+        ``derivatives(t) -> (phi'(t), phi''(t))`` along the line.
+    t_max : float
+
+    Returns
+    -------
+    float
+        A local minimizer in ``[0, t_max]`` (0 when ``phi`` does not decrease at 0).
+    """
     g0, h0 = derivatives(0.0)
     if not g0 < 0:
         return 0.0
@@ -288,7 +307,6 @@ def fit_to_normals(V, m, free, ops, *, steps: int, max_move: float, gtol: float)
     -------
     (n, 3) float array
     """
-    X = V.copy()
     fixed = ~free
 
     def gradient(Y):
@@ -296,6 +314,32 @@ def fit_to_normals(V, m, free, ops, *, steps: int, max_move: float, gtol: float)
         G[fixed] = 0.0
         return G
 
+    def line(X, d, t_max):
+        return line_minimum(X, m, d, ops, t_max)
+
+    return nonlinear_cg(V, gradient, line, steps=steps, gtol=gtol, max_move=max_move)
+
+
+def nonlinear_cg(V, gradient, line, *, steps: int, max_move: float, gtol: float):
+    """The conjugate gradient loop of :func:`fit_to_normals` (Polak–Ribière, ``beta =
+    max(0, PR)``, restart on a non-descent direction).
+
+    Parameters
+    ----------
+    V : (n, 3) float array
+        Start positions (not modified).
+    gradient : callable
+        ``gradient(X) -> (n, 3)``, zero at the fixed vertices.
+    line : callable
+        ``line(X, d, t_max) -> t``, the line search.
+    steps, max_move, gtol
+        As :func:`fit_to_normals`.
+
+    Returns
+    -------
+    (n, 3) float array
+    """
+    X = V.copy()
     g = gradient(X)
     d = -g
     for _ in range(steps):
@@ -303,7 +347,7 @@ def fit_to_normals(V, m, free, ops, *, steps: int, max_move: float, gtol: float)
         if g_norms.max() <= gtol:
             break
         d_max = np.sqrt(np.einsum("ij,ij->i", d, d)).max()
-        t = line_minimum(X, m, d, ops, max_move / d_max)
+        t = line(X, d, max_move / d_max)
         if t <= 0:
             break
         X = X + t * d
@@ -332,17 +376,34 @@ class NormalMeanSmoother(Smoother):
     )
 
     def _setup(self) -> None:
+        from ..kernels.connectivity import CompactTopology
+        from ..kernels.normals import NormalFilterKernels
+
         mesh = self.mesh
-        self._ring = face_ring_matrix(mesh.topology)
-        self._ops = EdgeOperators(mesh.F, mesh.n_vertices)
+        self._ring = None  # scipy operators of the reference path, built on first use
+        self._ops = None
         self._h = mesh.mean_edge_length
+        self._kernels = NormalFilterKernels(
+            CompactTopology(mesh.topology, fixed=self.fixed, reorder="rcm"))
+
+    def _fit_options(self) -> dict:
+        return {"steps": self.params["cg_steps"], "max_move": self.params["max_step"] * self._h,
+                "gtol": _GRADIENT_TOL * self._h}
 
     def _step(self, V: np.ndarray) -> np.ndarray:
-        F = self.mesh.F
-        m = mean_face_normals(V, F, self._ring)
-        return fit_to_normals(
-            V, m, self.free, self._ops,
-            steps=self.params["cg_steps"],
-            max_move=self.params["max_step"] * self._h,
-            gtol=_GRADIENT_TOL * self._h,
-        )
+        # Step 1 and Step 2 on the kernels, in their internal numbering
+        kern = self._kernels
+        topo = kern.topo
+        X = topo.to_internal(V)
+        m = kern.mean_face_normals(X)
+        return topo.to_external(kern.fit_to_normals(X, m, **self._fit_options()))
+
+    def reference_step(self, V: np.ndarray) -> np.ndarray:
+        """One iteration with the numpy/scipy functions of this module, the reference of the
+        kernel path (fixed vertices not yet put back)."""
+        mesh = self.mesh
+        if self._ring is None:
+            self._ring = face_ring_matrix(mesh.topology)
+            self._ops = EdgeOperators(mesh.F, mesh.n_vertices)
+        m = mean_face_normals(V, mesh.F, self._ring)
+        return fit_to_normals(V, m, self.free, self._ops, **self._fit_options())
