@@ -119,8 +119,11 @@ def test_renumbering_changes_no_bit(weights):
 
 
 @pytest.mark.parametrize("weights", WEIGHTS)
-def test_thread_count_changes_no_bit(weights):
-    mesh = grid_mesh(60, 50, jitter=0.3, seed=5)  # large enough to be split among threads
+def test_thread_count_changes_no_bit(weights, monkeypatch):
+    from meshsmooth.kernels import jit
+
+    monkeypatch.setattr(jit, "SERIAL_BELOW", 0)  # every launch on all threads
+    mesh = grid_mesh(60, 50, jitter=0.3, seed=5)
     V = bumpy(mesh, seed=6)
     fixed = fixed_mask(mesh)
     before = numba.get_num_threads()
@@ -146,6 +149,17 @@ def test_fixed_and_unreferenced_vertices_stay_exactly(weights):
     for out in (step, taubin, bilap):
         assert np.array_equal(out[still], V[still])
     assert not apply[still].any()
+
+
+def test_small_inputs_run_on_one_thread_and_restore_the_count():
+    from meshsmooth.kernels.jit import SERIAL_BELOW, launch
+
+    before = numba.get_num_threads()
+    with launch(SERIAL_BELOW - 1):
+        assert numba.get_num_threads() == 1
+    assert numba.get_num_threads() == before
+    with launch(SERIAL_BELOW):
+        assert numba.get_num_threads() == before
 
 
 def test_planar_grid_is_a_fixed_point_of_uniform_steps_on_a_regular_grid():

@@ -140,3 +140,24 @@ def test_normal_mean_pieces_match_reference():
     t = nf.line_search(kern.line_derivatives(X, topo.to_internal(D), m), t_max)
     assert 0 < t_ref <= t_max
     assert abs(t - t_ref) <= 1e-9 * t_max  # both stop within the line search's 1e-12 tolerances
+
+
+@pytest.mark.parametrize("method", ["taubin", "mcf", "normal-mean"])
+def test_thread_count_changes_no_bit(method, monkeypatch):
+    import numba
+
+    from meshsmooth.kernels import jit
+
+    monkeypatch.setattr(jit, "SERIAL_BELOW", 0)
+    mesh = grid_mesh(40, 30, jitter=0.3, seed=11)
+    V = bumpy(mesh, seed=12)
+    weights = "cotangent" if method == "taubin" else None
+    before = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        one = meshsmooth.smoother(mesh, method, weights=weights).run(V, 2)
+        numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+        many = meshsmooth.smoother(mesh, method, weights=weights).run(V, 2)
+    finally:
+        numba.set_num_threads(before)
+    assert np.array_equal(one, many)

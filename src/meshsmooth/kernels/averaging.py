@@ -39,7 +39,7 @@ from numba import prange
 
 from ..operators import _COT_FLOOR, _LENGTH_FLOOR, _ROW_SUM_FLOOR, WEIGHTS, averaging_laplacian
 from .connectivity import CompactTopology
-from .jit import BLOCK, LAUNCH_LOCK, kernel, n_blocks, serial_kernel
+from .jit import BLOCK, kernel, launch, n_blocks, serial_kernel
 
 __all__ = [
     "laplacian_pass",
@@ -235,7 +235,7 @@ def mean_edge_length(P: np.ndarray, topo: CompactTopology) -> float:
     the value does not depend on the thread count nor on the internal numbering.
     """
     sums = np.empty(topo.n_vertices)
-    with LAUNCH_LOCK:
+    with launch(topo.n_vertices):
         _row_length_sums(topo.indptr, topo.indices, P, sums)
         total = _ordered_sum(sums, topo.rank, BLOCK)
     nnz = len(topo.indices)
@@ -272,17 +272,17 @@ def laplacian_pass(Y, topo: CompactTopology, weights: str, lam: float, *, P=None
         out = np.empty_like(Y)
     lam = float(lam)
     if weights == "uniform":
-        with LAUNCH_LOCK:
+        with launch(topo.n_vertices):
             _uniform_pass(topo.indptr, topo.indices, topo.movable, Y, lam, b, use_base, out)
     elif weights == "inverse-distance":
         h = mean_edge_length(P, topo)
         floor = _LENGTH_FLOOR * max(h, np.finfo(float).tiny)
-        with LAUNCH_LOCK:
+        with launch(topo.n_vertices):
             _inverse_distance_pass(topo.indptr, topo.indices, topo.movable, P, Y, lam, floor,
                                    b, use_base, out)
     else:
         vf_indptr, corners = topo.vertex_corners
-        with LAUNCH_LOCK:
+        with launch(topo.n_vertices):
             _cotangent_pass(vf_indptr, corners, topo.indptr, topo.indices, topo.movable, P, Y,
                             lam, b, use_base, out)
     return out

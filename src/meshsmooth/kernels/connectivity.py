@@ -26,7 +26,7 @@ from functools import cached_property
 import numpy as np
 from numba import prange
 
-from .jit import BLOCK, LAUNCH_LOCK, kernel, n_blocks
+from .jit import BLOCK, kernel, launch, n_blocks
 
 __all__ = ["CompactTopology", "REORDERINGS", "gather_rows"]
 
@@ -68,7 +68,7 @@ def gather_rows(X: np.ndarray, index: np.ndarray) -> np.ndarray:
     """``X[index]`` for an (n, 3) float64 array, as a new C-contiguous array (parallel)."""
     X = np.ascontiguousarray(X, dtype=np.float64)
     out = np.empty((len(index), 3))
-    with LAUNCH_LOCK:
+    with launch(len(index)):
         _gather_rows(X, index, out)
     return out
 
@@ -111,7 +111,7 @@ def _renumbered(indptr, indices, order, rank):
     out_indptr = np.zeros(len(order) + 1, dtype=_pointer_dtype(len(indices)))
     np.cumsum(counts, out=out_indptr[1:])
     out_indices = np.empty(len(indices), dtype=np.uint32)
-    with LAUNCH_LOCK:
+    with launch(len(order)):
         _renumber_csr(indptr, indices, order, rank, out_indptr, out_indices)
     return out_indptr, out_indices
 
@@ -226,7 +226,7 @@ class CompactTopology:
         """
         indptr, vf = self.vertex_faces
         corners = np.empty((len(vf), 2), dtype=np.uint32)
-        with LAUNCH_LOCK:
+        with launch(self.n_vertices):
             _next_corners(indptr, vf, self.faces, corners)
         return indptr, corners
 
@@ -263,7 +263,7 @@ class CompactTopology:
         """
         out = np.empty((self.n_vertices, 3))
         first_bad = np.empty(n_blocks(self.n_vertices), dtype=np.int64)
-        with LAUNCH_LOCK:
+        with launch(self.n_vertices):
             _external_checked(X, self._rank32, start, keep, out, first_bad, BLOCK)
         bad = first_bad[first_bad >= 0]
         return out, int(bad[0]) if len(bad) else -1

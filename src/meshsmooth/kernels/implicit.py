@@ -40,7 +40,7 @@ from numba import prange
 
 from .averaging import triangle_at
 from .connectivity import CompactTopology, _pointer_dtype
-from .jit import BLOCK, LAUNCH_LOCK, kernel, serial_kernel
+from .jit import BLOCK, kernel, launch, serial_kernel
 
 __all__ = ["ImplicitSystem", "cholesky", "MASS_FLOOR"]
 
@@ -204,7 +204,7 @@ class ImplicitSystem:
         counts = np.empty(n, dtype=np.int64)
         vf_indptr, corners = topo.vertex_corners
         self.slots = np.empty((len(corners), 2), dtype=np.int32)
-        with LAUNCH_LOCK:
+        with launch(topo.n_vertices):
             _pattern_counts(topo.indptr, topo.indices, topo.movable, counts)
             self.indptr = np.zeros(n + 1, dtype=_pointer_dtype(int(counts.sum())))
             np.cumsum(counts, out=self.indptr[1:])
@@ -221,7 +221,7 @@ class ImplicitSystem:
         """Fill :attr:`data` and :attr:`rhs` for positions ``P`` (n, 3) and time step ``dt``."""
         topo = self.topo
         vf_indptr, corners = topo.vertex_corners
-        with LAUNCH_LOCK:
+        with launch(topo.n_vertices):
             _assemble(vf_indptr, corners, self.slots, topo.movable, self.indptr, P, float(dt),
                       self.voronoi, self.data, self.mass, self._fixed_rhs)
             floor = MASS_FLOOR * _positive_mean(self.mass, BLOCK)

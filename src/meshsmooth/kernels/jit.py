@@ -13,17 +13,21 @@ Every kernel of :mod:`meshsmooth.kernels` is compiled with :func:`kernel`:
 * ``error_model="numpy"``, no bounds checks, no ``fastmath`` (so that sums are evaluated in
   the written order and agree with the numpy references to rounding).
 
-Kernels are launched under one lock, so that calling them from several Python threads at
-once is safe whatever numba's threading layer is.
+Kernels are launched through :func:`launch`: under one lock, so that calling them from
+several Python threads at once is safe whatever numba's threading layer is, and on one
+thread for small inputs (below :data:`SERIAL_BELOW` items), where waking the other threads
+costs more than it saves (and much more on a loaded machine).
 """
 
 from __future__ import annotations
 
+import contextlib
 import threading
 
 import numba
 
-__all__ = ["kernel", "serial_kernel", "LAUNCH_LOCK", "BLOCK", "n_blocks"]
+__all__ = ["kernel", "serial_kernel", "launch", "LAUNCH_LOCK", "SERIAL_BELOW", "BLOCK",
+           "n_blocks"]
 
 #: Held while a parallel kernel runs (numba's ``workqueue`` layer is not re-entrant);
 #: reentrant, since preparing the arguments of a kernel may launch another one.
@@ -31,6 +35,24 @@ LAUNCH_LOCK = threading.RLock()
 
 #: Items per block of the deterministic block reductions.
 BLOCK = 4096
+
+#: Inputs smaller than this (vertices or faces) run on one thread.
+SERIAL_BELOW = 20_000
+
+
+@contextlib.contextmanager
+def launch(size: int):
+    """Context of a kernel launch on ``size`` items: the launch lock, one thread if small."""
+    with LAUNCH_LOCK:
+        if size >= SERIAL_BELOW:
+            yield
+            return
+        before = numba.get_num_threads()
+        numba.set_num_threads(1)
+        try:
+            yield
+        finally:
+            numba.set_num_threads(before)
 
 
 def kernel(fn=None, /, *, parallel: bool = True, inline: str = "never"):

@@ -32,7 +32,7 @@ import numpy as np
 from numba import prange
 
 from .connectivity import CompactTopology, _renumbered
-from .jit import BLOCK, LAUNCH_LOCK, kernel, serial_kernel
+from .jit import BLOCK, kernel, launch, serial_kernel
 
 __all__ = ["NormalFilterKernels"]
 
@@ -262,7 +262,7 @@ class NormalFilterKernels:
     def face_crosses(self, X: np.ndarray) -> np.ndarray:
         """Cross products ``(p1 - p0) x (p2 - p0)`` of the internal faces, (m, 3)."""
         C = np.empty((self.topo.n_faces, 3))
-        with LAUNCH_LOCK:
+        with launch(self.topo.n_faces):
             _face_crosses(self.topo.faces, X, C)
         return C
 
@@ -271,7 +271,7 @@ class NormalFilterKernels:
         C = self.face_crosses(X)
         out = np.empty_like(C)
         indptr, ring = self.ring
-        with LAUNCH_LOCK:
+        with launch(self.topo.n_faces):
             _ring_means(indptr, ring, C, out)
         return out
 
@@ -287,7 +287,7 @@ class NormalFilterKernels:
         R = np.empty((topo.n_faces, 3))
         G = np.empty_like(X)
         partial = np.empty((self._vertex_blocks(), 3))
-        with LAUNCH_LOCK:
+        with launch(self.topo.n_faces):
             _face_residuals(topo.faces, X, M, R)
             _fit_gradient(vf_indptr, vf_faces, corners, topo.movable, X, R, G,
                           G if G_old is None else G_old, partial, BLOCK)
@@ -312,15 +312,15 @@ class NormalFilterKernels:
             t = line_search(self.line_derivatives(X, D, M), max_move / math.sqrt(dmax))
             if t <= 0:
                 break
-            with LAUNCH_LOCK:
+            with launch(self.topo.n_faces):
                 _move(X, t, D)
             G_new, nn, pr, gmax = self.fit_gradient(X, M, G)
             beta = max(0.0, pr / gg)
-            with LAUNCH_LOCK:
+            with launch(self.topo.n_faces):
                 _direction(D, G_new, beta, partial, BLOCK)
             (dg,), dmax = _sums_and_max(partial)
             if dg >= 0:  # not a descent direction: restart
-                with LAUNCH_LOCK:
+                with launch(self.topo.n_faces):
                     _direction(D, G_new, 0.0, partial, BLOCK)
                 (dg,), dmax = _sums_and_max(partial)
             G, gg = G_new, nn
@@ -331,7 +331,7 @@ class NormalFilterKernels:
         m = self.topo.n_faces
         Q = np.empty((5, m))
         part3 = np.empty((self._n_blocks, 3))
-        with LAUNCH_LOCK:
+        with launch(self.topo.n_faces):
             _line_setup(self.topo.faces, X, D, M, Q, part3, BLOCK)
         a1, a2, total = _block_sums(part3)
         scale = total / max(m, 1)
@@ -339,7 +339,7 @@ class NormalFilterKernels:
         slope, curvature = np.empty(m), np.empty(m)
 
         def derivatives(t):
-            with LAUNCH_LOCK:
+            with launch(self.topo.n_faces):
                 _line_terms(Q, float(t), tiny, slope, curvature)
             # numpy's pairwise sums: fast, and fixed by the length alone
             return slope.sum() - (a1 + 2.0 * a2 * t), curvature.sum() - 2.0 * a2
