@@ -94,15 +94,45 @@ def _finish_row(out, r, Y, base, use_base, lam, s0, s1, s2, ws):
 
 # -- uniform ------------------------------------------------------------------------------
 @kernel
-def _uniform_pass(indptr, indices, movable, Y, lam, base, use_base, out):
+def _uniform_pass(indptr, indices, inverse_degree, Y, lam, base, use_base, out):
     for r in prange(len(indptr) - 1):
-        a = indptr[r]
-        b = indptr[r + 1]
-        s0 = s1 = s2 = ws = 0.0
-        if movable[r] and b > a:
-            s0, s1, s2 = _neighbour_sum(indices, a, b, Y)
-            ws = float(b - a)
-        _finish_row(out, r, Y, base, use_base, lam, s0, s1, s2, ws)
+        w = inverse_degree[r]
+        if use_base and w > 0:
+            s0, s1, s2 = _neighbour_sum(indices, indptr[r], indptr[r + 1], Y)
+            out[r, 0] = base[r, 0] + lam * (s0 * w - Y[r, 0])
+            out[r, 1] = base[r, 1] + lam * (s1 * w - Y[r, 1])
+            out[r, 2] = base[r, 2] + lam * (s2 * w - Y[r, 2])
+        elif use_base:
+            out[r, 0] = base[r, 0]
+            out[r, 1] = base[r, 1]
+            out[r, 2] = base[r, 2]
+        elif w > 0:
+            s0, s1, s2 = _neighbour_sum(indices, indptr[r], indptr[r + 1], Y)
+            out[r, 0] = lam * (s0 * w - Y[r, 0])
+            out[r, 1] = lam * (s1 * w - Y[r, 1])
+            out[r, 2] = lam * (s2 * w - Y[r, 2])
+        else:
+            out[r, 0] = 0.0
+            out[r, 1] = 0.0
+            out[r, 2] = 0.0
+
+
+@kernel
+def _uniform_step(indptr, indices, inverse_degree, Y, lam, out):
+    """``_uniform_pass`` with ``base = Y``: the explicit step, its common case."""
+    for r in prange(len(indptr) - 1):
+        w = inverse_degree[r]
+        y0 = Y[r, 0]
+        y1 = Y[r, 1]
+        y2 = Y[r, 2]
+        if w > 0:
+            s0, s1, s2 = _neighbour_sum(indices, indptr[r], indptr[r + 1], Y)
+            y0 += lam * (s0 * w - y0)
+            y1 += lam * (s1 * w - y1)
+            y2 += lam * (s2 * w - y2)
+        out[r, 0] = y0
+        out[r, 1] = y1
+        out[r, 2] = y2
 
 
 # -- inverse distance ---------------------------------------------------------------------
@@ -271,9 +301,13 @@ def laplacian_pass(Y, topo: CompactTopology, weights: str, lam: float, *, P=None
     if out is None:
         out = np.empty_like(Y)
     lam = float(lam)
-    if weights == "uniform":
+    if weights == "uniform" and base is Y:
         with launch(topo.n_vertices):
-            _uniform_pass(topo.indptr, topo.indices, topo.movable, Y, lam, b, use_base, out)
+            _uniform_step(topo.indptr, topo.indices, topo.inverse_degree, Y, lam, out)
+    elif weights == "uniform":
+        with launch(topo.n_vertices):
+            _uniform_pass(topo.indptr, topo.indices, topo.inverse_degree, Y, lam, b, use_base,
+                          out)
     elif weights == "inverse-distance":
         h = mean_edge_length(P, topo)
         floor = _LENGTH_FLOOR * max(h, np.finfo(float).tiny)

@@ -21,6 +21,7 @@ without renumbering.
 
 from __future__ import annotations
 
+import math
 from functools import cached_property
 
 import numpy as np
@@ -44,22 +45,21 @@ def _gather_rows(X, index, out):
 
 
 @kernel
-def _external_checked(X, rank, start, keep, out, first_bad, block):
-    """``out[v] = start[v]`` where ``keep[v]``, else ``X[rank[v]]``; per block, the first
-    vertex with a non-finite coordinate (or -1)."""
+def _external_checked(X, rank, out, first_bad, block):
+    """``out[v] = X[rank[v]]``; per block, the first vertex ``v`` with a non-finite
+    coordinate (or -1)."""
     n = len(rank)
     for b in prange(len(first_bad)):
         bad = -1
         for v in range(b * block, min(n, (b + 1) * block)):
-            src = start if keep[v] else X
-            i = v if keep[v] else rank[v]
-            x = src[i, 0]
-            y = src[i, 1]
-            z = src[i, 2]
+            i = rank[v]
+            x = X[i, 0]
+            y = X[i, 1]
+            z = X[i, 2]
             out[v, 0] = x
             out[v, 1] = y
             out[v, 2] = z
-            if bad < 0 and not (np.isfinite(x) and np.isfinite(y) and np.isfinite(z)):
+            if bad < 0 and not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
                 bad = v
         first_bad[b] = bad
 
@@ -141,6 +141,8 @@ class CompactTopology:
         increasing original index.
     movable : (n,) uint8 array
         1 for the vertices that move, internal numbering.
+    inverse_degree : (n,) float64 array
+        ``1 / degree`` of the vertices that move, 0 for the others (the uniform weights).
     """
 
     def __init__(self, topology, *, fixed=None, reorder: str | None = "rcm"):
@@ -178,6 +180,10 @@ class CompactTopology:
                 raise ValueError(f"fixed must have shape ({n},), got {fixed.shape}")
             move &= ~fixed
         self.movable = move[order].astype(np.uint8)
+        degree = np.diff(self.indptr.astype(np.int64))
+        moving = (self.movable > 0) & (degree > 0)
+        self.inverse_degree = np.zeros(n)
+        self.inverse_degree[moving] = 1.0 / degree[moving]
 
     # -- faces ---------------------------------------------------------------------------
     @cached_property
@@ -243,16 +249,12 @@ class CompactTopology:
             return np.array(X, dtype=np.float64, order="C")
         return gather_rows(X, self._rank32)
 
-    def to_external_checked(self, X: np.ndarray, start: np.ndarray, keep: np.ndarray):
-        """:meth:`to_external` that also puts back ``start`` where ``keep`` and finds the
-        first non-finite row, in one pass.
+    def to_external_checked(self, X: np.ndarray):
+        """:meth:`to_external` that also finds the first non-finite row, in one pass.
 
         Parameters
         ----------
         X : (n, 3) float64 array, internal numbering
-        start : (n, 3) float64 array, original numbering
-        keep : (n,) uint8 array, original numbering
-            Rows taken from ``start`` (the fixed vertices).
 
         Returns
         -------
@@ -264,7 +266,7 @@ class CompactTopology:
         out = np.empty((self.n_vertices, 3))
         first_bad = np.empty(n_blocks(self.n_vertices), dtype=np.int64)
         with launch(self.n_vertices):
-            _external_checked(X, self._rank32, start, keep, out, first_bad, BLOCK)
+            _external_checked(X, self._rank32, out, first_bad, BLOCK)
         bad = first_bad[first_bad >= 0]
         return out, int(bad[0]) if len(bad) else -1
 

@@ -297,7 +297,7 @@ class NormalFilterKernels:
     def fit_to_normals(self, X: np.ndarray, M: np.ndarray, *, steps: int, max_move: float,
                        gtol: float) -> np.ndarray:
         """Step 2 on internal positions: the conjugate gradient loop of
-        :func:`meshsmooth.methods.normal_filter.nonlinear_cg`, its vector updates and
+        :func:`meshsmooth.methods.normal_filter.fit_to_normals`, its vector updates and
         dot products fused into the gradient and direction kernels."""
         from ..methods.normal_filter import line_search
 

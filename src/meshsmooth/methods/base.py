@@ -260,8 +260,8 @@ class Smoother:
         X = np.array(V, dtype=np.float64)
         if X.shape != self.mesh.V.shape:
             raise MeshValidationError(f"vertices must have shape {self.mesh.V.shape}, got {X.shape}")
-        finite = np.isfinite(X).all(axis=1)
-        if not finite.all():
+        if not np.isfinite(X).all():
+            finite = np.isfinite(X).all(axis=1)
             i = int(np.flatnonzero(~finite)[0])
             raise MeshValidationError(f"vertex {i} has a non-finite coordinate {X[i].tolist()}")
         return X

@@ -73,7 +73,6 @@ class ExplicitSmoother(Smoother):
 
         self._frozen = None  # scipy operator of the reference path, built on first use
         self._topo = CompactTopology(self.mesh.topology, fixed=self.fixed, reorder="rcm")
-        self._keep = self.fixed.astype(np.uint8)
         self._weights_at = None
         if self.weights != "uniform" and self.params["freeze_weights"]:
             self._weights_at = self._topo.to_internal(self.mesh.V)
@@ -104,26 +103,46 @@ class ExplicitSmoother(Smoother):
         return topo.to_external(self._kernel_step(X, np.empty_like(X), np.empty_like(X)))
 
     def step(self, V=None) -> np.ndarray:
-        return next(self._run_kernels(self.check_positions(V), 1))
+        return self.run(V, 1)
 
     step.__doc__ = Smoother.step.__doc__
 
     def iterate(self, V=None, n: int = 1) -> Iterator[np.ndarray]:
         n = check_iterations(n)
-        return self._run_kernels(self.check_positions(V), n)
+        return self._iterate_kernels(self.check_positions(V), n)
 
     iterate.__doc__ = Smoother.iterate.__doc__
 
-    def _run_kernels(self, X0: np.ndarray, n: int) -> Iterator[np.ndarray]:
-        topo = self._topo
-        X = topo.to_internal(X0)
+    def run(self, V=None, n: int = 1) -> np.ndarray:
+        """Positions after ``n`` iterations (a copy of ``V`` when ``n == 0``).
+
+        The iterations stay in the internal numbering; the result is mapped back (and
+        checked: a non-finite coordinate anywhere on the way stays non-finite) once.
+        """
+        n = check_iterations(n)
+        X0 = self.check_positions(V)
+        if n == 0:
+            return X0
+        X = self._topo.to_internal(X0)
         buffers = [np.empty_like(X) for _ in range(3)]
         for i in range(n):
             X = self._kernel_step(X, buffers[i % 2], buffers[2])
-            Y, bad = topo.to_external_checked(X, X0, self._keep)
-            if bad >= 0:
-                raise self._unstable(bad)
-            yield Y
+        return self._external(X)
+
+    def _iterate_kernels(self, X0: np.ndarray, n: int) -> Iterator[np.ndarray]:
+        X = self._topo.to_internal(X0)
+        buffers = [np.empty_like(X) for _ in range(3)]
+        for i in range(n):
+            X = self._kernel_step(X, buffers[i % 2], buffers[2])
+            yield self._external(X)
+
+    def _external(self, X: np.ndarray) -> np.ndarray:
+        """Internal positions -> a new array in the input numbering; SmoothingError if a
+        coordinate is not finite. (The kernels leave fixed vertices bit for bit.)"""
+        Y, bad = self._topo.to_external_checked(X)
+        if bad >= 0:
+            raise self._unstable(bad)
+        return Y
 
 
 class LaplacianSmoother(ExplicitSmoother):

@@ -79,7 +79,6 @@ __all__ = [
     "line_minimum",
     "line_search",
     "fit_to_normals",
-    "nonlinear_cg",
     "NormalMeanSmoother",
 ]
 
@@ -307,6 +306,7 @@ def fit_to_normals(V, m, free, ops, *, steps: int, max_move: float, gtol: float)
     -------
     (n, 3) float array
     """
+    X = V.copy()
     fixed = ~free
 
     def gradient(Y):
@@ -314,32 +314,6 @@ def fit_to_normals(V, m, free, ops, *, steps: int, max_move: float, gtol: float)
         G[fixed] = 0.0
         return G
 
-    def line(X, d, t_max):
-        return line_minimum(X, m, d, ops, t_max)
-
-    return nonlinear_cg(V, gradient, line, steps=steps, gtol=gtol, max_move=max_move)
-
-
-def nonlinear_cg(V, gradient, line, *, steps: int, max_move: float, gtol: float):
-    """The conjugate gradient loop of :func:`fit_to_normals` (Polak–Ribière, ``beta =
-    max(0, PR)``, restart on a non-descent direction).
-
-    Parameters
-    ----------
-    V : (n, 3) float array
-        Start positions (not modified).
-    gradient : callable
-        ``gradient(X) -> (n, 3)``, zero at the fixed vertices.
-    line : callable
-        ``line(X, d, t_max) -> t``, the line search.
-    steps, max_move, gtol
-        As :func:`fit_to_normals`.
-
-    Returns
-    -------
-    (n, 3) float array
-    """
-    X = V.copy()
     g = gradient(X)
     d = -g
     for _ in range(steps):
@@ -347,7 +321,7 @@ def nonlinear_cg(V, gradient, line, *, steps: int, max_move: float, gtol: float)
         if g_norms.max() <= gtol:
             break
         d_max = np.sqrt(np.einsum("ij,ij->i", d, d)).max()
-        t = line(X, d, max_move / d_max)
+        t = line_minimum(X, m, d, ops, max_move / d_max)
         if t <= 0:
             break
         X = X + t * d
