@@ -14,7 +14,7 @@ import sys
 from .. import __version__
 
 # sub-command modules, in the order of ``meshsmooth --help``
-COMMANDS = ["info", "models"]
+COMMANDS = ["info", "models", "compare", "reproduce", "sweep", "sweep-report"]
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -25,7 +25,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"meshsmooth {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMANDS:
-        importlib.import_module(f"{__name__}.{name}").register(sub)
+        importlib.import_module(f"{__name__}.{name.replace('-', '_')}").register(sub)
     return parser
 
 

@@ -1,0 +1,94 @@
+"""``meshsmooth compare``: every method's E_v and E_n curves on one noisy mesh, τ, results at
+τ and 5τ, figures and an HTML report (the protocol of Sec. 4 of the paper)."""
+
+from __future__ import annotations
+
+import sys
+
+DEFAULT_REFERENCE = "cad-part"
+
+
+def register(sub) -> None:
+    p = sub.add_parser("compare", help="compare the smoothing methods on one noisy mesh")
+    p.add_argument("reference", nargs="?", default=DEFAULT_REFERENCE, metavar="REF",
+                   help=f"reference (noise-free) mesh or built-in model (default {DEFAULT_REFERENCE})")
+    p.add_argument("--noisy", metavar="NOISY",
+                   help="noisy mesh with the reference's connectivity (default: add noise)")
+    add_noise_options(p)
+    p.add_argument("--methods", default="all",
+                   help="'all', or a comma list of METHOD or METHOD:WEIGHTS (default all)")
+    p.add_argument("--max-iterations", type=int, default=None, metavar="N",
+                   help="stop every curve here (default 300)")
+    p.add_argument("--out", default="meshsmooth-report", metavar="DIR", help="output folder")
+    p.add_argument("--no-figures", action="store_true", help="write results.json/csv only")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+    p.set_defaults(func=run)
+
+
+def add_noise_options(p) -> None:
+    p.add_argument("--sigma", type=float, default=0.3,
+                   help="noise in mean edge lengths (default 0.3)")
+    p.add_argument("--direction", choices=["normal", "random"], default="normal")
+    p.add_argument("--fraction", type=float, default=1.0, help="fraction of vertices corrupted")
+    p.add_argument("--kind", choices=["gaussian", "impulsive"], default="gaussian")
+    p.add_argument("--seed", type=int, default=0)
+
+
+def parse_variants(text: str):
+    """``'all'`` or ``'laplacian,taubin:cotangent'`` -> list of (method, weights)."""
+    from ..errors import MeshsmoothError
+    from ..methods.registry import REGISTRY, default_variants
+
+    if text.strip() == "all":
+        return default_variants()
+    out = []
+    for item in filter(None, (s.strip() for s in text.split(","))):
+        name, _, weights = item.partition(":")
+        if name not in REGISTRY:
+            raise MeshsmoothError(f"unknown method {name!r}; valid: {', '.join(REGISTRY)}")
+        info = REGISTRY[name]
+        weights = weights or info.default_weights
+        if weights is not None and weights not in info.weightings:
+            raise MeshsmoothError(
+                f"{name} has no weights {weights!r}; valid: {', '.join(info.weightings)}")
+        out.append((name, weights))
+    if not out:
+        raise MeshsmoothError("--methods names no method")
+    return out
+
+
+def run(args) -> int:
+    from ..errors import MeshsmoothError
+    from ..noise import add_noise
+    from ..study.compare import DEFAULT_MAX_ITERATIONS, compare
+    from ..study.report import write_comparison
+    from .common import load_mesh, print_table
+
+    variants = parse_variants(args.methods)
+    reference = load_mesh(args.reference)
+    description = {"reference": args.reference}
+    if args.noisy:
+        noisy = load_mesh(args.noisy)
+        description["noisy"] = args.noisy
+    else:
+        noisy = add_noise(reference, sigma=args.sigma, direction=args.direction,
+                          fraction=args.fraction, kind=args.kind, seed=args.seed)
+        description["noisy"] = (f"{args.kind} noise, sigma {args.sigma:g} mean edge lengths, "
+                                f"direction {args.direction}, fraction {args.fraction:g}, "
+                                f"seed {args.seed}")
+        description["noise"] = {"sigma": args.sigma, "direction": args.direction,
+                                "fraction": args.fraction, "kind": args.kind, "seed": args.seed}
+    max_it = args.max_iterations or DEFAULT_MAX_ITERATIONS
+    if max_it < 1:
+        raise MeshsmoothError("--max-iterations must be at least 1")
+    comparison = compare(reference, noisy, variants=variants, max_iterations=max_it,
+                         description=description, progress=not args.quiet)
+    if not args.quiet:
+        print("writing figures and report ...", file=sys.stderr)
+    paths = write_comparison(comparison, args.out, figures=not args.no_figures)
+    rows = [{"method": r.label, "tau": r.tau, "E_v(0)": r.E_v[0], "E_v(tau)": r.E_v_at_tau,
+             "E_n(0)": r.E_n[0], "E_n(tau)": r.E_n_at_tau, "E_n(5tau)": r.E_n_at_5tau,
+             "s/it": r.seconds_per_iteration} for r in comparison.results]
+    print_table(rows, list(rows[0]))
+    print(f"results: {paths['json']}" + (f"\nreport:  {paths['html']}" if "html" in paths else ""))
+    return 0

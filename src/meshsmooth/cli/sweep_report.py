@@ -1,0 +1,26 @@
+"""``meshsmooth sweep-report STORE``: mean ± sd over seeds, win counts, ranks, CSV, HTML."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+
+def register(sub) -> None:
+    p = sub.add_parser("sweep-report", help="summarize a sweep's results store")
+    p.add_argument("store", metavar="STORE", help="SQLite store written by 'meshsmooth sweep'")
+    p.add_argument("--out", default="meshsmooth-sweep-report", help="output folder")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from ..errors import MeshsmoothError
+    from ..study.sweep_report import write_sweep_report
+    from .common import print_table
+
+    if not Path(args.store).is_file():
+        raise MeshsmoothError(f"{args.store}: no such results store")
+    result = write_sweep_report(args.store, args.out)
+    print_table(result["headline"], ["mesh", "sigma", "runs", "best_E_v", "E_v_tau",
+                                     "best_E_n", "E_n_tau"])
+    print(f"report: {result['paths']['html']}")
+    return 0

@@ -1,0 +1,119 @@
+"""The pictures and the HTML page of a comparison (the paper's Figs. 2, 7, 8 and 9)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from .compare import Comparison, best_taubin, improvement_score
+from .protocol import iteration_at, states_at
+
+__all__ = ["figure_results", "write_figures", "comparison_sections", "TABLE_COLUMNS"]
+
+TABLE_COLUMNS = ["label", "tau", "E_v_0", "E_v_at_tau", "E_n_0", "E_n_at_tau", "E_v_at_5tau",
+                 "E_n_at_5tau", "seconds_per_iteration"]
+
+
+def shown_results(comparison: Comparison) -> list:
+    """The results shown in the render grids: every method, Taubin only with its best weights."""
+    best = best_taubin(comparison.results)
+    return [r for r in comparison.results if r.method != "taubin" or r is best]
+
+
+def figure_results(comparison: Comparison) -> list[dict]:
+    """Vertex positions at τ and 5τ of the shown methods (rerun from the noisy mesh)."""
+    out = []
+    for r in shown_results(comparison):
+        t1, t5 = iteration_at(1, r.tau), iteration_at(5, r.tau)
+        states = states_at(comparison.noisy, r.method, [t1, t5], weights=r.weights,
+                           params=r.params)
+        out.append({"result": r, "label": r.label, "t_tau": t1, "t_5tau": t5,
+                    "V_tau": states[t1], "V_5tau": states[t5], "F": comparison.noisy.F})
+    return out
+
+
+def write_figures(comparison: Comparison, out_dir, *, states=None) -> dict:
+    """Write the curve plots, the render grid and the error maps; return their paths."""
+    from ..metrics import Reference
+    from ..viz import figures
+
+    out = Path(out_dir)
+    curves = [{"label": r.label, "method": r.method, "E_v": r.E_v, "E_n": r.E_n, "tau": r.tau}
+              for r in comparison.results]
+    paths = {
+        "curves_t": figures.plot_error_curves(curves, out / "curves.png", x="t"),
+        "curves_tau": figures.plot_error_curves(curves, out / "curves_tau.png", x="tau"),
+    }
+    states = states if states is not None else figure_results(comparison)
+    ref, noisy = comparison.reference, comparison.noisy
+    paths["renders"] = figures.render_comparison_grid(
+        (ref.V, ref.F), (noisy.V, noisy.F),
+        [{"label": s["label"], "V_tau": s["V_tau"], "V_5tau": s["V_5tau"], "F": s["F"],
+          "t_tau": s["t_tau"], "t_5tau": s["t_5tau"]} for s in states],
+        out / "renders.png",
+    )
+    reference = Reference(ref)
+    for field, fn in (("E_v", reference.vertex_distances), ("E_n", reference.face_normal_deviations)):
+        maps = [{"label": f"{s['label']} at τ={s['t_tau']}", "V": s["V_tau"], "F": s["F"],
+                 "values": fn(noisy.with_vertices(s["V_tau"]))} for s in states]
+        paths[f"error_{field}"] = figures.render_error_maps(maps, out / f"error_{field}.png",
+                                                            field=field)
+    return paths
+
+
+def comparison_sections(comparison: Comparison, paths: dict) -> list[dict]:
+    """Sections of the HTML page: input, table, curves, renders and error maps."""
+    d = comparison.description
+    best = best_taubin(comparison.results)
+    rows = []
+    for r in comparison.results:
+        row = {**r.to_dict(), "E_v_0": r.E_v[0], "E_n_0": r.E_n[0]}
+        mark = " ★ best Taubin weights" if r is best else ""
+        rows.append([row[c] if c != "label" else r.label + mark for c in TABLE_COLUMNS])
+    text = [f"Reference: {d.get('reference', '?')} ({comparison.reference.n_vertices} vertices, "
+            f"{comparison.reference.n_faces} faces). Noisy: {d.get('noisy', '?')}."]
+    unreached = [r.label for r in comparison.results if not r.minimum_reached]
+    if unreached:
+        text.append("Stopped at the iteration limit before a minimum was passed: "
+                    + ", ".join(unreached) + ".")
+    if best is not None:
+        text.append(f"Best Taubin weighting by E_v(τ)/E_v(0) · E_n(τ)/E_n(0): {best.weights} "
+                    f"(score {improvement_score(best):.3g}).")
+    return [
+        {"heading": "Input", "text": "\n\n".join(text)},
+        {"heading": "Results (τ of eq. 6; values at τ and 5τ)",
+         "table": {"columns": TABLE_COLUMNS, "rows": rows, "highlight": "min"}},
+        {"heading": "Error curves (Fig. 7)",
+         "images": [(paths["curves_t"], "E_v and E_n against the iteration t"),
+                    (paths["curves_tau"], "E_v and E_n against t/τ")]},
+        {"heading": "Results at τ and 5τ (Figs. 8 and 9)",
+         "images": [(paths["renders"], "reference, noisy, each method at τ (top) and 5τ (bottom)")]},
+        {"heading": "Error maps at τ (Fig. 2)",
+         "images": [(paths["error_E_v"], "distance to the reference (E_v field)"),
+                    (paths["error_E_n"], "normal deviation |n(T) - n(T')| (E_n field)")]},
+    ]
+
+
+
+def write_comparison(comparison: Comparison, out_dir, *, figures: bool = True) -> dict:
+    """Write a comparison's folder: figures, ``results.csv``, ``index.html``, ``results.json``.
+
+    Every file is written atomically, and ``results.json`` last, so a folder whose
+    ``results.json`` exists is complete.
+
+    Returns
+    -------
+    dict
+        Paths of the written files by name.
+    """
+    from ..viz.report import write_report
+    from .outputs import write_results_csv, write_results_json
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = write_figures(comparison, out) if figures else {}
+    paths["csv"] = write_results_csv(comparison, out / "results.csv")
+    if figures:
+        paths["html"] = write_report(out / "index.html", title="meshsmooth comparison",
+                                     sections=comparison_sections(comparison, paths))
+    paths["json"] = write_results_json(comparison, out / "results.json")
+    return paths

@@ -1,0 +1,190 @@
+"""Running a sweep: every task of a configuration, on an executor, into a results store.
+
+The driver submits tasks to a ``concurrent.futures`` executor (local processes or Dask),
+and writes each finished task to the :class:`~meshsmooth.study.store.ResultStore` in its own
+transaction as soon as it finishes. Tasks already done in the store are skipped, so a
+killed sweep resumes where it stopped. A task that raises is stored as ``failed`` with its
+error text and the sweep goes on; a worker process that dies has its tasks resubmitted up
+to ``max_attempts`` times.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import os
+import socket
+import time
+from concurrent.futures import FIRST_COMPLETED, wait
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import asdict
+from functools import lru_cache
+
+from .store import ResultStore
+from .sweep_config import Task
+
+__all__ = ["execute_task", "run_sweep", "SweepSummary"]
+
+
+@lru_cache(maxsize=8)
+def _mesh(spec: str):
+    from ..cli.common import load_mesh
+
+    return load_mesh(spec)
+
+
+@lru_cache(maxsize=8)
+def _reference(spec: str):
+    from ..metrics import Reference
+
+    return Reference(_mesh(spec))
+
+
+@lru_cache(maxsize=32)
+def _noisy(spec: str, sigma, direction, fraction, kind, seed):
+    from ..noise import add_noise
+
+    return add_noise(_mesh(spec), sigma=sigma, direction=direction, fraction=fraction,
+                     kind=kind, seed=seed)
+
+
+def execute_task(task: Task) -> dict:
+    """Run one task in the current process and return its row for the store.
+
+    Meshes, references and noisy meshes are cached per process, so a worker that runs many
+    tasks on one mesh loads it and builds its spatial index once.
+    """
+    from .protocol import run_curve
+
+    start = time.perf_counter()
+    noisy = _noisy(task.mesh, task.sigma, task.direction, task.fraction, task.kind, task.seed)
+    r = run_curve(_reference(task.mesh), noisy, task.method, weights=task.weights,
+                  params=dict(task.params), max_iterations=task.max_iterations, label=task.label)
+    return {
+        "status": "done",
+        "tau": r.tau, "argmin_E_v": r.argmin_E_v, "argmin_E_n": r.argmin_E_n,
+        "E_v_0": r.E_v[0], "E_n_0": r.E_n[0],
+        "E_v_at_tau": r.E_v_at_tau, "E_n_at_tau": r.E_n_at_tau,
+        "E_v_at_5tau": r.E_v_at_5tau, "E_n_at_5tau": r.E_n_at_5tau,
+        "iterations": r.iterations, "minimum_reached": int(r.minimum_reached),
+        "seconds_per_iteration": r.seconds_per_iteration,
+        "curve_E_v": r.E_v, "curve_E_n": r.E_n,
+        "seconds": time.perf_counter() - start,
+        "worker": f"{socket.gethostname()}:{os.getpid()}",
+    }
+
+
+def _describe(task: Task) -> dict:
+    d = task.description()
+    return {
+        "task_key": task.key, "mesh": d["mesh"], "mesh_hash": task.mesh_hash,
+        "sigma": task.sigma, "direction": task.direction, "fraction": task.fraction,
+        "kind": task.kind, "seed": task.seed, "method": task.method, "weights": task.weights,
+        "label": task.label, "params": dict(task.params), "max_iterations": task.max_iterations,
+        "meshsmooth_version": d["meshsmooth_version"], "task": asdict(task),
+    }
+
+
+class SweepSummary(dict):
+    """Counts of a sweep run: ``done``, ``failed``, ``skipped``, ``total``, ``interrupted``."""
+
+
+def _now() -> str:
+    return _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
+
+
+def run_sweep(tasks, store: ResultStore, make_executor, *, resume: bool = True,
+              max_attempts: int = 3, max_in_flight: int | None = None,
+              progress: bool = False) -> SweepSummary:
+    """Run ``tasks`` on executors made by ``make_executor()`` and store every result.
+
+    Parameters
+    ----------
+    tasks : list of Task
+    store : ResultStore
+        Written by this (driver) process only, one transaction per finished task.
+    make_executor : callable
+        Returns a new ``concurrent.futures`` executor; called again after a local worker
+        process died (a broken pool cannot be reused).
+    resume : bool
+        Skip the tasks already ``done`` in the store.
+    max_attempts : int
+        Attempts per task when worker processes die; a task that raises is not retried.
+    max_in_flight : int, optional
+        Bound on submitted but unfinished tasks (default: 4 per core), so that a very large
+        sweep does not queue everything at once.
+    progress : bool
+        Show a progress bar (done / failed / remaining, ETA) on stderr.
+
+    Returns
+    -------
+    SweepSummary
+        ``interrupted`` is True after Ctrl-C; everything finished before it is kept.
+    """
+    done_keys = store.done_keys() if resume else set()
+    pending = [t for t in tasks if t.key not in done_keys]
+    summary = SweepSummary(total=len(tasks), skipped=len(tasks) - len(pending), done=0,
+                           failed=0, interrupted=False)
+    attempts = {t.key: 0 for t in pending}
+    bound = max_in_flight or 4 * (os.cpu_count() or 1)
+    bar = _bar(len(tasks), summary) if progress else None
+    queue = list(reversed(pending))
+    executor = make_executor()
+    in_flight = {}
+    try:
+        while queue or in_flight:
+            while queue and len(in_flight) < bound:
+                task = queue.pop()
+                attempts[task.key] += 1
+                in_flight[executor.submit(execute_task, task)] = task
+            finished, _ = wait(list(in_flight), return_when=FIRST_COMPLETED)
+            broken = False
+            for fut in finished:
+                task = in_flight.pop(fut)
+                row = _describe(task)
+                row["attempts"] = attempts[task.key]
+                try:
+                    row.update(fut.result())
+                except BrokenProcessPool:
+                    broken = True
+                    if attempts[task.key] < max_attempts:
+                        queue.append(task)
+                        continue
+                    row.update(status="failed", error="worker process died")
+                except Exception as exc:  # noqa: BLE001 - a task's failure is data
+                    row.update(status="failed", error=f"{type(exc).__name__}: {exc}")
+                row["finished_at"] = _now()
+                store.put(row)
+                summary[row["status"]] += 1
+                if bar is not None:
+                    _advance(bar, summary)
+            if broken:
+                for fut, task in in_flight.items():
+                    queue.append(task)  # the broken pool lost them too
+                in_flight.clear()
+                executor.shutdown(wait=False, cancel_futures=True)
+                executor = make_executor()
+    except KeyboardInterrupt:
+        summary["interrupted"] = True
+        executor.shutdown(wait=False, cancel_futures=True)
+        executor = None
+    finally:
+        if executor is not None:
+            executor.shutdown(wait=True)
+        if bar is not None:
+            bar.close()
+    return summary
+
+
+def _bar(total, summary):
+    from tqdm.auto import tqdm
+
+    bar = tqdm(total=total, initial=summary["skipped"], unit="task", desc="sweep")
+    _advance(bar, summary, step=0)
+    return bar
+
+
+def _advance(bar, summary, step: int = 1):
+    bar.update(step)
+    remaining = summary["total"] - summary["skipped"] - summary["done"] - summary["failed"]
+    bar.set_postfix(done=summary["done"] + summary["skipped"], failed=summary["failed"],
+                    remaining=remaining)

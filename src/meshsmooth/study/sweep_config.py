@@ -1,0 +1,255 @@
+"""The configuration of a sweep (a TOML file) and its expansion into tasks.
+
+A task is one method's curve on one noisy mesh, as in ``meshsmooth compare``. Its key is a
+stable hash of its full description (mesh content hash, noise, seed, method, parameters,
+maximum iterations, meshsmooth version), so that a rerun recognizes finished work.
+
+Format
+------
+.. code-block:: toml
+
+    max_iterations = 150
+    meshes = ["cad-part", "meshes/"]     # built-in names, files, or folders of mesh files
+
+    [noise]
+    sigma = [0.2, 0.3]                   # in mean edge lengths
+    direction = "normal"                 # or "random"
+    fraction = 1.0
+    kind = "gaussian"                    # or "impulsive"
+    seeds = [0, 1, 2]
+
+    [[methods]]                          # or: methods = "all"
+    name = "taubin"
+    weights = ["uniform", "cotangent"]   # default: the method's default weighting
+    params = { lambda = [0.5, 0.6307] }  # a grid: every combination is a task
+
+Relative paths are taken relative to the folder of the configuration file.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import sys
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+from ..errors import MeshsmoothError
+
+__all__ = ["SweepConfigError", "Task", "SweepConfig", "load_config", "MESH_SUFFIXES"]
+
+MESH_SUFFIXES = (".obj", ".ply", ".stl", ".off")
+_TOP_KEYS = {"max_iterations", "meshes", "noise", "methods"}
+_NOISE_KEYS = {"sigma", "direction", "fraction", "kind", "seeds"}
+_METHOD_KEYS = {"name", "weights", "params"}
+
+
+class SweepConfigError(MeshsmoothError):
+    """A sweep configuration that cannot be used."""
+
+
+@dataclass(frozen=True)
+class Task:
+    """One method's curve on one noisy mesh.
+
+    Attributes
+    ----------
+    mesh : str
+        A mesh file path or a built-in model name.
+    mesh_hash : str
+        SHA-256 of the mesh's vertex and face arrays.
+    sigma, direction, fraction, kind, seed
+        The noise (see :func:`meshsmooth.add_noise`).
+    method, weights : str
+    params : tuple of (name, value)
+        Method parameters, sorted by name.
+    max_iterations : int
+    """
+
+    mesh: str
+    mesh_hash: str
+    sigma: float
+    direction: str
+    fraction: float
+    kind: str
+    seed: int
+    method: str
+    weights: str | None
+    params: tuple
+    max_iterations: int
+
+    @property
+    def label(self) -> str:
+        w = f" ({self.weights})" if self.weights else ""
+        p = "".join(f" {k}={v}" for k, v in self.params)
+        return f"{self.method}{w}{p}"
+
+    def description(self) -> dict:
+        """Everything that determines the task's result, as plain JSON types."""
+        from .. import __version__
+
+        d = asdict(self)
+        d["params"] = dict(self.params)
+        d["mesh"] = Path(self.mesh).name if Path(self.mesh).suffix else self.mesh
+        d["meshsmooth_version"] = __version__
+        return d
+
+    @property
+    def key(self) -> str:
+        """Stable hash of :meth:`description` (hex, 32 characters)."""
+        text = json.dumps(self.description(), sort_keys=True, separators=(",", ":"))
+        return hashlib.sha256(text.encode()).hexdigest()[:32]
+
+
+@dataclass
+class SweepConfig:
+    """A parsed sweep configuration; :attr:`tasks` is the full expansion."""
+
+    path: Path | None
+    meshes: list
+    tasks: list
+
+
+def mesh_hash(mesh) -> str:
+    """SHA-256 of a mesh's vertex and face arrays (little-endian float64 / int64)."""
+    h = hashlib.sha256()
+    h.update(mesh.V.astype("<f8").tobytes())
+    h.update(mesh.F.astype("<i8").tobytes())
+    return h.hexdigest()
+
+
+def _as_list(value, what):
+    if isinstance(value, list):
+        if not value:
+            raise SweepConfigError(f"{what} is an empty list")
+        return value
+    return [value]
+
+
+def _resolve_meshes(entries, base: Path) -> list[str]:
+    from .. import models
+
+    out = []
+    for entry in _as_list(entries, "meshes"):
+        if not isinstance(entry, str):
+            raise SweepConfigError(f"meshes: {entry!r} is not a string")
+        p = Path(entry) if Path(entry).is_absolute() else base / entry
+        if p.is_dir():
+            files = sorted(f for f in p.iterdir() if f.suffix.lower() in MESH_SUFFIXES)
+            if not files:
+                raise SweepConfigError(f"meshes: folder {entry!r} holds no mesh files")
+            out.extend(str(f) for f in files)
+        elif p.is_file():
+            out.append(str(p))
+        elif entry in models.names():
+            out.append(entry)
+        else:
+            raise SweepConfigError(
+                f"meshes: {entry!r} is neither a file, a folder nor a built-in model "
+                f"({', '.join(models.names())})"
+            )
+    return out
+
+
+def _method_variants(methods) -> list[tuple[str, str | None, tuple]]:
+    from ..methods.registry import REGISTRY, default_variants
+
+    if methods == "all" or methods is None:
+        return [(m, w, ()) for m, w in default_variants()]
+    out = []
+    for i, spec in enumerate(_as_list(methods, "methods")):
+        if not isinstance(spec, dict) or "name" not in spec:
+            raise SweepConfigError(f"methods[{i}] needs a 'name'")
+        extra = set(spec) - _METHOD_KEYS
+        if extra:
+            raise SweepConfigError(f"methods[{i}]: unknown keys {', '.join(sorted(extra))}")
+        name = spec["name"]
+        if name not in REGISTRY:
+            raise SweepConfigError(
+                f"methods[{i}]: unknown method {name!r}; valid: {', '.join(REGISTRY)}")
+        info = REGISTRY[name]
+        weights = _as_list(spec.get("weights", info.default_weights), f"methods[{i}].weights")
+        for w in weights:
+            if w is not None and w not in info.weightings:
+                raise SweepConfigError(
+                    f"methods[{i}]: {name} has no weights {w!r}; valid: {', '.join(info.weightings)}")
+        grid = spec.get("params", {})
+        if not isinstance(grid, dict):
+            raise SweepConfigError(f"methods[{i}].params must be a table")
+        for p in grid:
+            if p not in info.params:
+                raise SweepConfigError(
+                    f"methods[{i}]: {name} has no parameter {p!r}; valid: {', '.join(info.params)}")
+        names = sorted(grid)
+        values = [_as_list(grid[n], f"methods[{i}].params.{n}") for n in names]
+        for combo in itertools.product(*values):
+            for w in weights:
+                out.append((name, w, tuple(zip(names, combo))))
+    return out
+
+
+def load_config(path) -> SweepConfig:
+    """Read a sweep configuration file and expand it into tasks.
+
+    Raises
+    ------
+    SweepConfigError
+        For a file that is not valid TOML, an unknown key, method, weighting, parameter or
+        mesh, or an empty list; the message names the file and the offending entry.
+    """
+    path = Path(path)
+    try:
+        doc = tomllib.loads(path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise SweepConfigError(f"{path}: not valid TOML: {exc}") from None
+    except UnicodeDecodeError:
+        raise SweepConfigError(f"{path}: not UTF-8 text") from None
+    try:
+        return config_from_dict(doc, base=path.parent, path=path)
+    except SweepConfigError as exc:
+        raise SweepConfigError(f"{path}: {exc}") from None
+
+
+def config_from_dict(doc: dict, *, base=Path("."), path=None) -> SweepConfig:
+    """Expand a configuration given as a dictionary (the parsed TOML)."""
+    from ..cli.common import load_mesh
+
+    extra = set(doc) - _TOP_KEYS
+    if extra:
+        raise SweepConfigError(f"unknown keys {', '.join(sorted(extra))}")
+    if "meshes" not in doc:
+        raise SweepConfigError("'meshes' is missing")
+    noise = dict(doc.get("noise", {}))
+    extra = set(noise) - _NOISE_KEYS
+    if extra:
+        raise SweepConfigError(f"noise: unknown keys {', '.join(sorted(extra))}")
+    sigmas = [float(s) for s in _as_list(noise.get("sigma", 0.3), "noise.sigma")]
+    seeds = [int(s) for s in _as_list(noise.get("seeds", 0), "noise.seeds")]
+    direction = noise.get("direction", "normal")
+    kind = noise.get("kind", "gaussian")
+    fraction = float(noise.get("fraction", 1.0))
+    if direction not in ("normal", "random"):
+        raise SweepConfigError(f"noise.direction must be 'normal' or 'random', got {direction!r}")
+    if kind not in ("gaussian", "impulsive"):
+        raise SweepConfigError(f"noise.kind must be 'gaussian' or 'impulsive', got {kind!r}")
+    max_iterations = int(doc.get("max_iterations", 200))
+    if max_iterations < 1:
+        raise SweepConfigError("max_iterations must be at least 1")
+
+    meshes = _resolve_meshes(doc["meshes"], Path(base))
+    variants = _method_variants(doc.get("methods", "all"))
+    hashes = {m: mesh_hash(load_mesh(m)) for m in meshes}
+    tasks = [
+        Task(m, hashes[m], s, direction, fraction, kind, seed, method, w, params, max_iterations)
+        for m in meshes for s in sigmas for seed in seeds for method, w, params in variants
+    ]
+    keys = {}
+    for t in tasks:
+        keys.setdefault(t.key, t)
+    return SweepConfig(Path(path) if path else None, meshes, list(keys.values()))
