@@ -46,3 +46,13 @@ def _fmt(v) -> str:
     if isinstance(v, float):
         return f"{v:.6g}"
     return str(v)
+
+
+def up_axis(spec: str, given: str | None = None) -> str:
+    """The up axis of the renders: ``given``, else ``z`` for built-in models and ``y`` for
+    files (the usual convention of scanned and modelled OBJ/PLY meshes)."""
+    from .. import models
+
+    if given:
+        return given
+    return "z" if spec in models.names() and not os.path.exists(spec) else "y"

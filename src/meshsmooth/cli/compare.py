@@ -21,6 +21,8 @@ def register(sub) -> None:
                    help="stop every curve here (default 300)")
     p.add_argument("--out", default="meshsmooth-report", metavar="DIR", help="output folder")
     p.add_argument("--no-figures", action="store_true", help="write results.json/csv only")
+    p.add_argument("--up", choices=["x", "y", "z"], default=None,
+                   help="up axis of the renders (default: z for built-in models, y for files)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=run)
 
@@ -62,7 +64,7 @@ def run(args) -> int:
     from ..noise import add_noise
     from ..study.compare import DEFAULT_MAX_ITERATIONS, compare
     from ..study.report import write_comparison
-    from .common import load_mesh, print_table
+    from .common import load_mesh, print_table, up_axis
 
     variants = parse_variants(args.methods)
     reference = load_mesh(args.reference)
@@ -85,7 +87,8 @@ def run(args) -> int:
                          description=description, progress=not args.quiet)
     if not args.quiet:
         print("writing figures and report ...", file=sys.stderr)
-    paths = write_comparison(comparison, args.out, figures=not args.no_figures)
+    paths = write_comparison(comparison, args.out, figures=not args.no_figures,
+                             up=up_axis(args.reference, args.up))
     rows = [{"method": r.label, "tau": r.tau, "E_v(0)": r.E_v[0], "E_v(tau)": r.E_v_at_tau,
              "E_n(0)": r.E_n[0], "E_n(tau)": r.E_n_at_tau, "E_n(5tau)": r.E_n_at_5tau,
              "s/it": r.seconds_per_iteration} for r in comparison.results]

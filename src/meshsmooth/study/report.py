@@ -31,8 +31,12 @@ def figure_results(comparison: Comparison) -> list[dict]:
     return out
 
 
-def write_figures(comparison: Comparison, out_dir, *, states=None) -> dict:
-    """Write the curve plots, the render grid and the error maps; return their paths."""
+def write_figures(comparison: Comparison, out_dir, *, states=None, up: str = "z",
+                  azimuth: float = -60.0) -> dict:
+    """Write the curve plots, the render grid and the error maps; return their paths.
+
+    ``up`` names the model's up axis and ``azimuth`` the camera's turn about it.
+    """
     from ..metrics import Reference
     from ..viz import figures
 
@@ -48,15 +52,15 @@ def write_figures(comparison: Comparison, out_dir, *, states=None) -> dict:
     paths["renders"] = figures.render_comparison_grid(
         (ref.V, ref.F), (noisy.V, noisy.F),
         [{"label": s["label"], "V_tau": s["V_tau"], "V_5tau": s["V_5tau"], "F": s["F"],
-          "t_tau": s["t_tau"], "t_5tau": s["t_5tau"]} for s in states],
-        out / "renders.png",
+          "method": s["result"].method, "tau": s["result"].tau} for s in states],
+        out / "renders.png", up=up, azimuth=azimuth,
     )
     reference = Reference(ref)
     for field, fn in (("E_v", reference.vertex_distances), ("E_n", reference.face_normal_deviations)):
         maps = [{"label": f"{s['label']} at τ={s['t_tau']}", "V": s["V_tau"], "F": s["F"],
                  "values": fn(noisy.with_vertices(s["V_tau"]))} for s in states]
-        paths[f"error_{field}"] = figures.render_error_maps(maps, out / f"error_{field}.png",
-                                                            field=field)
+        paths[f"error_{field}"] = figures.render_error_maps(
+            maps, out / f"error_{field}.png", field=field, up=up, azimuth=azimuth)
     return paths
 
 
@@ -94,7 +98,8 @@ def comparison_sections(comparison: Comparison, paths: dict) -> list[dict]:
 
 
 
-def write_comparison(comparison: Comparison, out_dir, *, figures: bool = True) -> dict:
+def write_comparison(comparison: Comparison, out_dir, *, figures: bool = True,
+                     up: str = "z", azimuth: float = -60.0) -> dict:
     """Write a comparison's folder: figures, ``results.csv``, ``index.html``, ``results.json``.
 
     Every file is written atomically, and ``results.json`` last, so a folder whose
@@ -110,7 +115,7 @@ def write_comparison(comparison: Comparison, out_dir, *, figures: bool = True) -
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    paths = write_figures(comparison, out) if figures else {}
+    paths = write_figures(comparison, out, up=up, azimuth=azimuth) if figures else {}
     paths["csv"] = write_results_csv(comparison, out / "results.csv")
     if figures:
         paths["html"] = write_report(out / "index.html", title="meshsmooth comparison",

@@ -245,6 +245,7 @@ def write_reproduction(out_dir, *, sharp=None, bunny=None, max_iterations: int =
         ``claims`` (list), ``paths`` and ``seconds``.
     """
     from ..viz.report import write_report
+    from ..cli.common import up_axis
     from .report import comparison_sections, write_comparison
 
     start = time.perf_counter()
@@ -262,7 +263,8 @@ def write_reproduction(out_dir, *, sharp=None, bunny=None, max_iterations: int =
     }]
     paths = {}
     for name, (exp, comp) in runs.items():
-        sub = write_comparison(comp, out / name, figures=figures)
+        sub = write_comparison(comp, out / name, figures=figures,
+                               up=up_axis(comp.description["reference"]))
         paths[name] = sub
         if figures:
             for s in comparison_sections(comp, sub):
