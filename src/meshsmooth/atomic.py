@@ -25,12 +25,15 @@ def atomic_path(path, suffix: str | None = None):
     path : str or Path
         The final file.
     suffix : str, optional
-        Suffix of the temporary file (default: that of ``path``, so that writers which pick a
-        format by extension, such as matplotlib's ``savefig``, still work).
+        Suffix of the temporary file (default: ``.partial`` followed by the suffix of
+        ``path``, so that writers which pick a format by extension, such as matplotlib's
+        ``savefig``, still work). Temporary files are hidden (their names start with a dot)
+        and carry ``.partial``, so one left behind by a killed process is never mistaken for
+        a result.
     """
     path = Path(path)
     fd, tmp = tempfile.mkstemp(
-        prefix=f".{path.name}.", suffix=path.suffix if suffix is None else suffix,
+        prefix=f".{path.name}.", suffix=f".partial{path.suffix}" if suffix is None else suffix,
         dir=path.parent if str(path.parent) else ".",
     )
     os.close(fd)

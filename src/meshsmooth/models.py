@@ -28,7 +28,7 @@ import numpy as np
 
 from .mesh import Mesh
 
-__all__ = ["names", "describe", "get", "icosphere", "cad_part", "blob"]
+__all__ = ["names", "describe", "get", "resolve", "is_model_name", "icosphere", "cad_part", "blob"]
 
 
 def icosphere(subdivisions: int = 4, radius: float = 1.0) -> Mesh:
@@ -245,3 +245,35 @@ def get(name: str) -> Mesh:
     except KeyError:
         raise KeyError(f"unknown model {name!r}; built-in models: {', '.join(_MODELS)}") from None
     return build()
+
+
+def is_model_name(spec) -> bool:
+    """True when ``spec`` names a built-in model and no file of that name exists."""
+    import os
+
+    return isinstance(spec, str) and spec in _MODELS and not os.path.exists(spec)
+
+
+def resolve(spec) -> Mesh:
+    """A mesh from a file path, or the built-in model of that name.
+
+    A file that exists wins over a model name, so a file called ``sphere`` is still read.
+
+    Raises
+    ------
+    MeshFormatError
+        For a path that cannot be read; a missing file's message lists the built-in models.
+    """
+    from .errors import MeshFormatError
+    from .io import load
+
+    if is_model_name(spec):
+        return get(spec)
+    try:
+        return load(spec)
+    except MeshFormatError as exc:
+        if exc.reason != "no such file":
+            raise
+        raise MeshFormatError(
+            spec, f"no such file (built-in models: {', '.join(_MODELS)})"
+        ) from None

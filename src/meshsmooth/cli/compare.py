@@ -39,16 +39,14 @@ def add_noise_options(p) -> None:
 def parse_variants(text: str):
     """``'all'`` or ``'laplacian,taubin:cotangent'`` -> list of (method, weights)."""
     from ..errors import MeshsmoothError
-    from ..methods.registry import REGISTRY, default_variants
+    from ..methods import registry
 
     if text.strip() == "all":
-        return default_variants()
+        return registry.default_variants()
     out = []
     for item in filter(None, (s.strip() for s in text.split(","))):
         name, _, weights = item.partition(":")
-        if name not in REGISTRY:
-            raise MeshsmoothError(f"unknown method {name!r}; valid: {', '.join(REGISTRY)}")
-        info = REGISTRY[name]
+        info = registry.get(name)
         weights = weights or info.default_weights
         if weights is not None and weights not in info.weightings:
             raise MeshsmoothError(
@@ -63,8 +61,8 @@ def run(args) -> int:
     from ..errors import MeshsmoothError
     from ..noise import add_noise
     from ..study.compare import DEFAULT_MAX_ITERATIONS, compare
-    from ..study.report import write_comparison
-    from .common import load_mesh, print_table, up_axis
+    from ..study.report import default_up_axis, write_comparison
+    from .common import load_mesh, print_table
 
     variants = parse_variants(args.methods)
     reference = load_mesh(args.reference)
@@ -88,7 +86,7 @@ def run(args) -> int:
     if not args.quiet:
         print("writing figures and report ...", file=sys.stderr)
     paths = write_comparison(comparison, args.out, figures=not args.no_figures,
-                             up=up_axis(args.reference, args.up))
+                             up=args.up or default_up_axis(args.reference))
     rows = [{"method": r.label, "tau": r.tau, "E_v(0)": r.E_v[0], "E_v(tau)": r.E_v_at_tau,
              "E_n(0)": r.E_n[0], "E_n(tau)": r.E_n_at_tau, "E_n(5tau)": r.E_n_at_5tau,
              "s/it": r.seconds_per_iteration} for r in comparison.results]

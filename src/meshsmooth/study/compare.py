@@ -104,4 +104,4 @@ def _progress_bar(label: str, total: int):
         def update_to(self, t):
             self.update(t - self.n)
 
-    return Bar(total=total, desc=f"{label:<28}", unit="it", leave=False)
+    return Bar(total=total, desc=f"{label:<28}", unit="it", leave=False, disable=None)

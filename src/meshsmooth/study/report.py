@@ -7,10 +7,18 @@ from pathlib import Path
 from .compare import Comparison, best_taubin, improvement_score
 from .protocol import iteration_at, states_at
 
-__all__ = ["figure_results", "write_figures", "comparison_sections", "TABLE_COLUMNS"]
+__all__ = ["default_up_axis", "figure_results", "write_figures", "comparison_sections", "TABLE_COLUMNS"]
 
 TABLE_COLUMNS = ["label", "tau", "E_v_0", "E_v_at_tau", "E_n_0", "E_n_at_tau", "E_v_at_5tau",
                  "E_n_at_5tau", "seconds_per_iteration"]
+
+
+def default_up_axis(spec) -> str:
+    """Up axis of the renders for a mesh given as ``spec``: ``z`` for the built-in models,
+    ``y`` for files (the usual convention of scanned and modelled OBJ/PLY meshes)."""
+    from ..models import is_model_name
+
+    return "z" if is_model_name(spec) else "y"
 
 
 def shown_results(comparison: Comparison) -> list:

@@ -70,14 +70,14 @@ EXPERIMENTS = {
 
 
 def _variants(exp: Experiment):
-    from ..methods.registry import REGISTRY
+    from ..methods import registry
 
     out = []
     for m in PAPER_METHODS:
         if m == "taubin":
             out.extend(("taubin", w) for w in exp.taubin_weights)
         else:
-            out.append((m, REGISTRY[m].default_weights))
+            out.append((m, registry.get(m).default_weights))
     return out
 
 
@@ -104,7 +104,7 @@ def run_experiments(*, sharp=None, bunny=None, max_iterations: int = 300,
     dict
         ``{name: (Experiment, Comparison)}``.
     """
-    from ..cli.common import load_mesh
+    from ..models import resolve as load_mesh
 
     given = {"sharp": sharp, "bunny": bunny}
     out = {}
@@ -245,8 +245,7 @@ def write_reproduction(out_dir, *, sharp=None, bunny=None, max_iterations: int =
         ``claims`` (list), ``paths`` and ``seconds``.
     """
     from ..viz.report import write_report
-    from ..cli.common import up_axis
-    from .report import comparison_sections, write_comparison
+    from .report import comparison_sections, default_up_axis, write_comparison
 
     start = time.perf_counter()
     out = Path(out_dir)
@@ -264,7 +263,7 @@ def write_reproduction(out_dir, *, sharp=None, bunny=None, max_iterations: int =
     paths = {}
     for name, (exp, comp) in runs.items():
         sub = write_comparison(comp, out / name, figures=figures,
-                               up=up_axis(comp.description["reference"]))
+                               up=default_up_axis(comp.description["reference"]))
         paths[name] = sub
         if figures:
             for s in comparison_sections(comp, sub):

@@ -27,7 +27,7 @@ __all__ = ["execute_task", "run_sweep", "SweepSummary"]
 
 @lru_cache(maxsize=8)
 def _mesh(spec: str):
-    from ..cli.common import load_mesh
+    from ..models import resolve as load_mesh
 
     return load_mesh(spec)
 
@@ -178,7 +178,7 @@ def run_sweep(tasks, store: ResultStore, make_executor, *, resume: bool = True,
 def _bar(total, summary):
     from tqdm.auto import tqdm
 
-    bar = tqdm(total=total, initial=summary["skipped"], unit="task", desc="sweep")
+    bar = tqdm(total=total, initial=summary["skipped"], unit="task", desc="sweep", disable=None)
     _advance(bar, summary, step=0)
     return bar
 

@@ -158,10 +158,10 @@ def _resolve_meshes(entries, base: Path) -> list[str]:
 
 
 def _method_variants(methods) -> list[tuple[str, str | None, tuple]]:
-    from ..methods.registry import REGISTRY, default_variants
+    from ..methods import registry
 
     if methods == "all" or methods is None:
-        return [(m, w, ()) for m, w in default_variants()]
+        return [(m, w, ()) for m, w in registry.default_variants()]
     out = []
     for i, spec in enumerate(_as_list(methods, "methods")):
         if not isinstance(spec, dict) or "name" not in spec:
@@ -170,10 +170,10 @@ def _method_variants(methods) -> list[tuple[str, str | None, tuple]]:
         if extra:
             raise SweepConfigError(f"methods[{i}]: unknown keys {', '.join(sorted(extra))}")
         name = spec["name"]
-        if name not in REGISTRY:
+        if name not in registry.names():
             raise SweepConfigError(
-                f"methods[{i}]: unknown method {name!r}; valid: {', '.join(REGISTRY)}")
-        info = REGISTRY[name]
+                f"methods[{i}]: unknown method {name!r}; valid: {', '.join(registry.names())}")
+        info = registry.get(name)
         weights = _as_list(spec.get("weights", info.default_weights), f"methods[{i}].weights")
         for w in weights:
             if w is not None and w not in info.weightings:
@@ -183,9 +183,10 @@ def _method_variants(methods) -> list[tuple[str, str | None, tuple]]:
         if not isinstance(grid, dict):
             raise SweepConfigError(f"methods[{i}].params must be a table")
         for p in grid:
-            if p not in info.params:
+            if p not in info.parameter_names():
                 raise SweepConfigError(
-                    f"methods[{i}]: {name} has no parameter {p!r}; valid: {', '.join(info.params)}")
+                    f"methods[{i}]: {name} has no parameter {p!r}; "
+                    f"valid: {', '.join(info.parameter_names())}")
         names = sorted(grid)
         values = [_as_list(grid[n], f"methods[{i}].params.{n}") for n in names]
         for combo in itertools.product(*values):
@@ -218,7 +219,7 @@ def load_config(path) -> SweepConfig:
 
 def config_from_dict(doc: dict, *, base=Path("."), path=None) -> SweepConfig:
     """Expand a configuration given as a dictionary (the parsed TOML)."""
-    from ..cli.common import load_mesh
+    from ..models import resolve as load_mesh
 
     extra = set(doc) - _TOP_KEYS
     if extra:

@@ -98,10 +98,14 @@ def plot_ranks(summary, path) -> Path:
     groups = sorted({(r["mesh"], r["sigma"]) for r in summary})
     fig, axes = plt.subplots(1, 2, figsize=(12, 0.45 * len(labels) + 2.5), sharey=True)
     for ax, key, name in ((axes[0], "mean_rank_E_v", "E_v(τ)"), (axes[1], "mean_rank_E_n", "E_n(τ)")):
-        for g in groups:
+        markers = "osD^vP*X"
+        for gi, g in enumerate(groups):
             ranks = {r["label"]: r[key] for r in summary if (r["mesh"], r["sigma"]) == g}
             xs = [ranks.get(lbl, float("nan")) for lbl in labels]
-            ax.plot(xs, range(len(labels)), "o-", alpha=0.7, label=f"{g[0]}, σ={g[1]:g}")
+            ys = [y + 0.25 * (gi - (len(groups) - 1) / 2) / max(len(groups), 1)
+                  for y in range(len(labels))]
+            ax.plot(xs, ys, markers[gi % len(markers)], ms=7, alpha=0.8,
+                    label=f"{g[0]}, σ={g[1]:g}")
         ax.set_yticks(range(len(labels)), labels)
         ax.set_xlabel(f"mean rank by {name} (1 = best)")
         ax.invert_xaxis()

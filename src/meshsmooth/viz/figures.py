@@ -77,7 +77,7 @@ _FIELDS = {
 def save_figure(fig, path, *, dpi: int = DPI) -> Path:
     """Write ``fig`` as a PNG to ``path`` atomically (temporary file, then rename)."""
     path = Path(path)
-    with atomic_path(path, suffix=".png") as tmp:
+    with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=dpi, format="png", facecolor="white")
     return path
 
