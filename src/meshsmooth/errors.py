@@ -44,14 +44,21 @@ class MeshFormatError(MeshsmoothError):
         where = f"{self.path}:{line}" if line is not None else self.path
         super().__init__(f"{where}: {message}")
 
+    def __reduce__(self):  # picklable, so it crosses process boundaries (sweep workers)
+        return (type(self), (self.path, self.reason, self.line))
+
 
 class MissingDependencyError(MeshsmoothError, ImportError):
     """An optional dependency is needed for the requested feature."""
 
     def __init__(self, package: str, extra: str | None = None, feature: str = ""):
+        self._args = (package, extra, feature)
         hint = f"pip install 'meshsmooth[{extra}]'" if extra else f"pip install {package}"
         what = f" for {feature}" if feature else ""
         super().__init__(f"{package} is needed{what}; install it with: {hint}")
+
+    def __reduce__(self):
+        return (type(self), self._args)
 
 
 class MeshFormatWarning(UserWarning):

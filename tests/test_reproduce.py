@@ -1,0 +1,85 @@
+"""The checks of the paper's findings, on constructed results whose answers are known."""
+
+import numpy as np
+import pytest
+
+from meshsmooth import models
+from meshsmooth.study.compare import Comparison
+from meshsmooth.study.protocol import CurveResult
+from meshsmooth.study.reproduce import evaluate_claims, steady_state_iterations
+
+ALL = [("laplacian", "uniform"), ("taubin", "uniform"), ("taubin", "inverse-distance"),
+       ("taubin", "cotangent"), ("bilaplacian", "uniform"), ("mcf", "cotangent"),
+       ("normal-mean", None)]
+
+
+def _result(method, weights, low_v, low_n, *, at=5, late_n=None, spi=0.01):
+    """A result whose curves dip to ``low_v``/``low_n`` at t = ``at`` (so τ = at)."""
+    t = np.arange(6 * at + 1, dtype=float)
+    E_v = 1.0 + (low_v - 1.0) * np.exp(-((t - at) / at) ** 2) * (t <= at) + (t > at) * (
+        low_v + 1e-3 * (t - at))
+    E_n = 1.0 + (low_n - 1.0) * np.exp(-((t - at) / at) ** 2) * (t <= at) + (t > at) * (
+        low_n + (late_n if late_n is not None else 1e-3) * (t - at) / (4 * at))
+    return CurveResult.from_curves(method, weights, {}, E_v, E_n, spi)
+
+
+def _comparison(values):
+    """``values``: (method, weights) -> (E_v min, E_n min, E_n rise to 5τ, s/it)."""
+    results = [_result(m, w, *values[(m, w)][:2], late_n=values[(m, w)][2],
+                       spi=values[(m, w)][3]) for m, w in ALL]
+    return Comparison(None, None, results)
+
+
+def _paper_like():
+    sharp = {("laplacian", "uniform"): (0.5, 0.5, 0.3, 1e-4),
+             ("taubin", "uniform"): (0.45, 0.45, 0.2, 2e-4),
+             ("taubin", "inverse-distance"): (0.3, 0.3, 0.1, 3e-4),
+             ("taubin", "cotangent"): (0.4, 0.4, 0.1, 4e-4),
+             ("bilaplacian", "uniform"): (0.35, 0.35, 0.15, 2e-4),
+             ("mcf", "cotangent"): (0.6, 0.6, 0.4, 1e-4),
+             ("normal-mean", None): (0.32, 0.2, 0.01, 1e-1)}
+    sphere = dict(sharp)
+    sphere[("mcf", "cotangent")] = (0.1, 0.1, 0.1, 1e-4)
+    bunny = dict(sharp)
+    bunny[("taubin", "cotangent")] = (0.2, 0.1, 0.1, 4e-4)
+    return {"sphere": (None, _comparison(sphere)), "sharp": (None, _comparison(sharp)),
+            "bunny": (None, _comparison(bunny))}
+
+
+def test_every_claim_holds_on_results_shaped_like_the_paper():
+    claims = evaluate_claims(_paper_like(), steady_state=40)
+    assert [c["id"] for c in claims] == [1, 2, 3, 4, 5, 6]
+    assert all(c["holds"] for c in claims), [c for c in claims if not c["holds"]]
+    assert all(set(c) == {"id", "claim", "holds", "evidence"} for c in claims)
+
+
+def test_each_claim_fails_when_its_finding_is_contradicted():
+    runs = _paper_like()
+    # 1: MCF no longer lowest on the sphere
+    sphere = runs["sphere"][1]
+    sphere.results[0] = _result("laplacian", "uniform", 0.05, 0.05)
+    # 3: Laplacian lowest E_n at 5τ on the sharp model (E_n rises less than normal-mean)
+    sharp = runs["sharp"][1]
+    sharp.results[6] = _result("normal-mean", None, 0.32, 0.2, late_n=0.5, spi=1e-1)
+    # 4: bilaplacian best on the bunny
+    bunny = runs["bunny"][1]
+    bunny.results[4] = _result("bilaplacian", "uniform", 0.05, 0.05)
+    claims = {c["id"]: c["holds"] for c in evaluate_claims(runs, steady_state=80)}
+    assert claims == {1: False, 2: True, 3: False, 4: False, 5: False, 6: True}
+
+
+def test_speed_claim_reads_wall_time_to_tau():
+    runs = _paper_like()
+    for name in ("sharp", "bunny"):
+        # MCF now ten times slower per iteration than normal-mean: claim 6 cannot hold
+        r = runs[name][1].results
+        r[5] = _result("mcf", "cotangent", 0.6, 0.6, spi=1.0)
+    (c6,) = [c for c in evaluate_claims(runs, steady_state=40) if c["id"] == 6]
+    assert not c6["holds"] and "wall time to τ" in c6["evidence"]
+
+
+def test_steady_state_is_the_first_iteration_below_the_threshold():
+    plane = models.icosphere(1)
+    t = steady_state_iterations(plane, method="laplacian", max_iterations=5, rtol=1e3)
+    assert t == 1
+    assert steady_state_iterations(plane, method="laplacian", max_iterations=3, rtol=0) is None
