@@ -576,3 +576,11 @@ def test_failed_report_write_leaves_no_partial_file(tmp_path, monkeypatch):
     monkeypatch.undo()
     assert sorted(os.listdir(tmp_path)) == ["kept.html"]
     assert kept.read_text() == "old report"
+
+
+def test_grid_title_says_when_the_run_stopped_before_5tau():
+    from meshsmooth.viz.figures import _iterations_text
+
+    assert _iterations_text(5, 81.0, 300) == "5\u03c4 = 405 (t = 300, the last)"
+    assert _iterations_text(5, 81.0, 405) == "5\u03c4 = 405"
+    assert _iterations_text(1, 2.5, 3) == "\u03c4 = 2.5 (t = 3)"

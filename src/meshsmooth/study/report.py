@@ -31,7 +31,9 @@ def figure_results(comparison: Comparison) -> list[dict]:
     """Vertex positions at τ and 5τ of the shown methods (rerun from the noisy mesh)."""
     out = []
     for r in shown_results(comparison):
-        t1, t5 = iteration_at(1, r.tau), iteration_at(5, r.tau)
+        # results are read where the curve has them: 5τ beyond the last iteration (a run
+        # stopped by max_iterations) is clipped to it, as in CurveResult
+        t1, t5 = (min(iteration_at(k, r.tau), r.iterations) for k in (1, 5))
         states = states_at(comparison.noisy, r.method, [t1, t5], weights=r.weights,
                            params=r.params)
         out.append({"result": r, "label": r.label, "t_tau": t1, "t_5tau": t5,
@@ -60,7 +62,8 @@ def write_figures(comparison: Comparison, out_dir, *, states=None, up: str = "z"
     paths["renders"] = figures.render_comparison_grid(
         (ref.V, ref.F), (noisy.V, noisy.F),
         [{"label": s["label"], "V_tau": s["V_tau"], "V_5tau": s["V_5tau"], "F": s["F"],
-          "method": s["result"].method, "tau": s["result"].tau} for s in states],
+          "method": s["result"].method, "tau": s["result"].tau, "t_tau": s["t_tau"],
+          "t_5tau": s["t_5tau"]} for s in states],
         out / "renders.png", up=up, azimuth=azimuth,
     )
     reference = Reference(ref)

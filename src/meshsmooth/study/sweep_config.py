@@ -21,9 +21,11 @@ Format
     [[methods]]                          # or: methods = "all"
     name = "taubin"
     weights = ["uniform", "cotangent"]   # default: the method's default weighting
-    params = { lambda = [0.5, 0.6307] }  # a grid: every combination is a task
+    params = { lam = [0.5, 0.6307] }     # a grid: every combination is a task
 
-Relative paths are taken relative to the folder of the configuration file.
+Relative paths are taken relative to the folder of the configuration file and stored as
+absolute paths, so that worker processes load the meshes themselves wherever they run (the
+task key uses only the file name and the content hash, so it does not depend on the folder).
 """
 
 from __future__ import annotations
@@ -139,7 +141,7 @@ def _resolve_meshes(entries, base: Path) -> list[str]:
     for entry in _as_list(entries, "meshes"):
         if not isinstance(entry, str):
             raise SweepConfigError(f"meshes: {entry!r} is not a string")
-        p = Path(entry) if Path(entry).is_absolute() else base / entry
+        p = (Path(entry) if Path(entry).is_absolute() else base / entry).resolve()
         if p.is_dir():
             files = sorted(f for f in p.iterdir() if f.suffix.lower() in MESH_SUFFIXES)
             if not files:

@@ -285,13 +285,16 @@ def _title(style: MethodStyle | None, label: str, *lines) -> str:
     return "\n".join([head, *lines])
 
 
-def _iterations_text(multiple: int, tau) -> str:
-    """'τ = 12', '5τ = 60', or 'τ = 12.5 (t = 13)' when the multiple is not whole."""
+def _iterations_text(multiple: int, tau, shown: int | None = None) -> str:
+    """'τ = 12', '5τ = 60', or 'τ = 12.5 (t = 13)' when the multiple is not whole;
+    '5τ = 405 (t = 300, the last)' when the run stopped before it (``shown`` given)."""
     name = "\u03c4" if multiple == 1 else f"{multiple}\u03c4"
     if tau is None:
         return f"{name} iterations"
     value = multiple * float(tau)
     t = iteration_at(multiple, float(tau))
+    if shown is not None and shown != t:
+        return f"{name} = {value:g} (t = {shown}, the last)"
     return f"{name} = {t}" if value == t else f"{name} = {value:g} (t = {t})"
 
 
@@ -308,16 +311,19 @@ def comparison_grid_figure(reference, noisy, results, *, elevation: float = 25.0
         _require(r, ("label", "V_tau", "V_5tau", "F"), f"result {i}")
         style = _style(r["method"], f"result {i} ({r['label']!r})") if "method" in r else None
         rows.append((str(r["label"]), style, np.asarray(r["V_tau"], float),
-                     np.asarray(r["V_5tau"], float), np.asarray(r["F"]), r.get("tau")))
+                     np.asarray(r["V_5tau"], float), np.asarray(r["F"]), r.get("tau"),
+                     r.get("t_tau"), r.get("t_5tau")))
     view = fit_view([Vr, Vn] + [a for row in rows for a in row[2:4]], elevation=elevation,
                     azimuth=azimuth, up=up, distance=distance)
     fig, axes = _panel_grid(2, len(rows) + 1, view, panel_width=panel_width, title_lines=2,
                             dpi=dpi)
     render_mesh(Vr, Fr, ax=axes[0, 0], view=view, title="reference\n")
     render_mesh(Vn, Fn, ax=axes[1, 0], view=view, title="noisy\n")
-    for c, (label, style, V1, V5, F, tau) in enumerate(rows, start=1):
-        render_mesh(V1, F, ax=axes[0, c], view=view, title=_title(style, label, _iterations_text(1, tau)))
-        render_mesh(V5, F, ax=axes[1, c], view=view, title=_title(style, label, _iterations_text(5, tau)))
+    for c, (label, style, V1, V5, F, tau, t1, t5) in enumerate(rows, start=1):
+        render_mesh(V1, F, ax=axes[0, c], view=view,
+                    title=_title(style, label, _iterations_text(1, tau, t1)))
+        render_mesh(V5, F, ax=axes[1, c], view=view,
+                    title=_title(style, label, _iterations_text(5, tau, t5)))
     return fig
 
 
@@ -336,7 +342,9 @@ def render_comparison_grid(reference, noisy, results, path, *, elevation: float 
     results : list of dict
         Each with ``label``, ``V_tau`` and ``V_5tau`` ((n, 3) positions after τ and 5τ
         iterations) and ``F``; optionally ``method`` (a key of :data:`METHOD_STYLES`, adds
-        the paper's mark to the title) and ``tau`` (shown as "τ = 12" / "5τ = 60").
+        the paper's mark to the title), ``tau`` (shown as "τ = 12" / "5τ = 60") and
+        ``t_tau`` / ``t_5tau``, the iterations actually shown when they differ from round(τ)
+        and round(5τ) (a run stopped earlier).
     path : str or Path
     elevation, azimuth, up, distance
         The camera (see :class:`~meshsmooth.viz.render.View`).
