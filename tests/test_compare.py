@@ -139,3 +139,15 @@ def test_compare_the_shared_fandisk_pair_end_to_end(shared_meshes, tmp_path):
         assert row["E_v"][0] == pytest.approx(0.03325, rel=2e-4)
         assert row["E_n_at_tau"] < row["E_n"][0]
     assert (tmp_path / "index.html").stat().st_size > 10_000
+
+
+def test_curves_switch_to_a_log_scale_only_when_one_metric_spans_decades():
+    from meshsmooth.study.protocol import CurveResult
+    from meshsmooth.study.report import curve_scale
+
+    calm = CurveResult.from_curves("laplacian", "uniform", {}, [0.03, 0.01, 0.02],
+                                   [0.6, 0.2, 0.3], 0.0)
+    collapsing = CurveResult.from_curves("mcf", "cotangent", {}, [0.03, 0.01, 1.0],
+                                         [0.6, 0.2, 0.3], 0.0)
+    assert curve_scale([calm]) == "linear"  # E_v and E_n differ in scale, that is fine
+    assert curve_scale([calm, collapsing]) == "log"

@@ -21,6 +21,16 @@ def default_up_axis(spec) -> str:
     return "z" if is_model_name(spec) else "y"
 
 
+def curve_scale(results, spread: float = 30.0) -> str:
+    """``log`` when the curves of one metric span more than ``spread`` times their smallest
+    value (a method that collapses the mesh would flatten the others), else ``linear``."""
+    for metric in ("E_v", "E_n"):
+        values = [v for r in results for v in getattr(r, metric) if v > 0]
+        if values and max(values) > spread * min(values):
+            return "log"
+    return "linear"
+
+
 def shown_results(comparison: Comparison) -> list:
     """The results shown in the render grids: every method, Taubin only with its best weights."""
     best = best_taubin(comparison.results)
@@ -53,9 +63,11 @@ def write_figures(comparison: Comparison, out_dir, *, states=None, up: str = "z"
     out = Path(out_dir)
     curves = [{"label": r.label, "method": r.method, "E_v": r.E_v, "E_n": r.E_n, "tau": r.tau}
               for r in comparison.results]
+    yscale = curve_scale(comparison.results)
     paths = {
-        "curves_t": figures.plot_error_curves(curves, out / "curves.png", x="t"),
-        "curves_tau": figures.plot_error_curves(curves, out / "curves_tau.png", x="tau"),
+        "curves_t": figures.plot_error_curves(curves, out / "curves.png", x="t", yscale=yscale),
+        "curves_tau": figures.plot_error_curves(curves, out / "curves_tau.png", x="tau",
+                                                yscale=yscale),
     }
     states = states if states is not None else figure_results(comparison)
     ref, noisy = comparison.reference, comparison.noisy
