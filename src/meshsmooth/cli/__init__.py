@@ -16,7 +16,10 @@ import warnings
 from .. import __version__
 
 # sub-command modules, in the order of ``meshsmooth --help``
-COMMANDS = ["info", "models", "methods", "smooth", "noise", "metrics"]
+COMMANDS = [
+    "compare", "reproduce", "smooth", "methods", "noise", "metrics", "info", "models",
+    "sweep", "sweep-report",
+]
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -27,7 +30,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"meshsmooth {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMANDS:
-        importlib.import_module(f"{__name__}.{name}").register(sub)
+        importlib.import_module(f"{__name__}.{name.replace('-', '_')}").register(sub)
     return parser
 
 
