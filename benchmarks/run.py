@@ -37,9 +37,16 @@ NOTES = [
     "`meshsmooth kernels` rows time the kernels alone on positions kept in the internal "
     "(renumbered) vertex order; `Smoother.run` is the public API with its validation, the "
     "mapping back to the input order and a new array per result.",
-    "The memory-traffic floor is the bytes a pass must move at least (32-bit adjacency, int64 "
-    "row pointers, the movable mask, positions read once and written once) divided by the "
-    "measured copy bandwidth.",
+    "The memory-traffic floor is the bytes a pass must move at least (the 32-bit adjacency "
+    "and row pointers, the per-vertex inverse degrees, the positions read once and written "
+    "once) divided by the measured copy bandwidth. `kernels (input order)` against `kernels "
+    "(RCM)` is what renumbering the vertices buys.",
+    "Cold start: the compiled kernels are cached beside the package (`__pycache__`); where "
+    "that folder is read-only (checked with a read-only bind mount of a `pip install "
+    "--target` copy), numba caches them in `~/.cache/numba` instead and a second process "
+    "again starts in about 0.5 s. Compiling everything from nothing takes about 12 s once.",
+    "Parallel kernels suffer when other processes compete for the two cores (each launch "
+    "waits for both threads); compare the load averages above when reading the times.",
 ]
 
 

@@ -96,9 +96,11 @@ def _smoother_run(mesh, V, method, weights, k, **params):
 
 
 def floor_bytes(topo, passes: int) -> int:
-    """Bytes a pass must move at least: the adjacency once, the positions read and written."""
+    """Bytes a pass must move at least: the adjacency and the inverse degrees once, the
+    positions read and written."""
     n = topo.n_vertices
-    per_pass = topo.indptr.nbytes + topo.indices.nbytes + topo.movable.nbytes + 2 * 24 * n
+    per_pass = (topo.indptr.nbytes + topo.indices.nbytes + topo.inverse_degree.nbytes
+                + 2 * 24 * n)
     return passes * per_pass
 
 
