@@ -53,8 +53,9 @@ def render(*, command: str, started: str, seconds: float, machine: dict, bandwid
            f"Load average (1, 5, 15 min) at the start: {loads[0]}; at the end: {loads[1]}.",
            "",
            f"Copy bandwidth (bytes read + written per second, {bandwidth['buffer_bytes'] >> 20}"
-           f" MiB buffers): numpy {bandwidth['numpy_Bps'] / 1e9:.1f} GB/s, parallel loop "
-           f"{bandwidth['parallel_Bps'] / 1e9:.1f} GB/s; the floors below use the larger.", ""]
+           f" MiB buffers): numpy {bandwidth['numpy_Bps'] / 1e9:.1f} GB/s (one thread), "
+           f"parallel loop {bandwidth['parallel_Bps'] / 1e9:.1f} GB/s (all threads); the "
+           "floors below use the larger, the stricter choice.", ""]
     targets = [t for s in sections for t in s.get("targets", [])]
     if targets:
         out += ["## Targets", "", table([

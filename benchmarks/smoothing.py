@@ -128,7 +128,8 @@ def taubin_uniform(size: str, bandwidth: dict, repeats: int = 5) -> dict:
         args = (V, mesh.F, 0.5, k_slow) if laplacian else (V, mesh.F, LAM, MU, k_slow)
         peer_cases, missing = _peer_cases(adapters, *args, units=k_slow)
         cases.update(peer_cases)
-        timings = time_cases(cases, repeats=repeats)
+        # cheap cases: more runs, so that the medians resist bursts of load
+        timings = time_cases(cases, repeats=max(repeats, 9))
         rows += _rows(task, mesh, timings, missing, ours)
         passes = 1 if laplacian else 2
         moved = floor_bytes(topo, passes)
