@@ -13,6 +13,24 @@ import time
 
 
 def _peak_rss_bytes() -> int:
+    """Peak resident set size of this process.
+
+    ``getrusage``'s ``ru_maxrss`` survives ``execve`` on Linux: a child started by a large
+    parent reports at least the parent's peak. The high-water mark of the process's own
+    address space (``VmHWM`` of ``/proc/self/status``) does not, so it is used where it
+    exists.
+    """
+    try:
+        with open("/proc/self/status", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return _rusage_peak_bytes()
+
+
+def _rusage_peak_bytes() -> int:
     # ru_maxrss is in kilobytes on Linux, bytes on macOS
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     return peak if sys.platform == "darwin" else peak * 1024
@@ -55,6 +73,7 @@ def memory(path: str, iterations: int) -> dict:
     seconds = time.perf_counter() - t1
     return {"n_vertices": mesh.n_vertices, "n_faces": mesh.n_faces, "iterations": iterations,
             "how": how, "peak_rss_bytes": _peak_rss_bytes(), "rss_after_load_bytes": after_load,
+            "rusage_peak_bytes": _rusage_peak_bytes(),
             "setup_s": setup, "iterations_s": seconds, "finite": bool(np.isfinite(out).all())}
 
 

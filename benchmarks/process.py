@@ -49,11 +49,15 @@ def memory(size: str) -> dict:
     row = {"task": f"{iterations} Taubin iterations ({r['how']})", "implementation": "meshsmooth",
            "n_vertices": r["n_vertices"], "n_faces": r["n_faces"], "peak_rss_GB": gb,
            "rss_after_numpy_load_GB": r["rss_after_load_bytes"] / 1e9,
+           "getrusage_peak_GB": r["rusage_peak_bytes"] / 1e9,
            "setup_s": r["setup_s"], "iterations_s": r["iterations_s"]}
     target = {"target": f"memory: {iterations} Taubin iterations on a "
                         f"{r['n_vertices']:,}-vertex mesh with peak RSS under 2 GB",
               "measured": f"{gb:.2f} GB", "met": gb < 2.0 and r["finite"]}
-    return {"title": "Memory", "rows": [row], "targets": [target], "notes": []}
+    return {"title": "Memory", "rows": [row], "targets": [target], "notes": [
+        "Peak RSS is the high-water mark of the child process's own address space (VmHWM); "
+        "getrusage's ru_maxrss, also shown, carries over the parent's peak across execve "
+        "on Linux and so overstates a child started by a large parent."]}
 
 
 def _help_time(repeats: int = 5) -> tuple[float, dict]:

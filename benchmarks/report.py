@@ -25,6 +25,7 @@ def _header(key: str) -> str:
              "n_vertices": "vertices", "n_faces": "faces", "first_s": "first call",
              "repeat_s": "repeated", "added_s": "added", "imports_s": "imports",
              "peak_rss_GB": "peak RSS (GB)", "rss_after_numpy_load_GB": "RSS after loading (GB)",
+             "getrusage_peak_GB": "getrusage ru_maxrss (GB)",
              "setup_s": "setup", "iterations_s": "iterations", "seconds": "time"}
     return names.get(key, key)
 
