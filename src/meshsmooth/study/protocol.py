@@ -89,7 +89,8 @@ class CurveResult:
     E_v_at_tau, E_n_at_tau, E_v_at_5tau, E_n_at_5tau : float
         Values at t = round(τ) and round(5τ).
     seconds_per_iteration : float
-        Wall time of the smoothing steps alone (metrics excluded), per iteration.
+        Median wall time of one smoothing step (metrics excluded); the median keeps a
+        one-off cost of the first step (loading compiled kernels) out of it.
     minimum_reached : bool
         False when the run stopped at ``max_iterations`` with a curve still at its minimum
         at the last iteration (so the true argmin may lie further).
@@ -176,12 +177,12 @@ def run_curve(reference, noisy, method: str, *, weights=None, params=None,
     first = reference.metrics(noisy)
     E_v, E_n = [first["E_v"]], [first["E_n"]]
     V = noisy.V
-    smoothing_seconds = 0.0
+    step_seconds = []
     t = 0
     while t < max_iterations:
         start = time.perf_counter()
         V = sm.step(V)
-        smoothing_seconds += time.perf_counter() - start
+        step_seconds.append(time.perf_counter() - start)
         t += 1
         m = reference.metrics(noisy.with_vertices(V))
         E_v.append(m["E_v"])
@@ -192,7 +193,8 @@ def run_curve(reference, noisy, method: str, *, weights=None, params=None,
             break
     return CurveResult.from_curves(
         method, getattr(sm, "weights", weights), getattr(sm, "params", params), E_v, E_n,
-        smoothing_seconds / max(t, 1), label=label, max_iterations=max_iterations,
+        float(np.median(step_seconds)) if step_seconds else 0.0, label=label,
+        max_iterations=max_iterations,
     )
 
 
