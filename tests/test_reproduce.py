@@ -79,7 +79,15 @@ def test_speed_claim_reads_wall_time_to_tau():
 
 
 def test_steady_state_is_the_first_iteration_below_the_threshold():
-    plane = models.icosphere(1)
-    t = steady_state_iterations(plane, method="laplacian", max_iterations=5, rtol=1e3)
-    assert t == 1
-    assert steady_state_iterations(plane, method="laplacian", max_iterations=3, rtol=0) is None
+    from meshsmooth import smooth
+
+    mesh = models.icosphere(2)
+    h = mesh.mean_edge_length
+    # mean vertex move of each Laplacian iteration, measured independently
+    states = [mesh.V] + [smooth(mesh, method="laplacian", iterations=t).V for t in range(1, 9)]
+    moves = [np.linalg.norm(b - a, axis=1).mean() / h for a, b in zip(states, states[1:])]
+    assert all(x > y for x, y in zip(moves, moves[1:]))  # the flow slows down
+    threshold = 0.5 * (moves[3] + moves[4])  # between the 4th and the 5th move
+    assert steady_state_iterations(mesh, method="laplacian", rtol=threshold) == 5
+    assert steady_state_iterations(mesh, method="laplacian", max_iterations=3,
+                                   rtol=threshold) is None

@@ -134,14 +134,17 @@ def test_dask_cluster_gives_the_local_results_bit_for_bit(tiny_config, tmp_path)
 
 def test_a_failing_task_is_recorded_and_the_sweep_goes_on(tiny_config, tmp_path):
     cfg = load_config(tiny_config)
-    broken = [t for t in cfg.tasks if t.method == "laplacian"]
-    for t in broken:
-        object.__setattr__(t, "mesh", str(tmp_path / "gone.ply"))
+    from dataclasses import replace
+
+    gone = str(tmp_path / "gone.ply")
+    tasks = [replace(t, mesh=gone) if t.method == "laplacian" else t for t in cfg.tasks]
+    broken = [t for t in tasks if t.mesh == gone]
+    assert broken
     with ResultStore(tmp_path / "s.sqlite") as store:
-        summary = run_sweep(cfg.tasks, store, lambda: local_executor(1))
+        summary = run_sweep(tasks, store, lambda: local_executor(1))
         failed = store.rows("failed")
     assert summary["failed"] == len(broken), [r["error"] for r in failed]
-    assert summary["done"] == len(cfg.tasks) - len(broken)
+    assert summary["done"] == len(tasks) - len(broken)
     assert all("gone.ply" in r["error"] and "no such file" in r["error"] for r in failed)
 
 

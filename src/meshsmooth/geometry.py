@@ -88,9 +88,9 @@ def edge_lengths(V: np.ndarray, edges: np.ndarray) -> np.ndarray:
 
 def mean_edge_length(V: np.ndarray, F: np.ndarray) -> float:
     """Mean length of the unique edges of the mesh."""
-    e = np.sort(np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]]), axis=1)
-    e = np.unique(e, axis=0)
-    return float(edge_lengths(V, e).mean())
+    from .topology import Topology
+
+    return float(edge_lengths(V, Topology(np.asarray(F), len(V)).edges).mean())
 
 
 def bbox_diagonal(V: np.ndarray) -> float:

@@ -192,7 +192,7 @@ def run_curve(reference, noisy, method: str, *, weights=None, params=None,
         if t >= max(5 * optimal_iterations(E_v, E_n), min_iterations):
             break
     return CurveResult.from_curves(
-        method, getattr(sm, "weights", weights), getattr(sm, "params", params), E_v, E_n,
+        method, sm.weights, sm.params, E_v, E_n,
         float(np.median(step_seconds)) if step_seconds else 0.0, label=label,
         max_iterations=max_iterations,
     )

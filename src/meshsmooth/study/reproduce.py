@@ -104,13 +104,13 @@ def run_experiments(*, sharp=None, bunny=None, max_iterations: int = 300,
     dict
         ``{name: (Experiment, Comparison)}``.
     """
-    from ..models import resolve as load_mesh
+    from ..models import resolve
 
     given = {"sharp": sharp, "bunny": bunny}
     out = {}
     for name, exp in EXPERIMENTS.items():
         spec = given.get(name) or exp.model
-        mesh = load_mesh(spec)
+        mesh = resolve(spec)
         noisy = _noisy(exp, mesh)
         desc = {"experiment": name, "reference": str(spec), "noisy": _noise_text(exp.noise),
                 "noise": exp.noise}

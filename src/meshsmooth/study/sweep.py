@@ -27,9 +27,9 @@ __all__ = ["execute_task", "run_sweep", "SweepSummary"]
 
 @lru_cache(maxsize=8)
 def _mesh(spec: str):
-    from ..models import resolve as load_mesh
+    from ..models import resolve
 
-    return load_mesh(spec)
+    return resolve(spec)
 
 
 @lru_cache(maxsize=8)

@@ -221,7 +221,7 @@ def load_config(path) -> SweepConfig:
 
 def config_from_dict(doc: dict, *, base=Path("."), path=None) -> SweepConfig:
     """Expand a configuration given as a dictionary (the parsed TOML)."""
-    from ..models import resolve as load_mesh
+    from ..models import resolve
 
     extra = set(doc) - _TOP_KEYS
     if extra:
@@ -247,7 +247,7 @@ def config_from_dict(doc: dict, *, base=Path("."), path=None) -> SweepConfig:
 
     meshes = _resolve_meshes(doc["meshes"], Path(base))
     variants = _method_variants(doc.get("methods", "all"))
-    hashes = {m: mesh_hash(load_mesh(m)) for m in meshes}
+    hashes = {m: mesh_hash(resolve(m)) for m in meshes}
     tasks = [
         Task(m, hashes[m], s, direction, fraction, kind, seed, method, w, params, max_iterations)
         for m in meshes for s in sigmas for seed in seeds for method, w, params in variants
