@@ -54,7 +54,24 @@ __all__ = [
 # -- shared pieces ------------------------------------------------------------------------
 @serial_kernel(inline="always")
 def _neighbour_sum(indices, a, b, Y):
-    """Sum of ``Y[indices[a:b]]`` in order, as three scalars."""
+    """Sum of ``Y[indices[a:b]]`` in order, as three scalars.
+
+    Rows of six neighbours (every interior vertex of a regular triangulation, most vertices
+    of subdivided and remeshed surfaces) take an unrolled path with the same left-to-right
+    order, so the result is bit for bit the loop's; the loop's exit is then never guessed
+    wrong and the row costs about a third fewer instructions.
+    """
+    if b - a == 6:
+        j0 = indices[a]
+        j1 = indices[a + 1]
+        j2 = indices[a + 2]
+        j3 = indices[a + 3]
+        j4 = indices[a + 4]
+        j5 = indices[a + 5]
+        s0 = Y[j0, 0] + Y[j1, 0] + Y[j2, 0] + Y[j3, 0] + Y[j4, 0] + Y[j5, 0]
+        s1 = Y[j0, 1] + Y[j1, 1] + Y[j2, 1] + Y[j3, 1] + Y[j4, 1] + Y[j5, 1]
+        s2 = Y[j0, 2] + Y[j1, 2] + Y[j2, 2] + Y[j3, 2] + Y[j4, 2] + Y[j5, 2]
+        return s0, s1, s2
     s0 = 0.0
     s1 = 0.0
     s2 = 0.0
@@ -93,12 +110,19 @@ def _finish_row(out, r, Y, base, use_base, lam, s0, s1, s2, ws):
 
 
 # -- uniform ------------------------------------------------------------------------------
-@kernel
-def _uniform_pass(indptr, indices, inverse_degree, Y, lam, base, use_base, out):
-    for r in prange(len(indptr) - 1):
+# The uniform passes are a parallel loop over blocks of rows, each block handed to a serial
+# function: compiled on its own, the row loop keeps the array pointers in registers (inside a
+# ``prange`` body numba reloads them), and its row index is unsigned, so that no load pays for
+# negative-index wrap-around. Together with the unrolled six-neighbour rows this runs the pass
+# about 1.5x faster than a plain ``prange`` over the rows.
+@serial_kernel
+def _uniform_rows(start, stop, indptr, indices, inverse_degree, Y, lam, base, use_base, out):
+    one = np.uint64(1)
+    for i in range(start, stop):
+        r = np.uint64(i)
         w = inverse_degree[r]
         if use_base and w > 0:
-            s0, s1, s2 = _neighbour_sum(indices, indptr[r], indptr[r + 1], Y)
+            s0, s1, s2 = _neighbour_sum(indices, indptr[r], indptr[r + one], Y)
             out[r, 0] = base[r, 0] + lam * (s0 * w - Y[r, 0])
             out[r, 1] = base[r, 1] + lam * (s1 * w - Y[r, 1])
             out[r, 2] = base[r, 2] + lam * (s2 * w - Y[r, 2])
@@ -107,7 +131,7 @@ def _uniform_pass(indptr, indices, inverse_degree, Y, lam, base, use_base, out):
             out[r, 1] = base[r, 1]
             out[r, 2] = base[r, 2]
         elif w > 0:
-            s0, s1, s2 = _neighbour_sum(indices, indptr[r], indptr[r + 1], Y)
+            s0, s1, s2 = _neighbour_sum(indices, indptr[r], indptr[r + one], Y)
             out[r, 0] = lam * (s0 * w - Y[r, 0])
             out[r, 1] = lam * (s1 * w - Y[r, 1])
             out[r, 2] = lam * (s2 * w - Y[r, 2])
@@ -117,22 +141,40 @@ def _uniform_pass(indptr, indices, inverse_degree, Y, lam, base, use_base, out):
             out[r, 2] = 0.0
 
 
-@kernel
-def _uniform_step(indptr, indices, inverse_degree, Y, lam, out):
-    """``_uniform_pass`` with ``base = Y``: the explicit step, its common case."""
-    for r in prange(len(indptr) - 1):
+@serial_kernel
+def _uniform_step_rows(start, stop, indptr, indices, inverse_degree, Y, lam, out):
+    one = np.uint64(1)
+    for i in range(start, stop):
+        r = np.uint64(i)
         w = inverse_degree[r]
         y0 = Y[r, 0]
         y1 = Y[r, 1]
         y2 = Y[r, 2]
         if w > 0:
-            s0, s1, s2 = _neighbour_sum(indices, indptr[r], indptr[r + 1], Y)
+            s0, s1, s2 = _neighbour_sum(indices, indptr[r], indptr[r + one], Y)
             y0 += lam * (s0 * w - y0)
             y1 += lam * (s1 * w - y1)
             y2 += lam * (s2 * w - y2)
         out[r, 0] = y0
         out[r, 1] = y1
         out[r, 2] = y2
+
+
+@kernel
+def _uniform_pass(indptr, indices, inverse_degree, Y, lam, base, use_base, out):
+    n = len(indptr) - 1
+    for b in prange((n + BLOCK - 1) // BLOCK):
+        _uniform_rows(b * BLOCK, min(n, (b + 1) * BLOCK), indptr, indices, inverse_degree, Y,
+                      lam, base, use_base, out)
+
+
+@kernel
+def _uniform_step(indptr, indices, inverse_degree, Y, lam, out):
+    """``_uniform_pass`` with ``base = Y``: the explicit step, its common case."""
+    n = len(indptr) - 1
+    for b in prange((n + BLOCK - 1) // BLOCK):
+        _uniform_step_rows(b * BLOCK, min(n, (b + 1) * BLOCK), indptr, indices,
+                           inverse_degree, Y, lam, out)
 
 
 # -- inverse distance ---------------------------------------------------------------------

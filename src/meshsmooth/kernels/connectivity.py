@@ -45,14 +45,14 @@ def _gather_rows(X, index, out):
 
 
 @kernel
-def _external_checked(X, rank, out, first_bad, block):
-    """``out[v] = X[rank[v]]``; per block, the first vertex ``v`` with a non-finite
+def _gather_checked(X, index, out, first_bad, block):
+    """``out[v] = X[index[v]]``; per block, the first row ``v`` of ``out`` with a non-finite
     coordinate (or -1)."""
-    n = len(rank)
+    n = len(index)
     for b in prange(len(first_bad)):
         bad = -1
         for v in range(b * block, min(n, (b + 1) * block)):
-            i = rank[v]
+            i = index[v]
             x = X[i, 0]
             y = X[i, 1]
             z = X[i, 2]
@@ -243,6 +243,27 @@ class CompactTopology:
             return np.array(V, dtype=np.float64, order="C")
         return gather_rows(V, self._order32)
 
+    def to_internal_checked(self, V: np.ndarray):
+        """:meth:`to_internal` that also tells whether a coordinate is not finite, in one pass.
+
+        Parameters
+        ----------
+        V : (n, 3) array_like, original numbering
+
+        Returns
+        -------
+        out : (n, 3) float64 array
+            A new array, internal numbering.
+        finite : bool
+            Whether every coordinate of ``V`` is finite.
+        """
+        V = np.ascontiguousarray(V, dtype=np.float64)
+        out = np.empty((self.n_vertices, 3))
+        first_bad = np.empty(n_blocks(self.n_vertices), dtype=np.int64)
+        with launch(self.n_vertices):
+            _gather_checked(V, self._order32, out, first_bad, BLOCK)
+        return out, bool((first_bad < 0).all())
+
     def to_external(self, X: np.ndarray) -> np.ndarray:
         """Positions (n, 3) in internal numbering -> a new array in original numbering."""
         if self.identity:
@@ -266,7 +287,7 @@ class CompactTopology:
         out = np.empty((self.n_vertices, 3))
         first_bad = np.empty(n_blocks(self.n_vertices), dtype=np.int64)
         with launch(self.n_vertices):
-            _external_checked(X, self._rank32, out, first_bad, BLOCK)
+            _gather_checked(X, self._rank32, out, first_bad, BLOCK)
         bad = first_bad[first_bad >= 0]
         return out, int(bad[0]) if len(bad) else -1
 

@@ -257,14 +257,24 @@ class Smoother:
         """``V`` as a new (n, 3) float64 array, validated against the smoother's mesh."""
         if V is None:
             return np.array(self.mesh.V, dtype=np.float64)
-        X = np.array(V, dtype=np.float64)
+        X = self.check_shape(V)
+        X = np.array(X, dtype=np.float64)
+        if not np.isfinite(X).all():
+            raise self.non_finite_input(X)
+        return X
+
+    def check_shape(self, V) -> np.ndarray:
+        """``V`` as an array (not copied where it already is one), its shape checked."""
+        X = np.asarray(V, dtype=np.float64)
         if X.shape != self.mesh.V.shape:
             raise MeshValidationError(f"vertices must have shape {self.mesh.V.shape}, got {X.shape}")
-        if not np.isfinite(X).all():
-            finite = np.isfinite(X).all(axis=1)
-            i = int(np.flatnonzero(~finite)[0])
-            raise MeshValidationError(f"vertex {i} has a non-finite coordinate {X[i].tolist()}")
         return X
+
+    @staticmethod
+    def non_finite_input(X: np.ndarray) -> MeshValidationError:
+        """The error for positions ``X`` (n, 3) with a non-finite coordinate (the first)."""
+        i = int(np.flatnonzero(~np.isfinite(X).all(axis=1))[0])
+        return MeshValidationError(f"vertex {i} has a non-finite coordinate {X[i].tolist()}")
 
     def step(self, V=None) -> np.ndarray:
         """One iteration of the method.

@@ -109,7 +109,7 @@ class ExplicitSmoother(Smoother):
 
     def iterate(self, V=None, n: int = 1) -> Iterator[np.ndarray]:
         n = check_iterations(n)
-        return self._iterate_kernels(self.check_positions(V), n)
+        return self._iterate_kernels(self._internal(V), n)
 
     iterate.__doc__ = Smoother.iterate.__doc__
 
@@ -120,21 +120,32 @@ class ExplicitSmoother(Smoother):
         checked: a non-finite coordinate anywhere on the way stays non-finite) once.
         """
         n = check_iterations(n)
-        X0 = self.check_positions(V)
-        if n == 0:
-            return X0
-        X = self._topo.to_internal(X0)
-        buffers = [np.empty_like(X) for _ in range(3)]
+        X = self._internal(V)
+        buffers = self._buffers(X)
         for i in range(n):
-            X = self._kernel_step(X, buffers[i % 2], buffers[2])
+            X = self._kernel_step(X, buffers[(i + 1) % 2], buffers[2])
         return self._external(X)
 
-    def _iterate_kernels(self, X0: np.ndarray, n: int) -> Iterator[np.ndarray]:
-        X = self._topo.to_internal(X0)
-        buffers = [np.empty_like(X) for _ in range(3)]
+    def _iterate_kernels(self, X: np.ndarray, n: int) -> Iterator[np.ndarray]:
+        buffers = self._buffers(X)
         for i in range(n):
-            X = self._kernel_step(X, buffers[i % 2], buffers[2])
+            X = self._kernel_step(X, buffers[(i + 1) % 2], buffers[2])
             yield self._external(X)
+
+    def _internal(self, V) -> np.ndarray:
+        """Start positions (default: the mesh's), validated, as a new array in the internal
+        numbering (one pass: renumbering and finiteness check together)."""
+        V = self.mesh.V if V is None else self.check_shape(V)
+        X, finite = self._topo.to_internal_checked(V)
+        if not finite:
+            raise self.non_finite_input(V)
+        return X
+
+    @staticmethod
+    def _buffers(X: np.ndarray) -> list:
+        """Ping-pong buffers of an iteration loop starting from ``X`` (which it may
+        overwrite), and a scratch one (its pages are only touched if a step uses it)."""
+        return [X, np.empty_like(X), np.empty_like(X)]
 
     def _external(self, X: np.ndarray) -> np.ndarray:
         """Internal positions -> a new array in the input numbering; SmoothingError if a
