@@ -73,16 +73,17 @@ def _kernel_taubin(mesh, V, weights, k, *, reorder="rcm", laplacian=False):
     topo = CompactTopology(mesh.topology, fixed=mesh.topology.boundary_vertices,
                            reorder=reorder)
     X0 = topo.to_internal(V)
-    bufs = [np.empty_like(X0) for _ in range(3)]
+    a, b = np.empty_like(X0), np.empty_like(X0)
 
     def run():
-        X = X0
-        for i in range(k):
-            out = bufs[i % 2]
+        np.copyto(a, X0)
+        X = a
+        for _ in range(k):
+            other = b if X is a else a
             if laplacian:
-                X = av.averaging_step(X, topo, weights, 0.5, out=out)
-            else:
-                X = av.taubin_iteration(X, topo, weights, LAM, MU, work=bufs[2], out=out)
+                X = av.averaging_step(X, topo, weights, 0.5, out=other)
+            else:  # as the smoother does: the mu step writes over X
+                X = av.taubin_iteration(X, topo, weights, LAM, MU, work=other, out=X)
         return topo.to_external(X)
 
     return run, topo
@@ -109,7 +110,7 @@ def taubin_uniform(size: str, bandwidth: dict, repeats: int = 5) -> dict:
     """Taubin and Laplacian iterations, uniform weights, on the main mesh."""
     mesh = subdivided(size, levels(size)["main"])
     V = noisy(mesh)
-    k_fast, k_slow = (20, 3) if size == "full" else (5, 2)
+    k_fast, k_slow = (50, 3) if size == "full" else (5, 2)
     rows, targets = [], []
     notes = []
     ours = "meshsmooth Smoother.run" if methods_available() else "meshsmooth kernels (RCM)"
@@ -129,7 +130,7 @@ def taubin_uniform(size: str, bandwidth: dict, repeats: int = 5) -> dict:
         peer_cases, missing = _peer_cases(adapters, *args, units=k_slow)
         cases.update(peer_cases)
         # cheap cases: more runs, so that the medians resist bursts of load
-        timings = time_cases(cases, repeats=max(repeats, 9))
+        timings = time_cases(cases, repeats=max(repeats, 15))
         rows += _rows(task, mesh, timings, missing, ours)
         passes = 1 if laplacian else 2
         moved = floor_bytes(topo, passes)

@@ -379,7 +379,8 @@ def taubin_iteration(X, topo: CompactTopology, weights: str, lam: float, mu: flo
     """One lambda|mu iteration: a ``lam`` step then a ``mu`` step, weights recomputed from
     the current positions before each (or taken from ``weights_at``); internal numbering.
 
-    ``work`` and ``out`` are optional (n, 3) buffers (distinct from ``X``).
+    ``work`` and ``out`` are optional (n, 3) buffers, distinct from each other; ``work``
+    must not be ``X``, ``out`` may be (the mu step reads only the lambda step's output).
     """
     Y = averaging_step(X, topo, weights, lam, weights_at=weights_at, out=work)
     return averaging_step(Y, topo, weights, mu, weights_at=weights_at, out=out)

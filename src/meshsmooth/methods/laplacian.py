@@ -90,7 +90,8 @@ class ExplicitSmoother(Smoother):
 
     # -- kernels -------------------------------------------------------------------------
     def _kernel_step(self, X: np.ndarray, out: np.ndarray, work: np.ndarray) -> np.ndarray:
-        """One iteration on internal positions ``X`` into ``out`` (``work`` is scratch)."""
+        """One iteration on internal positions ``X``; returns the new positions, written
+        into ``out`` or into ``X`` (the caller owns all three; ``work`` is scratch)."""
         raise NotImplementedError
 
     def reference_step(self, V: np.ndarray) -> np.ndarray:
@@ -121,16 +122,23 @@ class ExplicitSmoother(Smoother):
         """
         n = check_iterations(n)
         X = self._internal(V)
-        buffers = self._buffers(X)
-        for i in range(n):
-            X = self._kernel_step(X, buffers[(i + 1) % 2], buffers[2])
+        steps = self._kernel_steps(X)
+        for _ in range(n):
+            X = next(steps)
         return self._external(X)
 
     def _iterate_kernels(self, X: np.ndarray, n: int) -> Iterator[np.ndarray]:
-        buffers = self._buffers(X)
-        for i in range(n):
-            X = self._kernel_step(X, buffers[(i + 1) % 2], buffers[2])
-            yield self._external(X)
+        steps = self._kernel_steps(X)
+        for _ in range(n):
+            yield self._external(next(steps))
+
+    def _kernel_steps(self, X: np.ndarray) -> Iterator[np.ndarray]:
+        """Endless iterations from internal positions ``X`` (which they may overwrite), on
+        two position buffers and a scratch one; each yielded array is overwritten later."""
+        a, b, work = X, np.empty_like(X), np.empty_like(X)  # pages untouched until written
+        while True:
+            X = self._kernel_step(X, b if X is a else a, work)
+            yield X
 
     def _internal(self, V) -> np.ndarray:
         """Start positions (default: the mesh's), validated, as a new array in the internal
@@ -140,12 +148,6 @@ class ExplicitSmoother(Smoother):
         if not finite:
             raise self.non_finite_input(V)
         return X
-
-    @staticmethod
-    def _buffers(X: np.ndarray) -> list:
-        """Ping-pong buffers of an iteration loop starting from ``X`` (which it may
-        overwrite), and a scratch one (its pages are only touched if a step uses it)."""
-        return [X, np.empty_like(X), np.empty_like(X)]
 
     def _external(self, X: np.ndarray) -> np.ndarray:
         """Internal positions -> a new array in the input numbering; SmoothingError if a

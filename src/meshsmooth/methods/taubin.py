@@ -65,9 +65,11 @@ class TaubinSmoother(ExplicitSmoother):
     )
 
     def _kernel_step(self, X, out, work):
+        # the mu step reads only the lambda step's output (in ``out``): it writes over X, so
+        # that an iteration touches two position arrays instead of three
         return taubin_iteration(X, self._topo, self.weights, self.params["lam"],
-                                self.params["mu"], weights_at=self._weights_at, work=work,
-                                out=out)
+                                self.params["mu"], weights_at=self._weights_at, work=out,
+                                out=X)
 
     def reference_step(self, V: np.ndarray) -> np.ndarray:
         return taubin_step(V, self.operator, self.params["lam"], self.params["mu"])
