@@ -223,3 +223,18 @@ def test_unknown_reordering_and_bad_fixed_raise():
         CompactTopology(mesh.topology, reorder="morton")
     with pytest.raises(ValueError, match=r"fixed must have shape \(16,\)"):
         CompactTopology(mesh.topology, fixed=np.zeros(5, bool))
+
+
+@pytest.mark.parametrize("degree", [0, 1, 5, 6, 7, 9])
+def test_neighbour_sum_adds_left_to_right_whatever_the_degree(degree):
+    # rows of six take an unrolled path; it must add in the loop's order, bit for bit
+    rng = np.random.default_rng(degree)
+    Y = rng.standard_normal((50, 3)) * 10.0 ** rng.integers(-8, 8, size=(50, 1))
+    indices = rng.choice(50, size=degree + 4, replace=False).astype(np.uint32)
+    a, b = np.uint32(2), np.uint32(2 + degree)
+    want = [0.0, 0.0, 0.0]
+    for j in indices[a:b]:
+        for c in range(3):
+            want[c] = want[c] + float(Y[j, c])  # Python floats: IEEE double, in order
+    got = av._neighbour_sum(indices, a, b, Y)
+    assert [float(x) for x in got] == want
