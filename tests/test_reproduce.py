@@ -91,3 +91,31 @@ def test_steady_state_is_the_first_iteration_below_the_threshold():
     assert steady_state_iterations(mesh, method="laplacian", rtol=threshold) == 5
     assert steady_state_iterations(mesh, method="laplacian", max_iterations=3,
                                    rtol=threshold) is None
+
+
+def test_claim_1_reports_the_volume_preserving_flow_beside_the_plain_one():
+    runs = _paper_like()
+    sphere = runs["sphere"][1]
+    # the plain flow shrinks the sphere: its minimum of E_v is no longer the lowest ...
+    sphere.results[5] = _result("mcf", "cotangent", 0.9, 0.1)
+    # ... while the volume-preserving one, run as an extra variant, is lowest in both
+    kept = _result("mcf", "cotangent", 0.05, 0.08)
+    kept.params = {"preserve_volume": True}
+    sphere.results.append(kept)
+    (c1,) = [c for c in evaluate_claims(runs, steady_state=40) if c["id"] == 1]
+    assert not c1["holds"]
+    assert "With volume preservation" in c1["evidence"] and "the finding holds" in c1["evidence"]
+    # the extra variant never stands in for the plain flow in the other claims
+    assert "min E_v 0.05" in c1["evidence"] and "mcf (cotangent) 0.9" in c1["evidence"]
+    kept.E_v = [x + 10.0 for x in kept.E_v]  # now worse than everyone by E_v
+    (c1,) = [c for c in evaluate_claims(runs, steady_state=40) if c["id"] == 1]
+    assert "does not hold either" in c1["evidence"]
+
+
+def test_variant_labels_name_weights_and_given_parameters():
+    from meshsmooth.study.protocol import variant_label
+
+    assert variant_label("normal-mean") == "normal-mean"
+    assert variant_label("taubin", "cotangent") == "taubin (cotangent)"
+    assert (variant_label("mcf", "cotangent", {"preserve_volume": True, "dt": 0.5})
+            == "mcf (cotangent) [preserve_volume, dt=0.5]")

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from .protocol import CurveResult, run_curve
+from .protocol import CurveResult, run_curve, variant_label
 
 __all__ = ["Comparison", "compare", "best_taubin", "improvement_score", "DEFAULT_MAX_ITERATIONS"]
 
@@ -84,7 +84,7 @@ def compare(reference, noisy, *, variants=None, max_iterations: int = DEFAULT_MA
     out = []
     for variant in (variants or default_variants()):
         method, weights, params = (tuple(variant) + ({},))[:3]
-        label = method if weights is None else f"{method} ({weights})"
+        label = variant_label(method, weights, params)
         bar = _progress_bar(label, max_iterations) if progress else None
         try:
             r = run_curve(ref, noisy, method, weights=weights, params=params,

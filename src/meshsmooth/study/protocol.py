@@ -27,6 +27,7 @@ __all__ = [
     "optimal_iterations",
     "iteration_at",
     "CurveResult",
+    "variant_label",
     "run_curve",
     "states_at",
 ]
@@ -70,6 +71,15 @@ def optimal_iterations(E_v, E_n, rtol: float = ARGMIN_RTOL) -> float:
 def iteration_at(multiple: float, tau: float) -> int:
     """The iteration ``round(multiple * tau)`` (halves rounded up) at which results are read."""
     return int(math.floor(multiple * tau + 0.5))
+
+
+def variant_label(method: str, weights: str | None = None, params: dict | None = None) -> str:
+    """How a variant is named in tables and legends: ``"taubin (cotangent)"``, and the
+    parameters given explicitly in brackets, ``"mcf (cotangent) [preserve_volume]"``."""
+    label = method if weights is None else f"{method} ({weights})"
+    if params:
+        label += " [" + ", ".join(k if v is True else f"{k}={v}" for k, v in params.items()) + "]"
+    return label
 
 
 @dataclass
@@ -137,7 +147,7 @@ class CurveResult:
             E_v_at_5tau=float(E_v[at(5)]), E_n_at_5tau=float(E_n[at(5)]),
             seconds_per_iteration=float(seconds_per_iteration),
             minimum_reached=bool(reached),
-            label=label or (method if weights is None else f"{method} ({weights})"),
+            label=label or variant_label(method, weights),
         )
 
 

@@ -47,6 +47,8 @@ class Experiment:
     title: str
     noise: dict
     taubin_weights: tuple
+    #: (method, weights, params) run besides the paper's five, as further evidence
+    extra_variants: tuple = ()
 
 
 def _upper_half(V):
@@ -57,7 +59,10 @@ EXPERIMENTS = {
     "sphere": Experiment(
         "sphere", "sphere", "polygonal sphere, upper half corrupted by noise (Figs. 3, 4)",
         {"sigma": 0.5, "direction": "normal", "region": "upper-half", "seed": 1},
-        ("uniform",)),
+        ("uniform",),
+        # Desbrun et al.'s implicit fairing rescales the mesh to its initial volume after
+        # each step; without that, the flow shrinks the sphere (claim 1 reports both)
+        (("mcf", "cotangent", {"preserve_volume": True}),)),
     "sharp": Experiment(
         "sharp", "cad-part", "model with sharp features (Figs. 5, 7, 8)",
         {"sigma": 0.3, "direction": "normal", "seed": 2},
@@ -78,7 +83,7 @@ def _variants(exp: Experiment):
             out.extend(("taubin", w) for w in exp.taubin_weights)
         else:
             out.append((m, registry.get(m).default_weights))
-    return out
+    return out + list(exp.extra_variants)
 
 
 def _noisy(exp: Experiment, mesh):
@@ -153,8 +158,17 @@ def _paper_entries(comp: Comparison, taubin_weights=None) -> dict:
               else best_taubin(comp.results))
     out = {}
     for m in PAPER_METHODS:
-        out[m] = taubin if m == "taubin" else comp.result(m)
+        out[m] = taubin if m == "taubin" else _plain(comp, m)
     return out
+
+
+def _plain(comp: Comparison, method: str):
+    """The result of ``method`` with its default parameters (not an extra variant)."""
+    return next(r for r in comp.results if r.method == method and not _volume_preserving(r))
+
+
+def _volume_preserving(r) -> bool:
+    return bool((r.params or {}).get("preserve_volume", False))
 
 
 def _order(entries: dict, key: str) -> list[str]:
@@ -194,9 +208,17 @@ def evaluate_claims(runs: dict, steady_state: int | None) -> list[dict]:
     sphere = _paper_entries(runs["sphere"][1], "uniform")
     lowest_v = min(sphere, key=lambda m: min(sphere[m].E_v))
     lowest_n = min(sphere, key=lambda m: min(sphere[m].E_n))
+    evidence = f"min E_v: {_min_fmt(sphere, 'E_v')}; min E_n: {_min_fmt(sphere, 'E_n')}"
+    kept = [r for r in runs["sphere"][1].results if r.method == "mcf" and _volume_preserving(r)]
+    if kept:  # the same check with the volume-preserving flow in place of the plain one
+        other = {**sphere, "mcf": kept[0]}
+        both = all(min(other, key=lambda m, c=c: min(getattr(other[m], c))) == "mcf"
+                   for c in ("E_v", "E_n"))
+        evidence += (f". With volume preservation ({kept[0].label}: min E_v "
+                     f"{min(kept[0].E_v):.4g}, min E_n {min(kept[0].E_n):.4g}) the finding "
+                     f"{'holds' if both else 'does not hold either'}")
     add(1, "sphere: mean curvature flow reaches the lowest minimum of E_v and of E_n",
-        lowest_v == "mcf" and lowest_n == "mcf",
-        f"min E_v: {_min_fmt(sphere, 'E_v')}; min E_n: {_min_fmt(sphere, 'E_n')}")
+        lowest_v == "mcf" and lowest_n == "mcf", evidence)
 
     sharp = _paper_entries(runs["sharp"][1], "inverse-distance")
     top_v, top_n = _order(sharp, "E_v_at_tau")[:3], _order(sharp, "E_n_at_tau")[:3]
