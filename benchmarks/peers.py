@@ -22,8 +22,8 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["PeerMissing", "TAUBIN_PEERS", "LAPLACIAN_PEERS", "WEIGHTED_PEERS", "mcf_recipe",
-           "pymeshlab_two_step"]
+__all__ = ["PeerMissing", "TAUBIN_PEERS", "LAPLACIAN_PEERS", "WEIGHTED_PEERS", "CHEAP_PEERS",
+           "mcf_recipe", "pymeshlab_two_step"]
 
 
 class PeerMissing(RuntimeError):
@@ -172,6 +172,10 @@ def open3d_laplacian(V, F, lam, k):
 
 
 #: label -> adapter of the uniform Laplacian task (first three: the targets' peers)
+#: Peers fast enough to time with as many iterations per run as meshsmooth (the others run
+#: fewer; their per-run cost is then shared by fewer iterations, which can only flatter them).
+CHEAP_PEERS = {"trimesh filter_taubin", "trimesh filter_laplacian", "plain scipy CSR mat-vec"}
+
 LAPLACIAN_PEERS = {
     "trimesh filter_laplacian": trimesh_laplacian,
     "PyMeshLab apply_coord_laplacian_smoothing": pymeshlab_laplacian,

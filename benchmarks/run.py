@@ -37,9 +37,10 @@ NOTES = [
     "`meshsmooth kernels` rows time the kernels alone on positions kept in the internal "
     "(renumbered) vertex order; `Smoother.run` is the public API with its validation, the "
     "mapping back to the input order and a new array per result. In the uniform-weight "
-    "section a timed run of meshsmooth is 50 iterations (one `Smoother.run(V, 50)` call, "
-    "whose fixed cost of checking, renumbering and mapping back the 50 share), of the peers "
-    "3; every case there has 15 timed runs.",
+    "section a timed run of meshsmooth, of trimesh and of the scipy mat-vec is 50 "
+    "iterations (one `Smoother.run(V, 50)` call: the fixed cost of checking, renumbering and "
+    "mapping back is shared by the 50, as the peers' per-call costs are), of PyMeshLab and "
+    "Open3D 3 (fewer iterations only flatter them); every case there has 15 timed runs.",
     "The memory-traffic floor is the bytes a pass must move at least (the 32-bit adjacency "
     "and row pointers, the per-vertex inverse degrees, the positions read once and written "
     "once) divided by the measured copy bandwidth. `kernels (input order)` against `kernels "

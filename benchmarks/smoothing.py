@@ -126,9 +126,14 @@ def taubin_uniform(size: str, bandwidth: dict, repeats: int = 5) -> dict:
         run, _ = _kernel_taubin(mesh, V, "uniform", k_fast, reorder=None, laplacian=laplacian)
         cases["meshsmooth kernels (input order)"] = (run, k_fast)
         adapters = peers.LAPLACIAN_PEERS if laplacian else peers.TAUBIN_PEERS
-        args = (V, mesh.F, 0.5, k_slow) if laplacian else (V, mesh.F, LAM, MU, k_slow)
-        peer_cases, missing = _peer_cases(adapters, *args, units=k_slow)
-        cases.update(peer_cases)
+        missing = {}
+        for k in (k_fast, k_slow):  # the cheap peers run as many iterations as meshsmooth
+            chosen = {label: make for label, make in adapters.items()
+                      if (label in peers.CHEAP_PEERS) == (k == k_fast)}
+            args = (V, mesh.F, 0.5, k) if laplacian else (V, mesh.F, LAM, MU, k)
+            peer_cases, peer_missing = _peer_cases(chosen, *args, units=k)
+            cases.update(peer_cases)
+            missing.update(peer_missing)
         # cheap cases: more runs, so that the medians resist bursts of load
         timings = time_cases(cases, repeats=max(repeats, 15))
         rows += _rows(task, mesh, timings, missing, ours)

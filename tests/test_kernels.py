@@ -123,7 +123,8 @@ def test_thread_count_changes_no_bit(weights, monkeypatch):
     from meshsmooth.kernels import jit
 
     monkeypatch.setattr(jit, "SERIAL_BELOW", 0)  # every launch on all threads
-    mesh = grid_mesh(60, 50, jitter=0.3, seed=5)
+    mesh = grid_mesh(100, 90, jitter=0.3, seed=5)
+    assert mesh.n_vertices > 2 * jit.BLOCK  # the uniform passes split the rows by blocks
     V = bumpy(mesh, seed=6)
     fixed = fixed_mask(mesh)
     before = numba.get_num_threads()
@@ -238,3 +239,15 @@ def test_neighbour_sum_adds_left_to_right_whatever_the_degree(degree):
             want[c] = want[c] + float(Y[j, c])  # Python floats: IEEE double, in order
     got = av._neighbour_sum(indices, a, b, Y)
     assert [float(x) for x in got] == want
+
+
+def test_to_internal_checked_renumbers_and_flags_non_finite_coordinates():
+    mesh = defective_mesh()
+    topo = CompactTopology(mesh.topology, fixed=fixed_mask(mesh), reorder="rcm")
+    V = bumpy(mesh, seed=8)
+    X, finite = topo.to_internal_checked(V)
+    assert finite and np.array_equal(X, V[topo.order])
+    for bad in (np.nan, np.inf, -np.inf):
+        W = V.copy()
+        W[mesh.n_vertices // 2, 1] = bad
+        assert not topo.to_internal_checked(W)[1]

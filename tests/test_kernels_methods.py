@@ -142,16 +142,17 @@ def test_normal_mean_pieces_match_reference():
     assert abs(t - t_ref) <= 1e-9 * t_max  # both stop within the line search's 1e-12 tolerances
 
 
-@pytest.mark.parametrize("method", ["taubin", "mcf", "normal-mean"])
-def test_thread_count_changes_no_bit(method, monkeypatch):
+@pytest.mark.parametrize(("method", "weights"), [("taubin", "uniform"), ("taubin", "cotangent"),
+                                               ("mcf", None), ("normal-mean", None)])
+def test_thread_count_changes_no_bit(method, weights, monkeypatch):
     import numba
 
     from meshsmooth.kernels import jit
 
     monkeypatch.setattr(jit, "SERIAL_BELOW", 0)
-    mesh = grid_mesh(40, 30, jitter=0.3, seed=11)
+    mesh = grid_mesh(100, 90, jitter=0.3, seed=11)
+    assert mesh.n_vertices > 2 * jit.BLOCK  # the uniform passes split the rows by blocks
     V = bumpy(mesh, seed=12)
-    weights = "cotangent" if method == "taubin" else None
     before = numba.get_num_threads()
     try:
         numba.set_num_threads(1)
@@ -161,3 +162,42 @@ def test_thread_count_changes_no_bit(method, monkeypatch):
     finally:
         numba.set_num_threads(before)
     assert np.array_equal(one, many)
+
+
+@pytest.mark.parametrize(("method", "weights"), EXPLICIT)
+@pytest.mark.parametrize("freeze", [False, True])
+def test_run_iterate_and_step_agree_on_a_mesh_of_several_blocks(method, weights, freeze):
+    # the iterations reuse two position buffers (Taubin writes its mu step over its input):
+    # every yielded array must stay as it was, and run/iterate/step must agree bit for bit
+    from meshsmooth.kernels import jit
+
+    mesh = grid_mesh(100, 90, jitter=0.3, seed=13)
+    assert mesh.n_vertices > 2 * jit.BLOCK
+    V = bumpy(mesh, seed=14)
+    keep = V.copy()
+    sm = meshsmooth.smoother(mesh, method, weights=weights, freeze_weights=freeze)
+    states = list(sm.iterate(V, 4))
+    copies = [s.copy() for s in states]
+    X = V
+    for s, c in zip(states, copies):
+        assert np.array_equal(s, c)
+        X = sm.step(X)
+        assert np.array_equal(X, s)
+    assert np.array_equal(sm.run(V, 4), states[-1])
+    assert np.array_equal(V, keep)
+    zero = sm.run(V, 0)
+    assert np.array_equal(zero, V) and not np.shares_memory(zero, V)
+
+
+@pytest.mark.parametrize("method", ["laplacian", "taubin", "bilaplacian"])
+def test_non_finite_input_names_the_original_vertex(method):
+    from meshsmooth.errors import MeshValidationError
+
+    mesh = grid_mesh(100, 90, jitter=0.3, seed=15)
+    sm = meshsmooth.smoother(mesh, method)
+    V = bumpy(mesh, seed=16)
+    V[1234, 2] = np.inf
+    assert sm._topo.rank[1234] != 1234  # renumbered inside: the message must not say so
+    for call in (lambda: sm.run(V, 3), lambda: sm.run(V, 0), lambda: next(sm.iterate(V, 2))):
+        with pytest.raises(MeshValidationError, match=r"^vertex 1234 has a non-finite"):
+            call()

@@ -58,8 +58,9 @@ def _neighbour_sum(indices, a, b, Y):
 
     Rows of six neighbours (every interior vertex of a regular triangulation, most vertices
     of subdivided and remeshed surfaces) take an unrolled path with the same left-to-right
-    order, so the result is bit for bit the loop's; the loop's exit is then never guessed
-    wrong and the row costs about a third fewer instructions.
+    order, so the result is bit for bit the loop's (but for the sign of an all-zero sum: the
+    loop starts from +0.0, the unrolled path from the first value); the loop's exit is then
+    never guessed wrong and the row costs about a third fewer instructions.
     """
     if b - a == 6:
         j0 = indices[a]
@@ -114,7 +115,7 @@ def _finish_row(out, r, Y, base, use_base, lam, s0, s1, s2, ws):
 # function: compiled on its own, the row loop keeps the array pointers in registers (inside a
 # ``prange`` body numba reloads them), and its row index is unsigned, so that no load pays for
 # negative-index wrap-around. Together with the unrolled six-neighbour rows this runs the pass
-# about 1.5x faster than a plain ``prange`` over the rows.
+# about 1.4x faster than a plain ``prange`` over the rows (556k vertices, two cores).
 @serial_kernel
 def _uniform_rows(start, stop, indptr, indices, inverse_degree, Y, lam, base, use_base, out):
     one = np.uint64(1)
@@ -379,8 +380,9 @@ def taubin_iteration(X, topo: CompactTopology, weights: str, lam: float, mu: flo
     """One lambda|mu iteration: a ``lam`` step then a ``mu`` step, weights recomputed from
     the current positions before each (or taken from ``weights_at``); internal numbering.
 
-    ``work`` and ``out`` are optional (n, 3) buffers, distinct from each other; ``work``
-    must not be ``X``, ``out`` may be (the mu step reads only the lambda step's output).
+    ``work`` and ``out`` are optional (n, 3) buffers, distinct from each other and from
+    ``weights_at``; ``work`` must not be ``X``, ``out`` may be (the mu step reads only the
+    lambda step's output).
     """
     Y = averaging_step(X, topo, weights, lam, weights_at=weights_at, out=work)
     return averaging_step(Y, topo, weights, mu, weights_at=weights_at, out=out)

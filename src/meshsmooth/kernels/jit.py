@@ -5,11 +5,15 @@ Every kernel of :mod:`meshsmooth.kernels` is compiled with :func:`kernel`:
 * ``cache=True``: the machine code is written beside the module (``__pycache__``) the first
   time, so that a new process loads it instead of compiling again. Where the package folder
   is not writable (a system-wide install), numba falls back on its per-user cache folder;
-  ``NUMBA_CACHE_DIR`` chooses another one.
+  ``NUMBA_CACHE_DIR`` chooses another one. numba checks a cached kernel against its
+  source file (time stamp and size) and its code, *not* against the options below: after
+  changing them, delete the cached files (``__pycache__/*.nbi``, ``*.nbc``), or the modules
+  whose source did not change keep loading code compiled with the old options. (A new
+  install starts with no cache.)
 * ``parallel=True`` for the loops over vertices or faces (``numba.prange``). Every parallel
   loop writes each output element from one iteration only and sums in a fixed order, so
-  results do not depend on the number of threads; reductions over the whole mesh go through
-  :func:`block_ranges` (fixed blocks, summed in order).
+  results do not depend on the number of threads; reductions over the whole mesh sum fixed
+  blocks of :data:`BLOCK` items, then the blocks in order.
 * ``error_model="numpy"``, no bounds checks, and of ``fastmath`` only ``contract``: a product
   followed by a sum may become one fused multiply-add (one rounding instead of two; the
   explicit steps ``y + lam * (s * w - y)`` run about 15 % faster). Sums are still evaluated
