@@ -118,3 +118,41 @@ def test_usage_errors_are_one_line(tmp_path):
     run = cli("models", "sphere", tmp_path / "nowhere" / "s.ply")
     assert run.returncode == 2 and len(run.stderr.splitlines()) == 1
     assert "does not exist" in run.stderr and "Traceback" not in run.stderr
+
+
+@pytest.mark.parametrize("args,message", [
+    (("compare", "--max-iterations", "abc"),
+     "meshsmooth compare: error: argument --max-iterations: invalid int value: 'abc' "
+     "(see meshsmooth compare --help)"),
+    (("smooth",), "meshsmooth smooth: error: the following arguments are required: IN, OUT, "
+                  "--method, --iterations (see meshsmooth smooth --help)"),
+    (("compare", "sphere", "--max-iterations", "0"),
+     "meshsmooth: error: --max-iterations must be at least 1, got 0"),
+    (("reproduce", "--max-iterations", "-1"),
+     "meshsmooth: error: --max-iterations must be at least 1, got -1"),
+])
+def test_argument_errors_are_one_line_and_come_before_any_work(args, message):
+    run = cli(*args)
+    assert run.returncode == 2 and run.stderr.splitlines() == [message]
+
+
+def test_an_output_folder_that_is_a_file_is_refused_before_any_work(tmp_path):
+    target = tmp_path / "in.obj"
+    target.write_text("keep me\n")
+    for command in ("compare", "reproduce"):
+        run = cli(command, "--out", target, "--quiet")
+        assert run.returncode == 2
+        assert run.stderr.splitlines() == [f"meshsmooth: error: --out {target}: exists and is "
+                                           "not a folder"]
+        assert target.read_text() == "keep me\n"
+
+
+def test_a_noisy_mesh_of_other_connectivity_is_compared_with_a_warning(tmp_path):
+    assert cli("models", "blob", tmp_path / "blob.obj").returncode == 0
+    run = cli("compare", "sphere", "--noisy", tmp_path / "blob.obj", "--methods", "laplacian",
+              "--max-iterations", "2", "--no-figures", "--quiet", "--out", tmp_path / "out")
+    assert run.returncode == 0
+    assert run.stderr.splitlines() == [
+        f"meshsmooth: warning: {tmp_path / 'blob.obj'} has 3447 vertices and 6890 faces, the "
+        "reference 2562 and 5120: not a noisy copy of it (the metrics still compare the surfaces)"
+    ]

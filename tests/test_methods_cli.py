@@ -62,7 +62,7 @@ def test_smooth_refuses_to_overwrite_the_input(mesh_file, capsys, spelling):
         target = str(mesh_file.parent / "link.obj")
         os.link(mesh_file, target)
     code = main(["smooth", str(mesh_file), target, "--method", "laplacian", "--iterations", "1"])
-    assert code != 0
+    assert code == 2
     assert "refusing to overwrite the input" in one_error_line(capsys)
     assert mesh_file.read_bytes() == before
 
@@ -70,7 +70,7 @@ def test_smooth_refuses_to_overwrite_the_input(mesh_file, capsys, spelling):
 def test_unknown_method_lists_the_valid_ones(mesh_file, tmp_path, capsys):
     code = main(["smooth", str(mesh_file), str(tmp_path / "o.obj"), "--method", "gauss",
                  "--iterations", "1"])
-    assert code != 0
+    assert code == 2
     err = one_error_line(capsys)
     assert "unknown method 'gauss'; valid: " + ", ".join(registry.names()) in err
     assert not (tmp_path / "o.obj").exists()
@@ -88,7 +88,7 @@ def test_unknown_method_lists_the_valid_ones(mesh_file, tmp_path, capsys):
 ])
 def test_bad_parameters_give_one_line(mesh_file, tmp_path, capsys, args, message):
     code = main(["smooth", str(mesh_file), str(tmp_path / "o.obj"), "--iterations", "1", *args])
-    assert code != 0
+    assert code == 2
     assert message in one_error_line(capsys)
 
 

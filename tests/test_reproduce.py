@@ -119,3 +119,24 @@ def test_variant_labels_name_weights_and_given_parameters():
     assert variant_label("taubin", "cotangent") == "taubin (cotangent)"
     assert (variant_label("mcf", "cotangent", {"preserve_volume": True, "dt": 0.5})
             == "mcf (cotangent) [preserve_volume, dt=0.5]")
+
+
+def test_speed_claim_needs_a_strict_ordering():
+    # equal wall times (every run stopped at once, say) are no evidence of an ordering, even
+    # when the methods happen to be listed in the paper's order
+    runs = _paper_like()
+    for name in ("sharp", "bunny"):
+        for r in runs[name][1].results:
+            r.seconds_per_iteration = 0.0
+    (c6,) = [c for c in evaluate_claims(runs, steady_state=40) if c["id"] == 6]
+    assert not c6["holds"]
+
+
+def test_compare_refuses_fewer_than_one_iteration():
+    from meshsmooth.methods.base import ParameterError
+    from meshsmooth.study.compare import compare
+
+    mesh = models.get("sphere")
+    for bad in (0, -1, 2.5, True):
+        with pytest.raises(ParameterError, match="max_iterations must be a whole number >= 1"):
+            compare(mesh, mesh, variants=[("laplacian", "uniform")], max_iterations=bad)

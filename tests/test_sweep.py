@@ -86,6 +86,17 @@ def test_task_key_depends_on_what_determines_the_result(tiny_config):
      "taubin has no parameter 'beta'"),
     ("meshes = ['sphere']\n[noise]\ndirection = 'up'", "noise.direction must be"),
     ("meshes = ['sphere'", "not valid TOML"),
+    # wrong types and out-of-range values, each named by its key
+    ("meshes = ['sphere']\nmax_iterations = 'ten'", r"max_iterations must be a whole number >= 1, got 'ten'"),
+    ("meshes = ['sphere']\nmax_iterations = 2.7", r"max_iterations must be a whole number >= 1, got 2.7"),
+    ("meshes = ['sphere']\nmax_iterations = 0", r"max_iterations must be a whole number >= 1, got 0"),
+    ("meshes = ['sphere']\nnoise = 3", "noise must be a table, got 3"),
+    ("meshes = ['sphere']\n[noise]\nseeds = ['a']", r"noise.seeds must be a whole number >= 0, got 'a'"),
+    ("meshes = ['sphere']\n[noise]\nseeds = [-1]", r"noise.seeds must be a whole number >= 0"),
+    ("meshes = ['sphere']\n[noise]\nsigma = [-0.3]", r"noise.sigma must be a number >= 0, got -0.3"),
+    ("meshes = ['sphere']\n[noise]\nsigma = true", r"noise.sigma must be a number >= 0, got True"),
+    ("meshes = ['sphere']\n[noise]\nfraction = 1.5", r"noise.fraction must be a number in \[0, 1\]"),
+    ("meshes = ['sphere']\nmethods = 5", r"methods must be a table with a 'name'"),
 ])
 def test_bad_configs_name_the_problem(tmp_path, body, match):
     path = _write_config(tmp_path, body)

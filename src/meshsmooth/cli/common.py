@@ -15,6 +15,24 @@ def load_mesh(spec: str):
     return resolve(spec)
 
 
+def check_output_folder(path: str) -> None:
+    """Fail early (before any work) if ``--out`` names something that is not a folder."""
+    from pathlib import Path
+
+    from ..errors import MeshsmoothError
+
+    if Path(path).exists() and not Path(path).is_dir():
+        raise MeshsmoothError(f"--out {path}: exists and is not a folder")
+
+
+def check_iterations_option(n: int) -> None:
+    """``--max-iterations`` must be at least 1."""
+    from ..errors import MeshsmoothError
+
+    if n < 1:
+        raise MeshsmoothError(f"--max-iterations must be at least 1, got {n}")
+
+
 def print_table(rows: list[dict], columns: list[str], file=None) -> None:
     """Print dictionaries as an aligned plain-text table."""
     import sys

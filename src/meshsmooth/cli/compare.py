@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import sys
+import warnings
 
 DEFAULT_REFERENCE = "cad-part"
 
@@ -13,7 +14,8 @@ def register(sub) -> None:
     p.add_argument("reference", nargs="?", default=DEFAULT_REFERENCE, metavar="REF",
                    help=f"reference (noise-free) mesh or built-in model (default {DEFAULT_REFERENCE})")
     p.add_argument("--noisy", metavar="NOISY",
-                   help="noisy mesh with the reference's connectivity (default: add noise)")
+                   help="noisy mesh, normally the reference with noise (same vertices and "
+                        "faces); default: add noise")
     add_noise_options(p)
     p.add_argument("--methods", default="all",
                    help="'all', or a comma list of METHOD or METHOD:WEIGHTS (default all)")
@@ -58,18 +60,25 @@ def parse_variants(text: str):
 
 
 def run(args) -> int:
-    from ..errors import MeshsmoothError
     from ..noise import add_noise
     from ..study.compare import DEFAULT_MAX_ITERATIONS, compare
     from ..study.report import default_up_axis, write_comparison
-    from .common import load_mesh, print_table
+    from .common import check_iterations_option, check_output_folder, load_mesh, print_table
 
+    max_it = DEFAULT_MAX_ITERATIONS if args.max_iterations is None else args.max_iterations
+    check_iterations_option(max_it)
+    check_output_folder(args.out)
     variants = parse_variants(args.methods)
     reference = load_mesh(args.reference)
     description = {"reference": args.reference}
     if args.noisy:
         noisy = load_mesh(args.noisy)
         description["noisy"] = args.noisy
+        if (noisy.n_vertices, noisy.n_faces) != (reference.n_vertices, reference.n_faces):
+            warnings.warn(
+                f"{args.noisy} has {noisy.n_vertices} vertices and {noisy.n_faces} faces, the "
+                f"reference {reference.n_vertices} and {reference.n_faces}: not a noisy copy "
+                "of it (the metrics still compare the surfaces)", stacklevel=1)
     else:
         noisy = add_noise(reference, sigma=args.sigma, direction=args.direction,
                           fraction=args.fraction, kind=args.kind, seed=args.seed)
@@ -78,9 +87,6 @@ def run(args) -> int:
                                 f"seed {args.seed}")
         description["noise"] = {"sigma": args.sigma, "direction": args.direction,
                                 "fraction": args.fraction, "kind": args.kind, "seed": args.seed}
-    max_it = args.max_iterations or DEFAULT_MAX_ITERATIONS
-    if max_it < 1:
-        raise MeshsmoothError("--max-iterations must be at least 1")
     comparison = compare(reference, noisy, variants=variants, max_iterations=max_it,
                          description=description, progress=not args.quiet)
     if not args.quiet:

@@ -16,7 +16,10 @@ def register(sub) -> None:
 
 def run(args) -> int:
     from ..study.reproduce import write_reproduction
+    from .common import check_iterations_option, check_output_folder
 
+    check_iterations_option(args.max_iterations)
+    check_output_folder(args.out)
     result = write_reproduction(args.out, sharp=args.sharp, bunny=args.bunny,
                                 max_iterations=args.max_iterations, progress=not args.quiet,
                                 figures=not args.no_figures)

@@ -68,6 +68,7 @@ def compare(reference, noisy, *, variants=None, max_iterations: int = DEFAULT_MA
         Default: :func:`meshsmooth.methods.registry.default_variants` (every method, and
         Taubin's scheme with each of its three weightings).
     max_iterations : int
+        At least 1.
     description : dict, optional
         Stored with the results.
     progress : bool
@@ -76,10 +77,19 @@ def compare(reference, noisy, *, variants=None, max_iterations: int = DEFAULT_MA
     Returns
     -------
     Comparison
+
+    Raises
+    ------
+    ParameterError
+        If ``max_iterations`` is not a whole number >= 1.
     """
+    from ..methods.base import ParameterError
     from ..methods.registry import default_variants
     from ..metrics import Reference
 
+    if isinstance(max_iterations, bool) or not float(max_iterations).is_integer() \
+            or max_iterations < 1:
+        raise ParameterError(f"max_iterations must be a whole number >= 1, got {max_iterations!r}")
     ref = Reference(reference)
     out = []
     for variant in (variants or default_variants()):

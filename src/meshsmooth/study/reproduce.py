@@ -248,7 +248,10 @@ def evaluate_claims(runs: dict, steady_state: int | None) -> list[dict]:
         entries = _paper_entries(runs[name][1])
         wall = {m: max(r.tau, 1.0) * r.seconds_per_iteration for m, r in entries.items()}
         order = sorted(wall, key=wall.get)
-        speed_holds &= set(order[:2]) == {"laplacian", "mcf"} and order[-1] == "normal-mean"
+        fast = max(wall["laplacian"], wall["mcf"])
+        rest = [wall[m] for m in wall if m not in ("laplacian", "mcf", "normal-mean")]
+        # strict: a tie (all times equal, say) is no evidence of an ordering
+        speed_holds &= all(fast < t < wall["normal-mean"] for t in rest)
         evidence.append(f"{name}: wall time to τ " + ", ".join(
             f"{entries[m].label} {wall[m] * 1e3:.3g} ms" for m in order))
     add(6, "speed: Laplacian flow and implicit MCF reach their τ in the least wall time, "

@@ -33,6 +33,7 @@ from __future__ import annotations
 import hashlib
 import itertools
 import json
+import math
 import sys
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -126,6 +127,27 @@ def mesh_hash(mesh) -> str:
     return h.hexdigest()
 
 
+def _number(value, what, *, low=None, high=None) -> float:
+    """A finite number within [low, high], or SweepConfigError naming the key."""
+    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+    if ok and (low is None or value >= low) and (high is None or value <= high):
+        return float(value)
+    bounds = ("" if low is None and high is None else
+              f" in [{low:g}, {high:g}]" if low is not None and high is not None else
+              f" >= {low:g}" if low is not None else f" <= {high:g}")
+    raise SweepConfigError(f"{what} must be a number{bounds}, got {value!r}")
+
+
+def _whole(value, what, *, low=None) -> int:
+    """A whole number (an integer, or a float with no fraction) >= low, or SweepConfigError."""
+    ok = (isinstance(value, (int, float)) and not isinstance(value, bool)
+          and math.isfinite(value) and float(value).is_integer())
+    if ok and (low is None or value >= low):
+        return int(value)
+    bound = "" if low is None else f" >= {low}"
+    raise SweepConfigError(f"{what} must be a whole number{bound}, got {value!r}")
+
+
 def _as_list(value, what):
     if isinstance(value, list):
         if not value:
@@ -166,7 +188,11 @@ def _method_variants(methods) -> list[tuple[str, str | None, tuple]]:
         return [(m, w, ()) for m, w in registry.default_variants()]
     out = []
     for i, spec in enumerate(_as_list(methods, "methods")):
-        if not isinstance(spec, dict) or "name" not in spec:
+        if not isinstance(spec, dict):
+            where = f"methods[{i}]" if isinstance(methods, list) else "methods"
+            raise SweepConfigError(f"{where} must be a table with a 'name' (or methods = "
+                                   f"\"all\"), got {spec!r}")
+        if "name" not in spec:
             raise SweepConfigError(f"methods[{i}] needs a 'name'")
         extra = set(spec) - _METHOD_KEYS
         if extra:
@@ -228,22 +254,23 @@ def config_from_dict(doc: dict, *, base=Path("."), path=None) -> SweepConfig:
         raise SweepConfigError(f"unknown keys {', '.join(sorted(extra))}")
     if "meshes" not in doc:
         raise SweepConfigError("'meshes' is missing")
+    if not isinstance(doc.get("noise", {}), dict):
+        raise SweepConfigError(f"noise must be a table, got {doc['noise']!r}")
     noise = dict(doc.get("noise", {}))
     extra = set(noise) - _NOISE_KEYS
     if extra:
         raise SweepConfigError(f"noise: unknown keys {', '.join(sorted(extra))}")
-    sigmas = [float(s) for s in _as_list(noise.get("sigma", 0.3), "noise.sigma")]
-    seeds = [int(s) for s in _as_list(noise.get("seeds", 0), "noise.seeds")]
+    sigmas = [_number(s, "noise.sigma", low=0.0)
+              for s in _as_list(noise.get("sigma", 0.3), "noise.sigma")]
+    seeds = [_whole(s, "noise.seeds", low=0) for s in _as_list(noise.get("seeds", 0), "noise.seeds")]
     direction = noise.get("direction", "normal")
     kind = noise.get("kind", "gaussian")
-    fraction = float(noise.get("fraction", 1.0))
+    fraction = _number(noise.get("fraction", 1.0), "noise.fraction", low=0.0, high=1.0)
     if direction not in ("normal", "random"):
         raise SweepConfigError(f"noise.direction must be 'normal' or 'random', got {direction!r}")
     if kind not in ("gaussian", "impulsive"):
         raise SweepConfigError(f"noise.kind must be 'gaussian' or 'impulsive', got {kind!r}")
-    max_iterations = int(doc.get("max_iterations", 200))
-    if max_iterations < 1:
-        raise SweepConfigError("max_iterations must be at least 1")
+    max_iterations = _whole(doc.get("max_iterations", 200), "max_iterations", low=1)
 
     meshes = _resolve_meshes(doc["meshes"], Path(base))
     variants = _method_variants(doc.get("methods", "all"))
