@@ -70,3 +70,45 @@ def test_unknown_size_and_section_raise(tmp_path):
     with pytest.raises(ValueError, match="unknown section 'gpu'"):
         bench_run.run("tiny", tmp_path / "x.md", sections=("gpu",))
     assert not (tmp_path / "x.md").exists()
+
+
+def _seconds(text: str) -> float:
+    value, unit = text.split()
+    return float(value) * {"ms": 1e-3, "s": 1.0}[unit]
+
+
+@pytest.mark.parametrize(("task", "short"), [("Taubin λ\\|μ iteration, uniform", "Taubin"),
+                                            ("Laplacian iteration, uniform", "Laplacian")])
+def test_speed_verdicts_follow_from_the_timing_rows(report, task, short):
+    # every ratio and verdict of the Targets table is recomputed here from the timed rows
+    rows = table_rows(report)
+    timed = {r[1]: r for r in rows if r[0] == task}
+    verdicts = {r[0]: r for r in rows if len(r) == 3 and r[0].startswith(f"{short} uniform:")}
+    ours = _seconds(timed["meshsmooth Smoother.run"][4])
+    for peer, goal in ((next(p for p in timed if p.startswith("trimesh")), 10),
+                       (next(p for p in timed if p.startswith("PyMeshLab")), 40)):
+        if timed[peer][-1].startswith("missing:"):
+            continue
+        ratio = _seconds(timed[peer][4]) / ours
+        (measured, met) = verdicts[f"{short} uniform: >= {goal}x faster than {peer}"][1:]
+        # the report rounds the times to 3 digits: allow for it
+        assert float(measured.rstrip("x")) == pytest.approx(ratio, rel=0.01)
+        assert met == ("yes" if float(measured.rstrip("x")) >= goal else "**no**")
+    floor = _seconds(timed["memory-traffic floor"][4])
+    measured, met = verdicts[f"{short} uniform: within 2x of the memory-traffic floor"][1:]
+    assert float(measured.split("x")[0]) == pytest.approx(ours / floor, rel=0.01)
+    assert met == ("yes" if float(measured.split("x")[0]) <= 2 else "**no**")
+
+
+def test_the_peers_of_the_test_extra_are_timed(report):
+    # trimesh and PyMeshLab are in the test extra: where they import, they must be timed
+    rows = table_rows(report)
+    for module, label in (("trimesh", "trimesh filter_taubin"),
+                          ("pymeshlab", "PyMeshLab apply_coord_taubin_smoothing")):
+        try:
+            __import__(module)
+        except Exception:  # noqa: BLE001 - any import failure: the row says missing
+            continue
+        (row,) = [r for r in rows if r[0].startswith("Taubin λ\\|μ iteration, uniform")
+                  and r[1] == label]
+        assert not row[-1].startswith("missing:") and _seconds(row[4]) > 0

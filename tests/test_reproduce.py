@@ -140,3 +140,25 @@ def test_compare_refuses_fewer_than_one_iteration():
     for bad in (0, -1, 2.5, True):
         with pytest.raises(ParameterError, match="max_iterations must be a whole number >= 1"):
             compare(mesh, mesh, variants=[("laplacian", "uniform")], max_iterations=bad)
+
+
+def test_reproduction_end_to_end_writes_claims_read_from_its_own_results(tmp_path):
+    import json
+
+    from meshsmooth.study.reproduce import write_reproduction
+
+    out = write_reproduction(tmp_path / "rep", max_iterations=6, figures=False)
+    claims = json.loads((tmp_path / "rep" / "claims.json").read_text())
+    assert claims == out["claims"] and [c["id"] for c in claims] == [1, 2, 3, 4, 5, 6]
+    sharp = json.loads((tmp_path / "rep" / "sharp" / "results.json").read_text())["results"]
+    # claim 3's evidence lists E_n(5τ) of the sharp experiment's five paper methods, lowest first
+    by_label = {r["label"]: r["E_n_at_5tau"] for r in sharp}
+    paper = ["laplacian (uniform)", "mcf (cotangent)", "taubin (inverse-distance)",
+             "bilaplacian (uniform)", "normal-mean"]
+    want = ", ".join(f"{lbl} {by_label[lbl]:.4g}" for lbl in sorted(paper, key=by_label.get))
+    (c3,) = [c for c in claims if c["id"] == 3]
+    assert c3["evidence"] == f"E_n(5τ): {want}"
+    assert c3["holds"] == (min(paper, key=by_label.get) == "normal-mean")
+    # the sphere experiment ran the volume-preserving flow besides the plain one
+    sphere = json.loads((tmp_path / "rep" / "sphere" / "results.json").read_text())["results"]
+    assert [r["params"]["preserve_volume"] for r in sphere if r["method"] == "mcf"] == [False, True]
