@@ -156,3 +156,18 @@ def test_a_noisy_mesh_of_other_connectivity_is_compared_with_a_warning(tmp_path)
         f"meshsmooth: warning: {tmp_path / 'blob.obj'} has 3447 vertices and 6890 faces, the "
         "reference 2562 and 5120: not a noisy copy of it (the metrics still compare the surfaces)"
     ]
+
+
+def test_info_on_overflowing_coordinates_warns_once_and_prints_strict_json(tmp_path):
+    path = tmp_path / "big.obj"
+    path.write_text("v 0 0 0\nv 1e300 0 0\nv 0 1e300 0\nf 1 2 3\n")
+    run = cli("info", path, "--json")
+    assert run.returncode == 0
+    assert run.stderr.splitlines() == [f"meshsmooth: warning: {path}: coordinates up to 1e+300 "
+                                       "overflow float64 in the edge lengths and sizes"]
+    def reject(constant):
+        raise AssertionError(f"not strict JSON: {constant}")
+
+    info = json.loads(run.stdout, parse_constant=reject)  # no Infinity or NaN
+    assert info["mean_edge_length"] is None and info["bbox_diagonal"] is None
+    assert info["vertices"] == 3

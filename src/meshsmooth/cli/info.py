@@ -15,9 +15,20 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    summary = load_mesh(args.mesh).summary()
-    if args.json:
-        print(json.dumps(summary))
+    import math
+    import warnings
+
+    import numpy as np
+
+    mesh = load_mesh(args.mesh)
+    with np.errstate(over="ignore", invalid="ignore"):
+        summary = mesh.summary()
+    if not all(math.isfinite(v) for v in summary.values() if isinstance(v, float)):
+        warnings.warn(f"{args.mesh}: coordinates up to {np.abs(mesh.V).max():.3g} overflow "
+                      "float64 in the edge lengths and sizes", stacklevel=1)
+    if args.json:  # strict JSON: an overflowed size is null
+        print(json.dumps({k: None if isinstance(v, float) and not math.isfinite(v) else v
+                          for k, v in summary.items()}, allow_nan=False))
     else:
         width = max(map(len, summary))
         for key, value in summary.items():
