@@ -21,6 +21,14 @@ def shared_dir() -> Path | None:
     return Path(value) if value else None
 
 
+def pytest_collection_modifyitems(config, items):
+    """Every test that uses the shared meshes carries the ``shared`` marker, so that
+    ``-m "not shared"`` leaves out exactly those."""
+    for item in items:
+        if {"shared_meshes", "shared_mesh"} & set(getattr(item, "fixturenames", ())):
+            item.add_marker(pytest.mark.shared)
+
+
 @pytest.fixture(scope="session")
 def shared_meshes() -> Path:
     """Folder of the shared test meshes; skips the test when the variable is unset."""
