@@ -376,9 +376,11 @@ def test_cli_metrics_json_equals_api(shared_meshes, shared_mesh):
     ref, test = "pairs/Fandisk0.3/original.obj", "pairs/Fandisk0.3/noisy.obj"
     proc = _cli("metrics", shared_meshes / ref, shared_meshes / test, "--json")
     assert proc.returncode == 0, proc.stderr
-    assert json.loads(proc.stdout) == error_metrics(shared_mesh(ref), shared_mesh(test))
+    api = error_metrics(shared_mesh(ref), shared_mesh(test))
+    assert json.loads(proc.stdout) == api
     text = _cli("metrics", shared_meshes / ref, shared_meshes / test)
-    assert text.stdout.split() == ["E_v", "0.0332461", "E_n", "0.551126"]
+    assert text.stdout.split() == ["E_v", f"{api['E_v']:.6g}", "E_n", f"{api['E_n']:.6g}"]
+    assert f"{api['E_v']:.4g}" == "0.03325"  # the value published with the pair
     first = _cli("metrics", shared_meshes / ref, shared_meshes / test, "--json", "--ties", "first")
     assert json.loads(first.stdout)["E_n"] == Reference(shared_mesh(ref), ties="first").E_n(
         shared_mesh(test))

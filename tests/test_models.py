@@ -2,6 +2,12 @@
 
 from __future__ import annotations
 
+import hashlib
+import os
+import subprocess
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -56,6 +62,23 @@ def test_deterministic(model):
     name, m = model
     again = BUILDERS[name]()
     assert np.array_equal(again.V, m.V) and np.array_equal(again.F, m.F)
+
+
+def test_deterministic_across_processes():
+    # a new interpreter with another hash seed builds the same bytes
+    code = ("import hashlib, sys; from meshsmooth import models\n"
+            "for n in models.names():\n"
+            "    m = models.get(n)\n"
+            "    print(n, hashlib.sha256(m.V.tobytes() + m.F.tobytes()).hexdigest())\n")
+    src = str(Path(__file__).resolve().parents[1] / "src")
+    env = {**os.environ, "PYTHONHASHSEED": "12345", "PYTHONPATH": src}
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                         timeout=300, check=True).stdout.split()
+    here = []
+    for n in models.names():
+        m = models.get(n)
+        here += [n, hashlib.sha256(m.V.tobytes() + m.F.tobytes()).hexdigest()]
+    assert out == here
 
 
 def test_sphere_is_unit_and_sized_by_subdivision():
