@@ -75,6 +75,13 @@ def test_task_key_depends_on_what_determines_the_result(tiny_config):
     assert replace(t).key == t.key
 
 
+def test_a_missing_or_folder_config_is_named(tmp_path):
+    with pytest.raises(SweepConfigError, match=r"nowhere\.toml: no such file$"):
+        load_config(tmp_path / "nowhere.toml")
+    with pytest.raises(SweepConfigError, match="is a folder, not a configuration file$"):
+        load_config(tmp_path)
+
+
 @pytest.mark.parametrize("body,match", [
     ("meshes = ['sphere']\ncolour = 1", "unknown keys colour"),
     ("[noise]\nsigma = 0.3", "'meshes' is missing"),

@@ -235,6 +235,10 @@ def load_config(path) -> SweepConfig:
     path = Path(path)
     try:
         doc = tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise SweepConfigError(f"{path}: no such file") from None
+    except IsADirectoryError:
+        raise SweepConfigError(f"{path}: is a folder, not a configuration file") from None
     except tomllib.TOMLDecodeError as exc:
         raise SweepConfigError(f"{path}: not valid TOML: {exc}") from None
     except UnicodeDecodeError:
