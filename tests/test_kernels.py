@@ -251,3 +251,16 @@ def test_to_internal_checked_renumbers_and_flags_non_finite_coordinates():
         W = V.copy()
         W[mesh.n_vertices // 2, 1] = bad
         assert not topo.to_internal_checked(W)[1]
+
+
+def test_mean_edge_length_counts_each_edge_once_whatever_the_numbering():
+    mesh = defective_mesh()
+    V = bumpy(mesh, seed=9)
+    values = []
+    for reorder in (None, "rcm"):
+        topo = CompactTopology(mesh.topology, reorder=reorder)
+        values.append(av.mean_edge_length(topo.to_internal(V), topo))
+    assert values[0] == values[1]  # bit for bit
+    e = mesh.topology.edges
+    assert values[0] == pytest.approx(np.linalg.norm(V[e[:, 0]] - V[e[:, 1]], axis=1).mean(),
+                                      rel=1e-13)

@@ -188,10 +188,12 @@ def _distance(P, i, j):
 
 
 @kernel
-def _row_length_sums(indptr, indices, P, out):
+def _row_length_sums(indptr, indices, upper, P, out):
+    """Per row, the lengths of its edges to neighbours of larger original index (each edge
+    of the mesh counted once, at its end of smaller original index)."""
     for r in prange(len(indptr) - 1):
         s = 0.0
-        for k in range(indptr[r], indptr[r + 1]):
+        for k in range(upper[r], indptr[r + 1]):
             s += _distance(P, r, indices[k])
         out[r] = s
 
@@ -304,15 +306,16 @@ def _check_weights(weights: str) -> None:
 def mean_edge_length(P: np.ndarray, topo: CompactTopology) -> float:
     """Mean length of the unique edges at positions ``P`` (n, 3), internal numbering.
 
-    Summed per vertex and then over the vertices in their original order by fixed blocks:
-    the value does not depend on the thread count nor on the internal numbering.
+    Each edge is measured once, at its end of smaller original index; the lengths are summed
+    per vertex and then over the vertices in their original order by fixed blocks: the value
+    does not depend on the thread count nor on the internal numbering.
     """
     sums = np.empty(topo.n_vertices)
     with launch(topo.n_vertices):
-        _row_length_sums(topo.indptr, topo.indices, P, sums)
+        _row_length_sums(topo.indptr, topo.indices, topo.upper_neighbours, P, sums)
         total = _ordered_sum(sums, topo.rank, BLOCK)
-    nnz = len(topo.indices)
-    return total / nnz if nnz else 0.0
+    n_edges = len(topo.indices) // 2
+    return total / n_edges if n_edges else 0.0
 
 
 def laplacian_pass(Y, topo: CompactTopology, weights: str, lam: float, *, P=None, base=None,

@@ -101,6 +101,16 @@ def _next_corners(indptr, vf, faces, corners):
                 corners[t, 1] = faces[f, 1]
 
 
+@kernel
+def _upper_starts(indptr, indices, order, out):
+    """``out[r]``: first entry of row ``r`` whose neighbour has a larger original index."""
+    for r in prange(len(indptr) - 1):
+        k = indptr[r]
+        while k < indptr[r + 1] and order[indices[k]] < order[r]:
+            k += 1
+        out[r] = k
+
+
 def _pointer_dtype(nnz: int):
     """uint32 row pointers where they fit (the loops over a row run measurably faster)."""
     return np.uint32 if nnz < 2**32 else np.int64
@@ -184,6 +194,15 @@ class CompactTopology:
         moving = (self.movable > 0) & (degree > 0)
         self.inverse_degree = np.zeros(n)
         self.inverse_degree[moving] = 1.0 / degree[moving]
+
+    @cached_property
+    def upper_neighbours(self) -> np.ndarray:
+        """(n,) array of the :attr:`indptr` type: where the neighbours of larger original
+        index start in each row (the rows list neighbours by increasing original index)."""
+        out = np.empty(self.n_vertices, dtype=self.indptr.dtype)
+        with launch(self.n_vertices):
+            _upper_starts(self.indptr, self.indices, self.order, out)
+        return out
 
     # -- faces ---------------------------------------------------------------------------
     @cached_property
