@@ -264,3 +264,24 @@ def test_mean_edge_length_counts_each_edge_once_whatever_the_numbering():
     e = mesh.topology.edges
     assert values[0] == pytest.approx(np.linalg.norm(V[e[:, 0]] - V[e[:, 1]], axis=1).mean(),
                                       rel=1e-13)
+
+
+def test_irregular_blocks_are_sorted_by_degree_and_regular_ones_kept():
+    from meshsmooth.kernels.connectivity import sort_blocks_by_degree
+
+    rng = np.random.default_rng(4)
+    n, block = 1000, 100
+    degree = np.where(rng.random(n) < 0.5, 6, rng.integers(3, 10, n))  # irregular
+    order = rng.permutation(n)
+    degree[order[:block]] = 6
+    degree[order[5]] = 7  # the first block is regular (99 % degree 6)
+    got = sort_blocks_by_degree(order, degree, block=block)
+    assert np.array_equal(np.sort(got), np.arange(n))  # a permutation
+    d = degree[got]
+    assert np.array_equal(got[:block], order[:block])  # regular block untouched
+    for start in range(block, n, block):
+        seg = slice(start, start + block)
+        assert np.all(np.diff(d[seg]) >= 0)  # sorted by degree
+        assert set(got[seg]) == set(order[seg])  # rows stay within their block
+        same = [v for v in got[seg] if degree[v] == 6]
+        assert same == [v for v in order[seg] if degree[v] == 6]  # stable
