@@ -65,7 +65,7 @@ def _ratio(timings: dict, label: str, ours: str):
 
 
 # -- the meshsmooth cases ---------------------------------------------------------------------
-def _kernel_taubin(mesh, V, weights, k, *, reorder="rcm", laplacian=False):
+def _kernel_taubin(mesh, V, weights, k, *, reorder="rcm-degree", laplacian=False):
     """k iterations straight on the kernels (positions kept in the internal numbering)."""
     from meshsmooth.kernels import averaging as av
     from meshsmooth.kernels.connectivity import CompactTopology

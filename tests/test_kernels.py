@@ -113,9 +113,13 @@ def test_renumbering_changes_no_bit(weights):
     V = bumpy(mesh, seed=3)
     fixed = fixed_mask(mesh)
     plain = kernel_results(mesh, V, weights, fixed=fixed, reorder=None)
-    rcm = kernel_results(mesh, V, weights, fixed=fixed, reorder="rcm")
-    for a, b in zip(plain, rcm):
-        assert np.array_equal(a, b)
+    for reorder in ("rcm", "rcm-degree"):
+        other = kernel_results(mesh, V, weights, fixed=fixed, reorder=reorder)
+        for a, b in zip(plain, other):
+            assert np.array_equal(a, b)
+    # the degree sort did renumber this irregular mesh
+    orders = [CompactTopology(mesh.topology, reorder=r).order for r in ("rcm", "rcm-degree")]
+    assert not np.array_equal(*orders)
 
 
 @pytest.mark.parametrize("weights", WEIGHTS)

@@ -10,15 +10,18 @@ Renumbering
 -----------
 On a large mesh the order of the vertices decides how well the neighbours gathered by a pass
 stay in the caches. With ``reorder="rcm"`` the kernels work on an internal numbering given by
-the reverse Cuthill–McKee ordering of the adjacency (neighbours get close indices), with the
-irregular blocks of :data:`~meshsmooth.kernels.jit.BLOCK` rows sorted by degree
-(:func:`sort_blocks_by_degree`); faces are renumbered by their smallest internal vertex.
-:meth:`CompactTopology.to_internal` and
+the reverse Cuthill–McKee ordering of the adjacency (neighbours get close indices); faces are
+renumbered by their smallest internal vertex. ``reorder="rcm-degree"`` also sorts the
+irregular blocks of :data:`~meshsmooth.kernels.jit.BLOCK` rows by degree
+(:func:`sort_blocks_by_degree`), for the loops over neighbours of the averaging passes; the
+explicit smoothers use it. :meth:`CompactTopology.to_internal` and
 :meth:`CompactTopology.to_external` map positions between the two numberings.
 
-The renumbering never changes a result bit: every row lists its neighbours (and its incident
-faces) in the order of their *original* indices, so that each sum runs in the same order as
-without renumbering.
+The renumbering never changes a result bit of the averaging passes: every row lists its
+neighbours (and its incident faces) in the order of their *original* indices, so that each
+sum runs in the same order as without renumbering. (The normal filter's whole-mesh
+reductions run in internal order, so its nonconvex fit, which amplifies round-off, follows
+the numbering: it keeps plain ``"rcm"``.)
 """
 
 from __future__ import annotations
@@ -33,7 +36,7 @@ from .jit import BLOCK, kernel, launch, n_blocks
 
 __all__ = ["CompactTopology", "REORDERINGS", "gather_rows", "sort_blocks_by_degree"]
 
-REORDERINGS = (None, "rcm")
+REORDERINGS = (None, "rcm", "rcm-degree")
 
 
 @kernel
@@ -173,7 +176,7 @@ class CompactTopology:
     fixed : (n,) bool array, optional
         Vertices that must not move (their rows are skipped by the smoothing kernels).
         Unreferenced vertices never move whatever this says.
-    reorder : {None, "rcm"}
+    reorder : {None, "rcm", "rcm-degree"}
         Internal numbering: the original one, or reverse Cuthill–McKee (module notes).
 
     Attributes
@@ -195,7 +198,8 @@ class CompactTopology:
 
     def __init__(self, topology, *, fixed=None, reorder: str | None = "rcm"):
         if reorder not in REORDERINGS:
-            raise ValueError(f"unknown reordering {reorder!r}; valid: None, 'rcm'")
+            raise ValueError(f"unknown reordering {reorder!r}; valid: None, 'rcm', "
+                             "'rcm-degree'")
         n = topology.n_vertices
         if n >= 2**32 - 1 or 3 * topology.n_faces >= 2**32 - 1:
             raise ValueError(f"mesh too large for 32-bit kernel indices ({n} vertices)")
@@ -205,11 +209,12 @@ class CompactTopology:
         self.reorder = reorder
         A = topology.vertex_adjacency
         indptr = A.indptr.astype(np.int64)
-        if reorder == "rcm":
+        if reorder in ("rcm", "rcm-degree"):
             from scipy.sparse.csgraph import reverse_cuthill_mckee
 
             order = reverse_cuthill_mckee(A, symmetric_mode=True).astype(np.int64)
-            order = sort_blocks_by_degree(order, np.diff(indptr))
+            if reorder == "rcm-degree":
+                order = sort_blocks_by_degree(order, np.diff(indptr))
         else:
             order = np.arange(n, dtype=np.int64)
         rank = np.empty(n, dtype=np.int64)

@@ -58,8 +58,9 @@ class ExplicitSmoother(Smoother):
     bilaplacian).
 
     Iterations run on the fused kernels of :mod:`meshsmooth.kernels.averaging`, on positions
-    kept in the kernels' internal vertex numbering (reverse Cuthill–McKee) between
-    iterations; every yielded array is in the input numbering. The weights are evaluated on
+    kept in the kernels' internal vertex numbering (reverse Cuthill–McKee, irregular blocks
+    sorted by degree) between iterations; every yielded array is in the input numbering.
+    The weights are evaluated on
     the fly: from the current positions, or with ``freeze_weights=True`` from the
     smoother's mesh. :meth:`reference_step` is the same iteration with the scipy.sparse
     operator of :meth:`operator`, the reference the kernels are tested against.
@@ -72,7 +73,8 @@ class ExplicitSmoother(Smoother):
         from ..kernels.connectivity import CompactTopology
 
         self._frozen = None  # scipy operator of the reference path, built on first use
-        self._topo = CompactTopology(self.mesh.topology, fixed=self.fixed, reorder="rcm")
+        self._topo = CompactTopology(self.mesh.topology, fixed=self.fixed,
+                                     reorder="rcm-degree")
         self._weights_at = None
         if self.weights != "uniform" and self.params["freeze_weights"]:
             self._weights_at = self._topo.to_internal(self.mesh.V)
