@@ -320,11 +320,7 @@ class CompactTopology:
         finite : bool
             Whether every coordinate of ``V`` is finite.
         """
-        V = np.ascontiguousarray(V, dtype=np.float64)
-        out = np.empty((self.n_vertices, 3))
-        first_bad = np.empty(n_blocks(self.n_vertices), dtype=np.int64)
-        with launch(self.n_vertices):
-            _gather_checked(V, self._order32, out, first_bad, BLOCK)
+        out, first_bad = self._gather_checked(V, self._order32)
         return out, bool((first_bad < 0).all())
 
     def to_external(self, X: np.ndarray) -> np.ndarray:
@@ -347,12 +343,19 @@ class CompactTopology:
         bad : int
             The first (original) vertex index with a non-finite coordinate, or -1.
         """
+        out, first_bad = self._gather_checked(X, self._rank32)
+        bad = first_bad[first_bad >= 0]
+        return out, int(bad[0]) if len(bad) else -1
+
+    def _gather_checked(self, X, index):
+        """``X[index]`` as a new (n, 3) array, and per block the first non-finite output row
+        (or -1)."""
+        X = np.ascontiguousarray(X, dtype=np.float64)
         out = np.empty((self.n_vertices, 3))
         first_bad = np.empty(n_blocks(self.n_vertices), dtype=np.int64)
         with launch(self.n_vertices):
-            _gather_checked(X, self._rank32, out, first_bad, BLOCK)
-        bad = first_bad[first_bad >= 0]
-        return out, int(bad[0]) if len(bad) else -1
+            _gather_checked(X, index, out, first_bad, BLOCK)
+        return out, first_bad
 
     def __repr__(self) -> str:
         return (f"CompactTopology(n_vertices={self.n_vertices}, n_faces={self.n_faces}, "

@@ -60,10 +60,12 @@ class ExplicitSmoother(Smoother):
     Iterations run on the fused kernels of :mod:`meshsmooth.kernels.averaging`, on positions
     kept in the kernels' internal vertex numbering (reverse Cuthill–McKee, irregular blocks
     sorted by degree) between iterations; every yielded array is in the input numbering.
-    The weights are evaluated on
-    the fly: from the current positions, or with ``freeze_weights=True`` from the
-    smoother's mesh. :meth:`reference_step` is the same iteration with the scipy.sparse
-    operator of :meth:`operator`, the reference the kernels are tested against.
+    The weights are evaluated on the fly: from the current positions, or with
+    ``freeze_weights=True`` from the smoother's mesh. Subclasses implement
+    :meth:`_kernel_step` (one iteration on internal positions) instead of ``_step``: ``step``,
+    ``iterate`` and ``run`` are overridden here. :meth:`reference_step` is the same iteration
+    with the scipy.sparse operator of :meth:`operator`, the reference the kernels are tested
+    against.
     """
 
     weightings = WEIGHTS
@@ -99,11 +101,6 @@ class ExplicitSmoother(Smoother):
     def reference_step(self, V: np.ndarray) -> np.ndarray:
         """One iteration with scipy.sparse operators (original numbering, fixed rows zero)."""
         raise NotImplementedError
-
-    def _step(self, V: np.ndarray) -> np.ndarray:
-        topo = self._topo
-        X = topo.to_internal(V)
-        return topo.to_external(self._kernel_step(X, np.empty_like(X), np.empty_like(X)))
 
     def step(self, V=None) -> np.ndarray:
         return self.run(V, 1)
