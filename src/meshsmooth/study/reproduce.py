@@ -164,7 +164,10 @@ def _paper_entries(comp: Comparison, taubin_weights=None) -> dict:
 
 def _plain(comp: Comparison, method: str):
     """The result of ``method`` with its default parameters (not an extra variant)."""
-    return next(r for r in comp.results if r.method == method and not _volume_preserving(r))
+    for r in comp.results:
+        if r.method == method and not _volume_preserving(r):
+            return r
+    raise KeyError(f"no result for method {method!r} with its default parameters")
 
 
 def _volume_preserving(r) -> bool:
