@@ -93,11 +93,13 @@ def test_speed_verdicts_follow_from_the_timing_rows(report, task, short):
         (measured, met) = verdicts[f"{short} uniform: >= {goal}x faster than {peer}"][1:]
         # the report rounds the times to 3 digits: allow for it
         assert float(measured.rstrip("x")) == pytest.approx(ratio, rel=0.01)
-        assert met == ("yes" if float(measured.rstrip("x")) >= goal else "**no**")
+        if float(measured.rstrip("x")) != goal:  # rounded onto the goal: either verdict
+            assert met == ("yes" if float(measured.rstrip("x")) >= goal else "**no**")
     floor = _seconds(timed["memory-traffic floor"][4])
     measured, met = verdicts[f"{short} uniform: within 2x of the memory-traffic floor"][1:]
     assert float(measured.split("x")[0]) == pytest.approx(ours / floor, rel=0.01)
-    assert met == ("yes" if float(measured.split("x")[0]) <= 2 else "**no**")
+    if float(measured.split("x")[0]) != 2:
+        assert met == ("yes" if float(measured.split("x")[0]) <= 2 else "**no**")
 
 
 def test_the_peers_of_the_test_extra_are_timed(report):
