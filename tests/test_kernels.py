@@ -266,8 +266,14 @@ def test_mean_edge_length_counts_each_edge_once_whatever_the_numbering():
         values.append(av.mean_edge_length(topo.to_internal(V), topo))
     assert values[0] == values[1]  # bit for bit
     e = mesh.topology.edges
-    assert values[0] == pytest.approx(np.linalg.norm(V[e[:, 0]] - V[e[:, 1]], axis=1).mean(),
-                                      rel=1e-13)
+    lengths = np.linalg.norm(V[e[:, 0]] - V[e[:, 1]], axis=1)
+    assert values[0] == pytest.approx(lengths.mean(), rel=1e-13)
+    # the per-row sums cover every edge exactly once (not once from each end)
+    topo = CompactTopology(mesh.topology, reorder="rcm")
+    sums = np.empty(mesh.n_vertices)
+    av._row_length_sums(topo.indptr, topo.indices, topo.upper_neighbours,
+                        topo.to_internal(V), sums)
+    assert sums.sum() == pytest.approx(lengths.sum(), rel=1e-13)
 
 
 def test_irregular_blocks_are_sorted_by_degree_and_regular_ones_kept():

@@ -174,6 +174,12 @@ def _volume_preserving(r) -> bool:
     return bool((r.params or {}).get("preserve_volume", False))
 
 
+def _mcf_lowest(entries: dict) -> bool:
+    """Whether MCF has the lowest minimum of E_v and the lowest minimum of E_n."""
+    return all(min(entries, key=lambda m, c=c: min(getattr(entries[m], c))) == "mcf"
+               for c in ("E_v", "E_n"))
+
+
 def _order(entries: dict, key: str) -> list[str]:
     return sorted(entries, key=lambda m: getattr(entries[m], key))
 
@@ -209,19 +215,15 @@ def evaluate_claims(runs: dict, steady_state: int | None) -> list[dict]:
         claims.append({"id": cid, "claim": text, "holds": bool(holds), "evidence": evidence})
 
     sphere = _paper_entries(runs["sphere"][1], "uniform")
-    lowest_v = min(sphere, key=lambda m: min(sphere[m].E_v))
-    lowest_n = min(sphere, key=lambda m: min(sphere[m].E_n))
     evidence = f"min E_v: {_min_fmt(sphere, 'E_v')}; min E_n: {_min_fmt(sphere, 'E_n')}"
     kept = [r for r in runs["sphere"][1].results if r.method == "mcf" and _volume_preserving(r)]
     if kept:  # the same check with the volume-preserving flow in place of the plain one
-        other = {**sphere, "mcf": kept[0]}
-        both = all(min(other, key=lambda m, c=c: min(getattr(other[m], c))) == "mcf"
-                   for c in ("E_v", "E_n"))
+        holds = _mcf_lowest({**sphere, "mcf": kept[0]})
         evidence += (f". With volume preservation ({kept[0].label}: min E_v "
                      f"{min(kept[0].E_v):.4g}, min E_n {min(kept[0].E_n):.4g}) the finding "
-                     f"{'holds' if both else 'does not hold either'}")
+                     f"{'holds' if holds else 'does not hold either'}")
     add(1, "sphere: mean curvature flow reaches the lowest minimum of E_v and of E_n",
-        lowest_v == "mcf" and lowest_n == "mcf", evidence)
+        _mcf_lowest(sphere), evidence)
 
     sharp = _paper_entries(runs["sharp"][1], "inverse-distance")
     top_v, top_n = _order(sharp, "E_v_at_tau")[:3], _order(sharp, "E_n_at_tau")[:3]

@@ -128,13 +128,15 @@ def mesh_hash(mesh) -> str:
 
 
 def _number(value, what, *, low=None, high=None) -> float:
-    """A finite number within [low, high], or SweepConfigError naming the key."""
+    """A finite number >= low (and <= high, given with low), or SweepConfigError naming the
+    key."""
     ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
     if ok and (low is None or value >= low) and (high is None or value <= high):
         return float(value)
-    bounds = ("" if low is None and high is None else
-              f" in [{low:g}, {high:g}]" if low is not None and high is not None else
-              f" >= {low:g}" if low is not None else f" <= {high:g}")
+    if high is not None:
+        bounds = f" in [{low:g}, {high:g}]"
+    else:
+        bounds = "" if low is None else f" >= {low:g}"
     raise SweepConfigError(f"{what} must be a number{bounds}, got {value!r}")
 
 
