@@ -15,7 +15,7 @@ import sys
 import time
 from pathlib import Path
 
-from . import denoisers, endtoend, peer_filters, process, smoothing
+from . import autostop, denoisers, endtoend, peer_filters, process, smoothing
 from .meshes import SIZES, base_mesh
 from .report import render, table
 from .timing import copy_bandwidth, load_average, machine
@@ -24,7 +24,7 @@ __all__ = ["main", "run", "SECTIONS"]
 
 SECTIONS = ("explicit", "weighted", "mcf", "normal-mean", "windowed-sinc", "two-step",
             "peer-filters", "denoisers", "metrics", "memory", "cold-start", "reproduce",
-            "setup", "one-shot", "io", "cli", "busy")
+            "setup", "one-shot", "io", "cli", "busy", "autostop")
 
 NOTES = [
     "Open3D's wheel needs the system library libusb-1.0 to import; on this machine it was "
@@ -116,6 +116,7 @@ def run(size: str = "full", output: str | Path = "BENCHMARKS.md", *, repeats: in
         "io": lambda: endtoend.io(size, repeats),
         "cli": lambda: endtoend.cli(size, repeats),
         "busy": lambda: endtoend.busy(size, repeats),
+        "autostop": lambda: autostop.autostop(size, repeats),
     }
     results = []
     for key in chosen:

@@ -131,3 +131,54 @@ def test_the_curves_of_compare_mark_the_iteration_run_auto_chooses(method):
     assert (curve.auto_iterations, curve.auto_criterion) == (sm.auto_stop.iterations,
                                                              sm.auto_stop.criterion)
     assert curve.E_n_at_auto == curve.E_n[curve.auto_iterations]
+
+
+def test_the_stop_decided_on_a_recorded_discrepancy_curve_is_the_one_of_the_run():
+    # the sweep report decides the stop again on the stored D(t): it must be run_auto's
+    from meshsmooth.autostop import decide
+    from meshsmooth.metrics import Reference
+    from meshsmooth.study.protocol import run_curve, states_at
+
+    clean = ms.models.get("blob")
+    noisy = ms.add_noise(clean, sigma=0.3, seed=2)
+    for method in ("taubin", "normal-mean"):
+        curve = run_curve(Reference(clean), noisy, method)
+        sm = ms.smoother(noisy, method)
+        sm.run(noisy.V, "auto")
+        target = sm.auto_stop_factor * curve.auto_noise
+        assert decide(curve.discrepancy, target) == (sm.auto_stop.iterations,
+                                                     sm.auto_stop.criterion)
+        # D recorded along the curve is the normal displacement of the states themselves
+        monitor = DiscrepancyMonitor(noisy, 1.0, fixed=sm.fixed)
+        for t, V in states_at(noisy, method, [1, 4]).items():
+            assert curve.discrepancy[t] == pytest.approx(monitor.displacement(V), rel=1e-9)
+
+
+def test_the_plateau_needs_a_window_of_small_growth_not_one_step_back():
+    from meshsmooth.autostop import decide
+
+    # D falls back once after its first step (a normal filter's refit), then keeps growing
+    D = [0.0, 0.28, 0.27, 0.29, 0.31, 0.33, 0.35]
+    assert decide(D, 1.0) is None
+    # a curve that stopped growing: the window's growth is below 1 % of the first step
+    D = [0.0, 0.3, 0.31, 0.312, 0.3125, 0.3126, 0.3127]
+    t, criterion = decide(D, 1.0)
+    assert criterion == "plateau" and t == 5
+
+
+def test_the_normal_change_of_a_rotation_is_the_chord_of_its_angle():
+    from meshsmooth.autostop import NormalChange
+
+    mesh = ms.models.icosphere(2)
+    watch = NormalChange(mesh)
+    theta = 0.3
+    c, s = np.cos(theta), np.sin(theta)
+    R = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
+    # a rotation about z turns a face normal n by |n x z|-scaled chords; the RMS over the
+    # sphere's faces, weighted by area, is 2 sin(θ/2) sqrt(mean(1 - n_z^2))
+    n = mesh.face_normals
+    a = ms.geometry.face_areas(mesh.V, mesh.F)
+    expected = 2 * np.sin(theta / 2) * np.sqrt(np.sum(a * (1 - n[:, 2] ** 2)) / a.sum())
+    assert watch.update(mesh.V @ R.T) == pytest.approx(expected, rel=1e-9)
+    assert watch.update(mesh.V @ R.T) == 0.0           # nothing changed since
+    assert watch.update(2.0 * mesh.V @ R.T + 1.0) == pytest.approx(0.0, abs=1e-12)

@@ -47,22 +47,29 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .geometry import vertex_areas, vertex_normals
+from .geometry import face_cross_products, unit_face_normals
 
 __all__ = [
     "AutoStop",
     "estimate_noise",
     "DiscrepancyMonitor",
+    "NormalChange",
     "MAX_AUTO_ITERATIONS",
     "PLATEAU",
+    "PLATEAU_WINDOW",
+    "decide",
 ]
 
 #: The automatic stop never runs more iterations than this.
 MAX_AUTO_ITERATIONS = 500
 
-#: A displacement curve is taken as levelled off when one iteration adds less than this
-#: fraction of the first iteration's growth.
+#: A displacement curve is taken as levelled off when it grows, per iteration over the last
+#: :data:`PLATEAU_WINDOW` iterations, by less than this fraction of its first increment.
 PLATEAU = 0.01
+
+#: Iterations over which the levelling off is measured (one iteration whose D falls back,
+#: as a normal filter's second fit can, is not a plateau).
+PLATEAU_WINDOW = 3
 
 _MAD_TO_SIGMA = 1.4826
 
@@ -110,12 +117,31 @@ class AutoStop:
                 f"estimated noise {self.noise:.4g})")
 
 
-def estimate_noise(mesh) -> float:
+def _vertex_frame(V: np.ndarray, F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Area-weighted unit vertex normals (n, 3) and vertex areas (n,) (as
+    :func:`~meshsmooth.geometry.vertex_normals` and :func:`~meshsmooth.geometry.vertex_areas`)
+    from one evaluation of the face cross products."""
+    cross = face_cross_products(V, F)  # 2 A(T) n(T)
+    idx, n = F.ravel(), len(V)
+    s = np.stack([np.bincount(idx, weights=np.repeat(cross[:, k], 3), minlength=n)
+                  for k in range(3)], axis=1)
+    length = np.sqrt(np.einsum("ij,ij->i", s, s))
+    normals = np.zeros_like(s)
+    nz = length > 0.0
+    normals[nz] = s[nz] / length[nz, None]
+    double_area = np.sqrt(np.einsum("ij,ij->i", cross, cross))
+    areas = 0.5 * np.bincount(idx, weights=np.repeat(double_area, 3), minlength=n)
+    return normals, areas
+
+
+def estimate_noise(mesh, *, normals=None) -> float:
     """Robust estimate of the standard deviation of normal noise, in absolute units.
 
     Parameters
     ----------
     mesh : Mesh
+    normals : (n, 3) array, optional
+        The mesh's area-weighted unit vertex normals, if already computed.
 
     Returns
     -------
@@ -139,9 +165,60 @@ def estimate_noise(mesh) -> float:
     if not inner.any():
         return 0.0
     neighbour_mean = (A @ V) / np.maximum(degree, 1)[:, None]
-    r = np.einsum("ij,ij->i", V - neighbour_mean, vertex_normals(V, F))[inner]
+    if normals is None:
+        normals = _vertex_frame(V, F)[0]
+    r = np.einsum("ij,ij->i", V - neighbour_mean, normals)[inner]
     mad = np.median(np.abs(r - np.median(r)))
     return float(_MAD_TO_SIGMA * mad / np.sqrt(np.median(1.0 + 1.0 / degree[inner])))
+
+
+def decide(D, target: float, *, plateau: float = PLATEAU,
+           window: int = PLATEAU_WINDOW) -> tuple[int, str] | None:
+    """The automatic stop on a discrepancy curve, if it is reached within it.
+
+    Parameters
+    ----------
+    D : (T + 1,) array_like
+        D(0) = 0, D(1), ..., D(T) in mean edge lengths (:meth:`DiscrepancyMonitor.displacement`).
+    target : float
+        ``c * sigma_hat``.
+    plateau : float
+        The curve has levelled off at ``t`` when it grew by less than ``plateau`` times its
+        first increment per iteration over the last ``window`` iterations.
+    window : int
+        Iterations over which the growth is measured (>= 1).
+
+    Returns
+    -------
+    (int, str) or None
+        The iteration and the criterion (``"discrepancy"`` or ``"plateau"``) at the first
+        ``t`` where one is met, the discrepancy's stop moved back to ``t - 1`` when D was
+        closer to the target there; None when neither is met by ``T``.
+
+    Examples
+    --------
+    >>> decide([0.0, 0.1, 0.25, 0.32], 0.3)
+    (3, 'discrepancy')
+    >>> decide([0.0, 0.1, 0.29, 0.4], 0.3)
+    (2, 'discrepancy')
+    >>> decide([0.0, 0.2, 0.2, 0.2, 0.2, 0.2], 0.3, window=3)
+    (4, 'plateau')
+    """
+    for t in range(1, len(D)):
+        found = _decide_at(D, t, target, plateau, window)
+        if found is not None:
+            return found
+    return None
+
+
+def _decide_at(D, t: int, target: float, plateau: float, window: int):
+    """:func:`decide` at iteration ``t`` alone (``D`` known up to ``t`` at least)."""
+    if D[t] >= target:
+        return (t - 1, "discrepancy") if abs(D[t - 1] - target) < abs(D[t] - target) else \
+            (t, "discrepancy")
+    if t > window and D[t] - D[t - window] < window * plateau * (D[1] - D[0]):
+        return t, "plateau"
+    return None
 
 
 class DiscrepancyMonitor:
@@ -158,18 +235,29 @@ class DiscrepancyMonitor:
     """
 
     def __init__(self, mesh, factor: float, *, fixed=None):
-        self.scale = mesh.mean_edge_length
-        self.noise = estimate_noise(mesh) / self.scale
-        self.target = factor * self.noise
         V, F = mesh.V, mesh.F
-        w = vertex_areas(V, F)
+        normals, w = _vertex_frame(V, F)
+        self.scale = mesh.mean_edge_length
+        self.noise = estimate_noise(mesh, normals=normals) / self.scale
+        self.target = factor * self.noise
         if fixed is not None:
             w = np.where(fixed, 0.0, w)
         total = w.sum()
         self._V0 = V
         # D(t)^2 = sum_i w_i ((x_i - x0_i) . n_i)^2 with w normalized and folded into n
-        self._n = vertex_normals(V, F) * np.sqrt(w / total if total > 0 else w)[:, None]
+        self._n = normals * np.sqrt(w / total if total > 0 else w)[:, None]
         self._history = [0.0]
+        self.stop = None
+
+    @property
+    def history(self) -> list[float]:
+        """D(0) = 0, D(1), ... as recorded so far."""
+        return list(self._history)
+
+    @property
+    def last(self) -> float:
+        """The last D recorded."""
+        return self._history[-1]
 
     def renumber(self, to_internal) -> None:
         """Follow a renumbering of the vertices: ``to_internal`` maps an (n, 3) array in the
@@ -183,27 +271,50 @@ class DiscrepancyMonitor:
         return float(np.sqrt(s @ s)) / self.scale
 
     def update(self, V) -> str | None:
-        """Record D after one more iteration; the criterion met, if any."""
-        d = self.displacement(V)
-        self._history.append(d)
-        if d >= self.target:
-            return "discrepancy"
-        h = self._history
-        if len(h) >= 3 and (h[-1] - h[-2]) < PLATEAU * (h[1] - h[0]):
-            return "plateau"
-        return None
+        """Record D after one more iteration; the criterion met, if any (the stop, which may
+        be the iteration before, is then :attr:`stop`)."""
+        self._history.append(self.displacement(V))
+        self.stop = _decide_at(self._history, len(self._history) - 1, self.target,
+                               PLATEAU, PLATEAU_WINDOW)
+        return None if self.stop is None else self.stop[1]
 
-    def previous_is_closer(self) -> bool:
-        """Whether D one iteration earlier was closer to the target than the last D (then
-        the stop is moved back to that iteration)."""
+    def near(self) -> bool:
+        """Whether the next iteration may cross the target: D plus twice its last increment
+        reaches it (then the caller keeps the current state, in case the stop falls back
+        on it)."""
         h = self._history
-        if len(h) >= 2 and abs(h[-2] - self.target) < abs(h[-1] - self.target):
-            h.pop()
-            return True
-        return False
+        return len(h) < 2 or h[-1] + 2.0 * max(h[-1] - h[-2], 0.0) >= self.target
 
-    def result(self, criterion: str) -> AutoStop:
-        """The stop at the last recorded iteration."""
-        return AutoStop(iterations=len(self._history) - 1, criterion=criterion,
-                        noise=self.noise, displacement=self._history[-1],
-                        target=self.target)
+    def result(self, criterion: str | None = None) -> AutoStop:
+        """The stop (:attr:`stop`, or the last recorded iteration with ``criterion``)."""
+        t, criterion = self.stop if self.stop is not None else (len(self._history) - 1,
+                                                                criterion or "cap")
+        return AutoStop(iterations=t, criterion=criterion, noise=self.noise,
+                        displacement=self._history[t], target=self.target)
+
+
+class NormalChange:
+    """The change of the face-normal field from one iteration to the next.
+
+    ``dN(t) = sqrt( sum_T a_T |n_T(t) - n_T(t-1)|^2 / sum_T a_T )``, ``a_T`` the face areas
+    of the noisy mesh (fixed) and ``n_T`` the unit face normals: one pass over the faces.
+
+    Parameters
+    ----------
+    mesh : Mesh
+        The noisy mesh the run starts from.
+    """
+
+    def __init__(self, mesh):
+        self.F = mesh.F
+        n, a = unit_face_normals(mesh.V, mesh.F)
+        total = a.sum()
+        self._w = a / total if total > 0 else a
+        self._n = n
+
+    def update(self, V) -> float:
+        """dN between the last positions given (the mesh's at first) and ``V`` (n, 3)."""
+        n = unit_face_normals(V, self.F)[0]
+        d = n - self._n
+        self._n = n
+        return float(np.sqrt(self._w @ np.einsum("ij,ij->i", d, d)))

@@ -43,7 +43,7 @@ def run(args) -> int:
 
     config = load_config(args.config)
     store_path = Path(args.store) if args.store else Path(args.config).with_suffix(".sqlite")
-    check_output_file(store_path, label="--store", inputs=[args.config, *config.meshes])
+    check_output_file(store_path, label="--store", inputs=[args.config, *config.inputs])
     if args.scheduler or args.workers:
         timeouts = {"connect_timeout": _seconds(args.connect_timeout, CONNECT_TIMEOUT,
                                                 "--connect-timeout"),
@@ -55,7 +55,7 @@ def run(args) -> int:
         make = lambda: local_executor(args.processes)  # noqa: E731
         where = f"{args.processes or 'one per core'} local processes"
     if not args.quiet:
-        print(f"{len(config.tasks)} tasks over {len(config.meshes)} meshes on {where}; "
+        print(f"{len(config.tasks)} tasks over {len(config.meshes) + len(config.pairs)} meshes on {where}; "
               f"store {store_path}", file=sys.stderr)
     with ResultStore(store_path) as store:
         summary = run_sweep(config.tasks, store, make, resume=args.resume,

@@ -270,6 +270,12 @@ class Smoother:
     #: normal displacement reaches ``c`` times the estimated noise; None: the automatic stop
     #: is the method's default run (``default_iterations``, an article's schedule)
     auto_stop_factor: ClassVar[float | None] = 1.0
+    #: the family the method is tabulated in (the automatic stop's goal table, AUTOSTOP.md):
+    #: ``"vertex filters"`` (averaging, diffusion and low-pass filters of the positions),
+    #: ``"normal filters"`` (the face normals filtered, then the vertices fitted to them),
+    #: ``"vertex denoisers"`` (feature-preserving moves of the vertices) or
+    #: ``"global minimisation"``
+    family: ClassVar[str] = "vertex filters"
     #: the length of the method's default run where its article prescribes one (None)
     default_iterations: ClassVar[int | None] = None
     #: what the last :meth:`run_auto` chose (None before)
@@ -514,17 +520,24 @@ class Smoother:
         X = self._begin(start.V)
         if self._topo is not None and self.has_kernel():
             monitor.renumber(self._topo.to_internal)
-        previous, criterion = X.copy(), "cap"
+        # the state before the last is kept (an O(n) copy) only near the target, where the
+        # stop may fall back on it; otherwise a fall-back reruns the iterations
+        previous, kept, criterion = None, -1, None
         states = self._states(X)
-        for _ in range(cap):
+        for t in range(1, cap + 1):
+            if monitor.near():
+                previous, kept = X.copy(), t - 1
             X = next(states)
             criterion = monitor.update(X)
             if criterion is not None:
-                if monitor.previous_is_closer():
-                    X = previous
                 break
-            previous = X.copy()
-        self.auto_stop = monitor.result(criterion or "cap")
+        self.auto_stop = monitor.result(criterion)
+        n = self.auto_stop.iterations
+        if criterion is not None and n < t:  # the stop fell back one iteration
+            if kept == n:
+                X = previous
+            else:
+                return self.run(start.V, n)
         return self._end(X)
 
     def _yield_states(self, X: np.ndarray, n: int) -> Iterator[np.ndarray]:

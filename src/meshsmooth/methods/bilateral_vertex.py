@@ -121,6 +121,8 @@ class BilateralVertexSmoother(Smoother):
     """Bilateral filtering of the vertex heights over their tangent planes (Fleishman et al.
     2003): one iteration is one pass over all vertices."""
 
+    family = "vertex denoisers"
+
     name = "bilateral-vertex"
     auto_stop_factor = 1.2  # the automatic stop's c for the normal-field filters (autostop)
     summary = ("bilateral filter of each vertex's neighbour heights over its tangent plane, "

@@ -188,6 +188,8 @@ class GuidedNormalSmoother(Smoother):
     """Guided mesh normal filtering: one iteration is one guided joint bilateral pass over
     the face normals and ``vertex_steps`` vertex updates."""
 
+    family = "normal filters"
+
     name = "guided-normal"
     auto_stop_factor = 1.2  # the automatic stop's c for the normal-field filters (autostop)
     summary = ("guided normal filtering: joint bilateral filter of the face normals guided "

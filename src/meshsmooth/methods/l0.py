@@ -159,6 +159,8 @@ class L0Smoother(Smoother):
     """L0 minimization of the area-based edge operator: one iteration is one step of the
     alternating minimisation (a threshold on the edges, then one sparse solve)."""
 
+    family = "global minimisation"
+
     name = "l0"
     #: the automatic stop is the article's schedule (the default run): the displacement of
     #: l0's first steps says nothing of how far its schedule has gone

@@ -320,6 +320,8 @@ class NormalMeanSmoother(Smoother):
     """Iterative mean filtering on mesh normals: Step 1 (average) + Step 2 (fit by CG, or by
     the vertex update)."""
 
+    family = "normal filters"
+
     name = "normal-mean"
     summary = "mean filtering of face normals over N(T), then fitting the vertices by CG (paper Sec. 2)"
     reference = ("A. Belyaev and Y. Ohtake, \"A Comparison of Mesh Smoothing Methods\", Sec. 2; "

@@ -80,6 +80,8 @@ class TwoStageSmoother(Smoother):
     :meth:`reference_filter_normals` (numpy) and declare a ``vertex_steps`` parameter.
     """
 
+    family = "normal filters"
+
     #: iterations of a default run, from the article (``None``: the article gives none)
 
     def _setup(self) -> None:

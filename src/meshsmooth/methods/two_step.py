@@ -127,6 +127,8 @@ _PEER_FIX_BOUNDARY = dataclasses.replace(
 class TwoStepSmoother(Smoother):
     """Two-step smoothing: thresholded normal filtering, then a fit of the vertices."""
 
+    family = "normal filters"
+
     name = "two-step"
     summary = ("two-step smoothing: thresholded mean of the face normals, then a fit of the "
                "vertices (MeshLab's TwoStep Smooth)")

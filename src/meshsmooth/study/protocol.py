@@ -20,7 +20,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from ..autostop import DiscrepancyMonitor
+from ..autostop import DiscrepancyMonitor, NormalChange
 
 from ..tau import ARGMIN_RTOL, curve_argmin, iteration_at, optimal_iterations
 
@@ -153,6 +153,14 @@ class CurveResult:
         ``"discrepancy"`` or ``"plateau"`` (see :class:`~meshsmooth.autostop.AutoStop`).
     E_v_at_auto, E_n_at_auto : float or None
         The errors at ``auto_iterations``.
+    auto_noise : float or None
+        The automatic stop's noise estimate sigma_hat, in mean edge lengths.
+    discrepancy : list of float
+        D(t) of the automatic stop (:class:`~meshsmooth.autostop.DiscrepancyMonitor`) at every
+        iteration of the curves, t = 0 first, in mean edge lengths.
+    normal_change : list of float
+        The per-iteration change of the face normals
+        (:func:`~meshsmooth.autostop.normal_change`), t = 0 first (0).
     """
 
     method: str
@@ -178,6 +186,9 @@ class CurveResult:
     auto_criterion: str | None = None
     E_v_at_auto: float | None = None
     E_n_at_auto: float | None = None
+    auto_noise: float | None = None
+    discrepancy: list = field(default_factory=list)
+    normal_change: list = field(default_factory=list)
 
     @property
     def at_5tau_valid(self) -> bool:
@@ -196,7 +207,8 @@ class CurveResult:
     def from_curves(cls, method, weights, params, E_v, E_n, seconds_per_iteration,
                     *, label="", max_iterations=None, ended=None,
                     cpu_seconds_per_iteration=0.0, steady_state=None,
-                    auto=None) -> "CurveResult":
+                    auto=None, auto_noise=None, discrepancy=(),
+                    normal_change=()) -> "CurveResult":
         """Derive τ and the values at τ and 5τ from two curves.
 
         The curves were cut (by ``max_iterations``, or by ``ended``) when their last index
@@ -228,6 +240,9 @@ class CurveResult:
             auto_criterion=None if auto is None else str(auto[1]),
             E_v_at_auto=None if auto is None else float(E_v[auto[0]]),
             E_n_at_auto=None if auto is None else float(E_n[auto[0]]),
+            auto_noise=None if auto_noise is None else float(auto_noise),
+            discrepancy=[float(x) for x in discrepancy],
+            normal_change=[float(x) for x in normal_change],
         )
 
 
@@ -290,6 +305,7 @@ def run_curve(reference, noisy, method: str, *, weights=None, params=None,
     factor = sm.auto_stop_factor
     schedule = sm.default_iterations if factor is None else None
     monitor, auto = DiscrepancyMonitor(noisy, factor or 1.0, fixed=sm.fixed), None
+    D, dN, normals = [0.0], [0.0], NormalChange(noisy)
     while t < limit:
         start, start_cpu = time.perf_counter(), time.process_time()
         try:
@@ -311,12 +327,15 @@ def run_curve(reference, noisy, method: str, *, weights=None, params=None,
         V, t = W, t + 1
         E_v.append(m["E_v"])
         E_n.append(m["E_n"])
-        if auto is None and schedule is not None:
-            auto = (t, "schedule") if t >= schedule else None
-        elif auto is None:
-            criterion = monitor.update(W)
-            if criterion is not None:
-                auto = (t - 1 if monitor.previous_is_closer() else t, criterion)
+        if auto is None and schedule is None:
+            if monitor.update(W) is not None:
+                auto = monitor.stop
+            D.append(monitor.last)
+        else:
+            D.append(monitor.displacement(W))
+            if auto is None and schedule is not None and t >= schedule:
+                auto = (t, "schedule")
+        dN.append(normals.update(W))
         if progress is not None:
             progress(t)
         enough = max(5 * optimal_iterations(E_v, E_n), min_iterations)
@@ -329,7 +348,8 @@ def run_curve(reference, noisy, method: str, *, weights=None, params=None,
         float(np.median(wall)) if wall else 0.0, label=label,
         max_iterations=limit if t >= limit else None,
         ended=ended, cpu_seconds_per_iteration=float(np.median(cpu)) if cpu else 0.0,
-        steady_state=steady, auto=auto,
+        steady_state=steady, auto=auto, auto_noise=monitor.noise, discrepancy=D,
+        normal_change=dN,
     )
 
 

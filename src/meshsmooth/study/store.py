@@ -53,10 +53,13 @@ COLUMNS = {
     "auto_criterion": "TEXT",
     "E_v_at_auto": "REAL",
     "E_n_at_auto": "REAL",
+    "auto_noise": "REAL",
     "seconds": "REAL",
     "cpu_seconds": "REAL",
     "curve_E_v": "TEXT",
     "curve_E_n": "TEXT",
+    "curve_D": "TEXT",
+    "curve_dN": "TEXT",
     "worker": "TEXT",
     "attempts": "INTEGER",
     "error": "TEXT",
@@ -137,7 +140,7 @@ class ResultStore:
         out = []
         for values in cur:
             row = dict(zip(names, values))
-            for k in ("params", "curve_E_v", "curve_E_n", "task"):
+            for k in ("params", "curve_E_v", "curve_E_n", "curve_D", "curve_dN", "task"):
                 if isinstance(row.get(k), str):
                     row[k] = json.loads(row[k])
             out.append(row)

@@ -55,6 +55,19 @@ def _noisy(spec: str, sigma, direction, fraction, kind, seed, region=None):
                      kind=kind, seed=seed, region=NOISE_REGIONS[region] if region else None)
 
 
+@lru_cache(maxsize=8)
+def _given(reference: str, noisy: str):
+    """The noisy mesh of a pair, checked against its reference's connectivity."""
+    import numpy as np
+
+    from ..errors import MeshValidationError
+
+    mesh = _mesh(noisy)
+    if mesh.F.shape != _mesh(reference).F.shape or not np.array_equal(mesh.F, _mesh(reference).F):
+        raise MeshValidationError(f"{noisy}: not the same connectivity as {reference}")
+    return mesh
+
+
 def execute_task(task: Task, method=None) -> dict:
     """Run one task in the current process and return its row for the store.
 
@@ -67,8 +80,11 @@ def execute_task(task: Task, method=None) -> dict:
     from .protocol import run_curve
 
     start, start_cpu = time.perf_counter(), time.process_time()
-    noisy = _noisy(task.mesh, task.sigma, task.direction, task.fraction, task.kind, task.seed,
-                   task.region)
+    if task.noisy is not None:
+        noisy = _given(task.mesh, task.noisy)
+    else:
+        noisy = _noisy(task.mesh, task.sigma, task.direction, task.fraction, task.kind,
+                       task.seed, task.region)
     extra = {} if task.min_iterations is None else {"min_iterations": task.min_iterations}
     r = run_curve(_reference(task.mesh), noisy, method or task.method, weights=task.weights,
                   params=dict(task.params), max_iterations=task.max_iterations, label=task.label,
@@ -85,7 +101,9 @@ def execute_task(task: Task, method=None) -> dict:
         "ended": r.ended, "ended_at": r.ended_at, "steady_state": r.steady_state,
         "auto_iterations": r.auto_iterations, "auto_criterion": r.auto_criterion,
         "E_v_at_auto": r.E_v_at_auto, "E_n_at_auto": r.E_n_at_auto,
-        "curve_E_v": r.E_v, "curve_E_n": r.E_n,
+        "auto_noise": r.auto_noise,
+        "curve_E_v": r.E_v, "curve_E_n": r.E_n, "curve_D": r.discrepancy,
+        "curve_dN": r.normal_change,
         "seconds": time.perf_counter() - start,
         "cpu_seconds": time.process_time() - start_cpu,
         "worker": f"{socket.gethostname()}:{os.getpid()}",

@@ -10,10 +10,12 @@ Format
 
     max_iterations = 150
     meshes = ["cad-part", "meshes/"]     # built-in names, files, or folders of mesh files
+    pairs = ["$MESHES/pairs/Fandisk0.3"] # noisy/clean pairs: folders holding original.* and
+                                         # noisy.*, or tables {reference = ..., noisy = ...}
 
     [noise]
     sigma = [0.2, 0.3]                   # in mean edge lengths
-    direction = "normal"                 # or "random"
+    direction = "normal"                 # or "random", or both: ["normal", "random"]
     fraction = 1.0
     kind = "gaussian"                    # or "impulsive"
     seeds = [0, 1, 2]
@@ -26,8 +28,10 @@ Format
     [params.mcf]                         # fixed parameters of every task of a method,
     preserve_volume = true               # as --param mcf.preserve_volume=true elsewhere
 
-Relative paths are taken relative to the folder of the configuration file and stored as
-absolute paths, so that worker processes load the meshes themselves wherever they run (the
+A pair's noise is given, so it makes one task per method variant (its noise fields read
+``sigma = 0``, ``direction = kind = "given"``, ``seed = 0``). Environment variables in paths
+(``$NAME`` or ``${NAME}``) are expanded. Relative paths are taken relative to the folder of
+the configuration file and stored as absolute paths, so that worker processes load the meshes themselves wherever they run (the
 task key uses only the file name and the content hash, so it does not depend on the folder).
 """
 
@@ -37,6 +41,7 @@ import hashlib
 import itertools
 import json
 import math
+import os
 import sys
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -52,10 +57,13 @@ __all__ = ["SweepConfigError", "Task", "SweepConfig", "load_config", "MESH_SUFFI
            "NOISE_REGIONS"]
 
 MESH_SUFFIXES = (".obj", ".ply", ".stl", ".off")
-_TOP_KEYS = {"max_iterations", "meshes", "noise", "methods", "params"}
+_TOP_KEYS = {"max_iterations", "meshes", "pairs", "noise", "methods", "params"}
 _NOISE_KEYS = {"sigma", "direction", "fraction", "kind", "seeds"}
 _METHOD_KEYS = {"name", "weights", "params"}
-_OPTIONAL_FIELDS = ("region", "min_iterations", "extend_to")
+_OPTIONAL_FIELDS = ("region", "min_iterations", "extend_to", "noisy", "noisy_hash")
+_PAIR_KEYS = {"reference", "noisy"}
+#: The file stems of a pair folder: the clean reference and the noisy mesh.
+PAIR_STEMS = ("original", "noisy")
 
 #: Named noise regions of a task: name -> function of the (n, 3) positions giving the mask
 #: of the vertices that may be corrupted.
@@ -86,6 +94,9 @@ class Task:
         A named noise region (:data:`NOISE_REGIONS`; None: the whole mesh).
     min_iterations, extend_to : int, optional
         Passed to :func:`~meshsmooth.study.protocol.run_curve` (None: its defaults).
+    noisy, noisy_hash : str, optional
+        A given noisy mesh file (a pair: ``mesh`` is then its clean reference, and the noise
+        fields are not used) and the SHA-256 of its arrays.
 
     The optional fields enter :meth:`description` (and the key) only when set, so the keys
     of tasks without them do not change.
@@ -105,6 +116,8 @@ class Task:
     region: str | None = None
     min_iterations: int | None = None
     extend_to: int | None = None
+    noisy: str | None = None
+    noisy_hash: str | None = None
 
     @property
     def label(self) -> str:
@@ -121,6 +134,9 @@ class Task:
              if v is not None or k not in _OPTIONAL_FIELDS}
         d["params"] = dict(self.params)
         d["mesh"] = Path(self.mesh).name if Path(self.mesh).suffix else self.mesh
+        if self.noisy is not None:  # a pair is named by its folder and files
+            d["mesh"] = f"{Path(self.mesh).parent.name}/{Path(self.mesh).name}"
+            d["noisy"] = f"{Path(self.noisy).parent.name}/{Path(self.noisy).name}"
         d["meshsmooth_version"] = __version__
         return d
 
@@ -138,6 +154,12 @@ class SweepConfig:
     path: Path | None
     meshes: list
     tasks: list
+    pairs: list = None
+
+    @property
+    def inputs(self) -> list[str]:
+        """Every file the sweep reads: meshes, and both files of every pair."""
+        return [*self.meshes, *(f for pair in self.pairs or () for f in pair)]
 
 
 def mesh_hash(mesh) -> str:
@@ -179,6 +201,45 @@ def _as_list(value, what):
     return [value]
 
 
+def _path(entry: str, base: Path) -> Path:
+    """``entry`` with its environment variables expanded, relative to ``base``, resolved."""
+    p = Path(os.path.expandvars(entry))
+    return (p if p.is_absolute() else base / p).resolve()
+
+
+def _pair_file(folder: Path, stem: str, where: str) -> str:
+    found = sorted(f for f in folder.iterdir()
+                   if f.stem == stem and f.suffix.lower() in MESH_SUFFIXES)
+    if not found:
+        raise SweepConfigError(f"{where}: folder {folder.name!r} holds no {stem} mesh "
+                               f"({stem}.obj, .ply, .stl or .off)")
+    return str(found[0])
+
+
+def _resolve_pairs(entries, base: Path) -> list[tuple[str, str]]:
+    """(reference, noisy) file paths of the ``pairs`` entries."""
+    out = []
+    for i, entry in enumerate(_as_list(entries, "pairs")):
+        where = f"pairs[{i}]"
+        if isinstance(entry, str):
+            p = _path(entry, base)
+            if not p.is_dir():
+                raise SweepConfigError(f"{where}: {entry!r} is not a folder")
+            out.append(tuple(_pair_file(p, stem, where) for stem in PAIR_STEMS))
+            continue
+        if not isinstance(entry, dict) or set(entry) != _PAIR_KEYS:
+            raise SweepConfigError(f"{where} must be a folder or a table with 'reference' "
+                                   f"and 'noisy', got {entry!r}")
+        files = []
+        for key in ("reference", "noisy"):
+            p = _path(str(entry[key]), base)
+            if not p.is_file():
+                raise SweepConfigError(f"{where}.{key}: {entry[key]!r} is not a file")
+            files.append(str(p))
+        out.append(tuple(files))
+    return out
+
+
 def _resolve_meshes(entries, base: Path) -> list[str]:
     from .. import models
 
@@ -186,7 +247,7 @@ def _resolve_meshes(entries, base: Path) -> list[str]:
     for entry in _as_list(entries, "meshes"):
         if not isinstance(entry, str):
             raise SweepConfigError(f"meshes: {entry!r} is not a string")
-        p = (Path(entry) if Path(entry).is_absolute() else base / entry).resolve()
+        p = _path(entry, base)
         if p.is_dir():
             files = sorted(f for f in p.iterdir() if f.suffix.lower() in MESH_SUFFIXES)
             if not files:
@@ -302,7 +363,7 @@ def config_from_dict(doc: dict, *, base=Path("."), path=None) -> SweepConfig:
     extra = set(doc) - _TOP_KEYS
     if extra:
         raise SweepConfigError(f"unknown keys {', '.join(sorted(extra))}")
-    if "meshes" not in doc:
+    if "meshes" not in doc and "pairs" not in doc:
         raise SweepConfigError("'meshes' is missing")
     if not isinstance(doc.get("noise", {}), dict):
         raise SweepConfigError(f"noise must be a table, got {doc['noise']!r}")
@@ -313,24 +374,32 @@ def config_from_dict(doc: dict, *, base=Path("."), path=None) -> SweepConfig:
     sigmas = [_number(s, "noise.sigma", low=0.0)
               for s in _as_list(noise.get("sigma", 0.3), "noise.sigma")]
     seeds = [_whole(s, "noise.seeds", low=0) for s in _as_list(noise.get("seeds", 0), "noise.seeds")]
-    direction = noise.get("direction", "normal")
+    directions = _as_list(noise.get("direction", "normal"), "noise.direction")
     kind = noise.get("kind", "gaussian")
     fraction = _number(noise.get("fraction", 1.0), "noise.fraction", low=0.0, high=1.0)
-    if direction not in ("normal", "random"):
-        raise SweepConfigError(f"noise.direction must be 'normal' or 'random', got {direction!r}")
+    for direction in directions:
+        if direction not in ("normal", "random"):
+            raise SweepConfigError(f"noise.direction must be 'normal' or 'random', "
+                                   f"got {direction!r}")
     if kind not in ("gaussian", "impulsive"):
         raise SweepConfigError(f"noise.kind must be 'gaussian' or 'impulsive', got {kind!r}")
     max_iterations = _whole(doc.get("max_iterations", 200), "max_iterations", low=1)
 
-    meshes = _resolve_meshes(doc["meshes"], Path(base))
+    meshes = _resolve_meshes(doc["meshes"], Path(base)) if "meshes" in doc else []
+    pairs = _resolve_pairs(doc["pairs"], Path(base)) if "pairs" in doc else []
     fixed = _fixed_params(doc.get("params", {}))
     variants = _with_fixed(_method_variants(doc.get("methods", "all")), fixed)
-    hashes = {m: mesh_hash(resolve(m)) for m in meshes}
+    hashes = {m: mesh_hash(resolve(m)) for m in {*meshes, *(f for p in pairs for f in p)}}
     tasks = [
+        Task(ref, hashes[ref], 0.0, "given", 1.0, "given", 0, method, w, params,
+             max_iterations, noisy=noisy, noisy_hash=hashes[noisy])
+        for ref, noisy in pairs for method, w, params in variants
+    ] + [
         Task(m, hashes[m], s, direction, fraction, kind, seed, method, w, params, max_iterations)
-        for m in meshes for s in sigmas for seed in seeds for method, w, params in variants
-    ]
+        for seed in seeds for m in meshes for s in sigmas for direction in directions
+        for method, w, params in variants
+    ]  # seeds outermost: a sweep stopped early has covered every mesh and noise level
     keys = {}
     for t in tasks:
         keys.setdefault(t.key, t)
-    return SweepConfig(Path(path) if path else None, meshes, list(keys.values()))
+    return SweepConfig(Path(path) if path else None, meshes, list(keys.values()), pairs)

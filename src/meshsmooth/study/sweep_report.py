@@ -14,6 +14,7 @@ from collections import defaultdict
 from pathlib import Path
 
 from ..atomic import atomic_write_text
+from .auto_stop_report import auto_stop_table, write_auto_stop_markdown
 
 __all__ = ["aggregate", "auto_stop_table", "SUMMARY_COLUMNS", "write_sweep_report"]
 
@@ -118,45 +119,6 @@ def plot_ranks(summary, path) -> Path:
     return Path(path)
 
 
-def auto_stop_table(rows) -> list[dict]:
-    """The automatic stop against τ, per method label: the distribution of
-    E_n(auto) / E_n(τ) over the tasks (median, 90th percentile, maximum), and how many tasks
-    ended with E_n(auto) above the noisy input's E_n(0).
-
-    Tasks whose curve did not reach the automatic stop (or whose E_n(τ) is 0) are counted in
-    ``missing`` and left out of the ratios.
-    """
-    by_label = defaultdict(list)
-    for r in rows:
-        by_label[r["label"]].append(r)
-    out = []
-    for label in sorted(by_label):
-        group = by_label[label]
-        ratios = [r["E_n_at_auto"] / r["E_n_at_tau"] for r in group
-                  if r.get("E_n_at_auto") is not None and r.get("E_n_at_tau")]
-        worse = sum(1 for r in group if r.get("E_n_at_auto") is not None
-                    and r["E_n_at_auto"] > r["E_n_0"])
-        out.append({"label": label, "tasks": len(group), "missing": len(group) - len(ratios),
-                    **_ratio_stats(ratios), "worse_than_noisy": worse})
-    all_ratios = [r["E_n_at_auto"] / r["E_n_at_tau"] for r in rows
-                  if r.get("E_n_at_auto") is not None and r.get("E_n_at_tau")]
-    if out:
-        out.append({"label": "all", "tasks": len(rows), "missing": len(rows) - len(all_ratios),
-                    **_ratio_stats(all_ratios),
-                    "worse_than_noisy": sum(r["worse_than_noisy"] for r in out)})
-    return out
-
-
-def _ratio_stats(ratios) -> dict:
-    import numpy as np
-
-    if not ratios:
-        return {"median": None, "p90": None, "max": None}
-    a = np.asarray(ratios, dtype=float)
-    return {"median": float(np.median(a)), "p90": float(np.percentile(a, 90)),
-            "max": float(a.max())}
-
-
 def headline_table(summary) -> list[dict]:
     """The best method of each (mesh, sigma) group by mean E_v(τ) and by mean E_n(τ)."""
     out = []
@@ -170,8 +132,12 @@ def headline_table(summary) -> list[dict]:
     return out
 
 
-def write_sweep_report(store_path, out_dir) -> dict:
-    """Write ``summary.csv``, ``ranks.png`` and ``index.html`` for a store.
+def write_sweep_report(store_path, out_dir, *, auto_stop_md=None, command: str = "") -> dict:
+    """Write ``summary.csv``, ``ranks.png``, ``autostop.md`` and ``index.html`` for a store.
+
+    ``autostop.md`` (and ``auto_stop_md``, a further path, e.g. AUTOSTOP.md) holds the goal
+    tables of the automatic stop (:mod:`~meshsmooth.study.auto_stop_report`); ``command``
+    is the command line named in it.
 
     Returns
     -------
@@ -201,14 +167,22 @@ def write_sweep_report(store_path, out_dir) -> dict:
         {"heading": "All methods (mean ± sd over seeds)",
          "table": {"columns": cols, "rows": [[r[c] for c in cols] for r in summary]}},
     ]
-    auto = auto_stop_table(rows)
-    if auto:
-        sections.append({
-            "heading": "Automatic stop against τ (E_n(auto) / E_n(τ) over the tasks)",
-            "text": "The automatic stop chooses the iteration count from the noisy mesh alone "
-                    "(discrepancy principle, docs/choices.md); τ needs the clean mesh. "
-                    "worse_than_noisy counts tasks where E_n(auto) > E_n(0).",
-            "table": {"columns": list(auto[0]), "rows": [list(r.values()) for r in auto]}})
+    if rows:
+        name = Path(store_path).name
+        paths["autostop"] = write_auto_stop_markdown(rows, out / "autostop.md",
+                                                     store_name=name, command=command)
+        if auto_stop_md is not None:
+            paths["auto_stop_md"] = write_auto_stop_markdown(rows, auto_stop_md,
+                                                             store_name=name, command=command)
+    for by, what in (("family", "per method family"), ("label", "per method")):
+        auto = auto_stop_table(rows, by=by)
+        if auto:
+            sections.append({
+                "heading": f"Automatic stop against τ, {what} (E_n(auto) / E_n(τ))",
+                "text": "The automatic stop chooses the iteration count from the noisy mesh "
+                        "alone (discrepancy principle, docs/choices.md); τ needs the clean "
+                        "mesh. worse_than_noisy counts tasks where E_n(auto) > E_n(0).",
+                "table": {"columns": list(auto[0]), "rows": [list(r.values()) for r in auto]}})
     if "ranks" in paths:
         sections.append({"heading": "Ranks", "images": [(paths["ranks"], "mean rank per method")]})
     paths["html"] = write_report(out / "index.html", title="meshsmooth sweep report",

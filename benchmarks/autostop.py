@@ -1,0 +1,93 @@
+"""Benchmark section of the automatic stop: what the criterion costs against the smoothing it
+steers.
+
+Per iteration: one iteration of the method (``Smoother.run(V, k)`` over ``k`` iterations)
+against one update of the discrepancy monitor (:meth:`meshsmooth.autostop.DiscrepancyMonitor.update`:
+one pass over the vertices). In total: ``Smoother.run(V, "auto")`` (noise estimate, monitor
+set-up, every update, the copies near the target) against ``Smoother.run(V, n)`` with the
+count ``n`` it chose. The cases of a method run interleaved in one process.
+"""
+
+from __future__ import annotations
+
+from .meshes import base_mesh, levels, noisy, subdivided
+from .smoothing import methods_available
+from .timing import time_cases
+
+__all__ = ["CASES", "autostop"]
+
+#: (label, method, weights) of the timed cases: the cheapest filters (where the criterion
+#: weighs most) and the two-stage denoisers
+CASES = (
+    ("laplacian", "laplacian", None),
+    ("taubin", "taubin", None),
+    ("bilaplacian", "bilaplacian", None),
+    ("simple", "simple", None),
+    ("windowed-sinc", "windowed-sinc", None),
+    ("normal-mean", "normal-mean", None),
+    ("bilateral-normal", "bilateral-normal", None),
+)
+
+#: iterations of a timed per-iteration run
+ITERATIONS = 5
+
+
+def autostop(size: str, repeats: int = 5) -> dict:
+    """Seconds per iteration of each method and of the criterion, and of a whole automatic
+    run against a run of the same length."""
+    title = "Automatic stop: the criterion against the smoothing"
+    if not methods_available():
+        return {"title": title, "rows": [], "targets": [], "notes": []}
+    import meshsmooth
+    from meshsmooth.autostop import DiscrepancyMonitor
+
+    mesh = subdivided(size, levels(size)["medium"])
+    V = noisy(mesh)
+    start = mesh.with_vertices(V)
+    rows, targets = [], []
+    worst_step, worst_total = 0.0, 0.0
+    for label, method, weights in CASES:
+        sm = meshsmooth.smoother(start, method, weights=weights)
+        monitor = DiscrepancyMonitor(start, sm.auto_stop_factor or 1.0, fixed=sm.fixed)
+        X = sm.run(V, 1)
+
+        def updates(monitor=monitor, X=X):
+            for _ in range(ITERATIONS):
+                monitor.update(X)
+
+        t = time_cases({"iteration": (lambda sm=sm: sm.run(V, ITERATIONS), ITERATIONS),
+                        "criterion": (updates, ITERATIONS)}, repeats=repeats)
+        sm.run(V, "auto")
+        n = sm.auto_stop.iterations
+        total = time_cases({"auto": (lambda sm=sm: sm.run(V, "auto"), 1),
+                            "fixed": (lambda sm=sm, n=n: sm.run(V, n), 1)}, repeats=repeats)
+        step = t["criterion"]["median_s"] / t["iteration"]["median_s"]
+        whole = total["auto"]["median_s"] / total["fixed"]["median_s"] - 1.0
+        worst_step, worst_total = max(worst_step, step), max(worst_total, whole)
+        rows.append({"task": "per iteration", "implementation": label,
+                     "n_vertices": mesh.n_vertices, "n_faces": mesh.n_faces,
+                     "iteration_s": t["iteration"]["median_s"],
+                     "criterion_s": t["criterion"]["median_s"], "criterion / iteration": step,
+                     "runs": t["iteration"]["runs"]})
+        rows.append({"task": f"whole run ({n} iterations, {sm.auto_stop.criterion})",
+                     "implementation": label, "n_vertices": mesh.n_vertices,
+                     "n_faces": mesh.n_faces, "iteration_s": total["fixed"]["median_s"],
+                     "criterion_s": total["auto"]["median_s"] - total["fixed"]["median_s"],
+                     "criterion / iteration": whole, "runs": total["auto"]["runs"]})
+    targets.append({"target": "the criterion costs less than the iteration it follows "
+                              "(every method timed)",
+                    "measured": f"at most {worst_step:.2f} of an iteration",
+                    "met": bool(worst_step < 1.0)})
+    targets.append({"target": "a whole automatic run costs less than twice the run of the "
+                              "same length (the criterion less than the smoothing)",
+                    "measured": f"at most {100 * worst_total:.0f} % more",
+                    "met": bool(worst_total < 1.0)})
+    name = base_mesh(size)[0]
+    return {"title": title, "rows": rows, "targets": targets, "notes": [
+        f"On the {name} at {mesh.n_vertices} vertices with Gaussian noise of 0.3 mean edge "
+        "lengths. Per iteration: `iteration_s` is one iteration of `Smoother.run(V, "
+        f"{ITERATIONS})`, `criterion_s` one `DiscrepancyMonitor.update` (the D(t) pass over "
+        "the vertices). Whole run: `iteration_s` is `Smoother.run(V, n)` with the count n "
+        "that `Smoother.run(V, \"auto\")` chose, `criterion_s` the extra time of the automatic "
+        "run (noise estimate, monitor set-up, updates, copies) and the ratio that extra over "
+        "the fixed run."]}
