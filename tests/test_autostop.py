@@ -182,3 +182,16 @@ def test_the_normal_change_of_a_rotation_is_the_chord_of_its_angle():
     assert watch.update(mesh.V @ R.T) == pytest.approx(expected, rel=1e-9)
     assert watch.update(mesh.V @ R.T) == 0.0           # nothing changed since
     assert watch.update(2.0 * mesh.V @ R.T + 1.0) == pytest.approx(0.0, abs=1e-12)
+
+
+def test_a_first_step_far_beyond_the_noise_is_not_taken():
+    # fine noise in random directions on the CAD part: one windowed-sinc application moves
+    # the mesh by 1.4 times the target, and its E_n(1) exceeds the noisy input's
+    noisy = ms.add_noise(ms.models.get("cad-part"), sigma=0.1, direction="random", seed=1)
+    sm = ms.smoother(noisy, "windowed-sinc")
+    out = sm.run(noisy.V, "auto")
+    monitor = DiscrepancyMonitor(noisy, 1.0, fixed=sm.fixed)
+    first = monitor.displacement(ms.smoother(noisy, "windowed-sinc").run(noisy.V, 1))
+    assert first > 1.3 * sm.auto_stop.target
+    assert (sm.auto_stop.iterations, sm.auto_stop.criterion) == (0, "discrepancy")
+    np.testing.assert_array_equal(out, noisy.V)

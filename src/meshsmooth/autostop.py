@@ -57,6 +57,7 @@ __all__ = [
     "MAX_AUTO_ITERATIONS",
     "PLATEAU",
     "PLATEAU_WINDOW",
+    "FIRST_STEP_OVERSHOOT",
     "decide",
 ]
 
@@ -66,6 +67,12 @@ MAX_AUTO_ITERATIONS = 500
 #: A displacement curve is taken as levelled off when it grows, per iteration over the last
 #: :data:`PLATEAU_WINDOW` iterations, by less than this fraction of its first increment.
 PLATEAU = 0.01
+
+#: When the first iteration alone moves the mesh by more than this times the target, the
+#: noise is finer than the method's smallest step and the automatic stop does not smooth
+#: (measured on the sweep of AUTOSTOP.md: at σ = 0.1 with random directions the normal
+#: filter and the windowed sinc filter overshoot by 1.4 and their E_n(1) exceeds E_n(0))
+FIRST_STEP_OVERSHOOT = 1.3
 
 #: Iterations over which the levelling off is measured (one iteration whose D falls back,
 #: as a normal filter's second fit can, is not a plateau).
@@ -193,7 +200,9 @@ def decide(D, target: float, *, plateau: float = PLATEAU,
     (int, str) or None
         The iteration and the criterion (``"discrepancy"`` or ``"plateau"``) at the first
         ``t`` where one is met, the discrepancy's stop moved back to ``t - 1`` when D was
-        closer to the target there; None when neither is met by ``T``.
+        closer to the target there, and to 0 (no iteration) when the first iteration alone
+        overshoots the target by more than :data:`FIRST_STEP_OVERSHOOT`; None when neither
+        is met by ``T``.
 
     Examples
     --------
@@ -203,6 +212,8 @@ def decide(D, target: float, *, plateau: float = PLATEAU,
     (2, 'discrepancy')
     >>> decide([0.0, 0.2, 0.2, 0.2, 0.2, 0.2], 0.3, window=3)
     (4, 'plateau')
+    >>> decide([0.0, 0.4, 0.5], 0.3)      # the smallest step removes more than the noise
+    (0, 'discrepancy')
     """
     for t in range(1, len(D)):
         found = _decide_at(D, t, target, plateau, window)
@@ -213,6 +224,8 @@ def decide(D, target: float, *, plateau: float = PLATEAU,
 
 def _decide_at(D, t: int, target: float, plateau: float, window: int):
     """:func:`decide` at iteration ``t`` alone (``D`` known up to ``t`` at least)."""
+    if t == 1 and D[1] > FIRST_STEP_OVERSHOOT * target:
+        return 0, "discrepancy"
     if D[t] >= target:
         return (t - 1, "discrepancy") if abs(D[t - 1] - target) < abs(D[t] - target) else \
             (t, "discrepancy")
