@@ -30,9 +30,10 @@ displaced it (Morozov's discrepancy principle):
    point is close to the input), the run stops where ``D`` grows by less than
    :data:`PLATEAU` times its first increment.
 
-The constants were measured against τ over the shared pairs and the test meshes noised at
-σ ∈ {0.1, 0.2, 0.3, 0.5} mean edge lengths, normal and random directions (see QUALITY.md, "the
-automatic stop", and docs/choices.md).
+The constants were measured against τ over the shared pairs and a test mesh noised at
+σ ∈ {0.1, 0.2, 0.3, 0.5} mean edge lengths, normal and random directions (AUTOSTOP.md, made
+by a sweep of ``examples/sweep-autostop.toml``, and docs/choices.md); :func:`decide` is the
+stopping rule on a recorded D(t), the one :class:`DiscrepancyMonitor` applies as it goes.
 
 References
 ----------
