@@ -80,7 +80,7 @@ def autostop(size: str, repeats: int = 5) -> dict:
                     "met": bool(worst_step < 1.0)})
     targets.append({"target": "a whole automatic run costs less than twice the run of the "
                               "same length (the criterion less than the smoothing)",
-                    "measured": f"at most {100 * worst_total:.0f} % more",
+                    "measured": f"extra time at most {worst_total:.3g} × the fixed run's",
                     "met": bool(worst_total < 1.0)})
     name = base_mesh(size)[0]
     return {"title": title, "rows": rows, "targets": targets, "notes": [
