@@ -146,7 +146,8 @@ def test_the_stop_decided_on_a_recorded_discrepancy_curve_is_the_one_of_the_run(
         sm = ms.smoother(noisy, method)
         sm.run(noisy.V, "auto")
         target = sm.auto_stop_factor * curve.auto_noise
-        assert decide(curve.discrepancy, target) == (sm.auto_stop.iterations,
+        assert decide(curve.discrepancy, target, plateau=sm.auto_plateau) == (
+                                                     sm.auto_stop.iterations,
                                                      sm.auto_stop.criterion)
         # D recorded along the curve is the normal displacement of the states themselves
         monitor = DiscrepancyMonitor(noisy, 1.0, fixed=sm.fixed)

@@ -42,7 +42,8 @@ def test_report_has_every_section_and_target(report):
                   "Implicit mean curvature flow", "Normal mean filter",
                   "Filters of the peer libraries", "Feature-preserving denoisers", "Memory",
                   "Cold start", "meshsmooth reproduce", "Setup", "One-shot calls",
-                  "Loading and saving", "Command line end to end", "Busy machine", "Targets"):
+                  "Loading and saving", "Command line end to end", "Busy machine",
+                  "Automatic stop: the criterion against the smoothing", "Targets"):
         assert f"## {title}" in report
     targets = [r[0] for r in table_rows(report)]
     for text in ("Taubin uniform: >= 10x faster than trimesh filter_taubin",

@@ -66,7 +66,8 @@ __all__ = [
 MAX_AUTO_ITERATIONS = 500
 
 #: A displacement curve is taken as levelled off when it grows, per iteration over the last
-#: :data:`PLATEAU_WINDOW` iterations, by less than this fraction of its first increment.
+#: :data:`PLATEAU_WINDOW` iterations, by less than this fraction of its first increment
+#: (the default of :attr:`Smoother.auto_plateau`; the normal filters use 0.005).
 PLATEAU = 0.01
 
 #: When the first iteration alone moves the mesh by more than this times the target, the
@@ -246,9 +247,12 @@ class DiscrepancyMonitor:
         ``c``: the target is ``c * sigma_hat``.
     fixed : (n,) bool array, optional
         Vertices that do not move (left out of D).
+    plateau : float
+        The plateau test's fraction (:func:`decide`).
     """
 
-    def __init__(self, mesh, factor: float, *, fixed=None):
+    def __init__(self, mesh, factor: float, *, fixed=None, plateau: float = PLATEAU):
+        self.plateau = plateau
         V, F = mesh.V, mesh.F
         normals, w = _vertex_frame(V, F)
         self.scale = mesh.mean_edge_length
@@ -289,7 +293,7 @@ class DiscrepancyMonitor:
         be the iteration before, is then :attr:`stop`)."""
         self._history.append(self.displacement(V))
         self.stop = _decide_at(self._history, len(self._history) - 1, self.target,
-                               PLATEAU, PLATEAU_WINDOW)
+                               self.plateau, PLATEAU_WINDOW)
         return None if self.stop is None else self.stop[1]
 
     def near(self) -> bool:

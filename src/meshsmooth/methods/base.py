@@ -270,6 +270,10 @@ class Smoother:
     #: normal displacement reaches ``c`` times the estimated noise; None: the automatic stop
     #: is the method's default run (``default_iterations``, an article's schedule)
     auto_stop_factor: ClassVar[float | None] = 1.0
+    #: the automatic stop's plateau test (:data:`meshsmooth.autostop.PLATEAU`): D has
+    #: levelled off when it grows by less than this fraction of its first increment per
+    #: iteration
+    auto_plateau: ClassVar[float] = 0.01
     #: the family the method is tabulated in (the automatic stop's goal table, AUTOSTOP.md):
     #: ``"vertex filters"`` (averaging, diffusion and low-pass filters of the positions),
     #: ``"normal filters"`` (the face normals filtered, then the vertices fitted to them),
@@ -515,7 +519,8 @@ class Smoother:
                                       displacement=monitor.displacement(X),
                                       target=monitor.target)
             return X
-        monitor = DiscrepancyMonitor(start, self.auto_stop_factor, fixed=self.fixed)
+        monitor = DiscrepancyMonitor(start, self.auto_stop_factor, fixed=self.fixed,
+                                     plateau=self.auto_plateau)
         self._plan(None)  # a count not known in advance
         X = self._begin(start.V)
         if self._topo is not None and self.has_kernel():

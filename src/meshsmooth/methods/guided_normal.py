@@ -189,6 +189,7 @@ class GuidedNormalSmoother(Smoother):
     the face normals and ``vertex_steps`` vertex updates."""
 
     family = "normal filters"
+    auto_plateau = 0.005  # their D levels off while E_n still falls (AUTOSTOP.md)
 
     name = "guided-normal"
     auto_stop_factor = 1.2  # the automatic stop's c for the normal-field filters (autostop)

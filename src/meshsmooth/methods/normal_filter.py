@@ -321,6 +321,7 @@ class NormalMeanSmoother(Smoother):
     the vertex update)."""
 
     family = "normal filters"
+    auto_plateau = 0.005  # their D levels off while E_n still falls (AUTOSTOP.md)
 
     name = "normal-mean"
     summary = "mean filtering of face normals over N(T), then fitting the vertices by CG (paper Sec. 2)"

@@ -81,6 +81,7 @@ class TwoStageSmoother(Smoother):
     """
 
     family = "normal filters"
+    auto_plateau = 0.005  # their D levels off while E_n still falls (AUTOSTOP.md)
 
     #: iterations of a default run, from the article (``None``: the article gives none)
 

@@ -128,6 +128,7 @@ class TwoStepSmoother(Smoother):
     """Two-step smoothing: thresholded normal filtering, then a fit of the vertices."""
 
     family = "normal filters"
+    auto_plateau = 0.005  # their D levels off while E_n still falls (AUTOSTOP.md)
 
     name = "two-step"
     summary = ("two-step smoothing: thresholded mean of the face normals, then a fit of the "

@@ -53,7 +53,7 @@ def _stop(row: dict) -> tuple[int | None, str | None]:
     if cls.auto_stop_factor is None:
         n = cls.default_iterations or 0
         return (n, "schedule") if n < len(D) else (None, None)
-    found = decide(D, cls.auto_stop_factor * noise)
+    found = decide(D, cls.auto_stop_factor * noise, plateau=cls.auto_plateau)
     return found if found is not None else (None, None)
 
 
@@ -79,7 +79,7 @@ def auto_stop_ratios(rows) -> list[dict]:
         out.append({
             "label": r["label"], "method": r["method"],
             "family": cls.family if cls is not None else "other", "case": case,
-            "auto": t, "criterion": criterion,
+            "auto": t, "criterion": criterion or "beyond the curve",
             "ratio": value / r["E_n_at_tau"] if ok else None,
             "worse": bool(value > r["E_n_0"]) if value is not None else None,
         })
@@ -160,7 +160,9 @@ def auto_stop_markdown(rows, *, store_name: str, command: str = "") -> str:
         "`--iterations auto` chooses the iteration count from the noisy mesh alone "
         "(docs/choices.md, \"Stopping without the clean mesh\"); τ (eq. 6 of the paper) needs "
         "the clean mesh. Each task is one method's E_n curve on one noisy mesh; the ratio is "
-        "E_n at the automatic stop over E_n at τ, both read on that curve. "
+        "E_n at the automatic stop over E_n at τ, both read on that curve; the stop is decided "
+        "on the task's stored D(t) with the current constants (`meshsmooth.autostop.decide`, "
+        "the rule `run_auto` applies). "
         "`worse_than_noisy` counts tasks with E_n(auto) > E_n(0); `missing`, tasks whose "
         "stop lies beyond the stored curve.", "",
         f"Goal: median ≤ {GOAL_MEDIAN:.2f}, 90th percentile ≤ {GOAL_P90:.2f}, never worse "

@@ -304,7 +304,8 @@ def run_curve(reference, noisy, method: str, *, weights=None, params=None,
     t, ended, steady = 0, None, None
     factor = sm.auto_stop_factor
     schedule = sm.default_iterations if factor is None else None
-    monitor, auto = DiscrepancyMonitor(noisy, factor or 1.0, fixed=sm.fixed), None
+    monitor = DiscrepancyMonitor(noisy, factor or 1.0, fixed=sm.fixed, plateau=sm.auto_plateau)
+    auto = None
     D, dN, normals = [0.0], [0.0], NormalChange(noisy)
     while t < limit:
         start, start_cpu = time.perf_counter(), time.process_time()
