@@ -58,7 +58,7 @@ class _Scripted:
     """A stand-in smoother whose positions after t steps are ``path(t)``."""
 
     name, weights, params = "laplacian", None, {}
-    auto_stop_factor, fixed, default_iterations = 1.0, None, None
+    auto_stop_factor, auto_plateau, fixed, default_iterations = 1.0, 0.01, None, None
 
     def __init__(self, path):
         self.path, self.t = path, 0
