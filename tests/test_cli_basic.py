@@ -224,4 +224,4 @@ def test_an_unknown_model_is_a_one_line_error():
     r = cli("models", "cube", "out.obj")
     assert r.returncode == 2
     assert r.stderr == ("meshsmooth: error: unknown model 'cube'; built-in models: sphere, "
-                        "cad-part, blob, remeshed, small-sphere\n")
+                        "cad-part, blob, remeshed, small-sphere, irregular-bunny\n")

@@ -14,7 +14,8 @@ import pytest
 from meshsmooth import geometry, models
 
 BUILDERS = {"sphere": lambda: models.icosphere(4), "cad-part": models.cad_part, "blob": models.blob,
-            "remeshed": models.remeshed, "small-sphere": lambda: models.icosphere(3)}
+            "remeshed": models.remeshed, "small-sphere": lambda: models.icosphere(3),
+            "irregular-bunny": models.irregular_bunny}
 
 
 @pytest.fixture(scope="module", params=models.names())
@@ -23,7 +24,8 @@ def model(request):
 
 
 def test_names_and_builders_agree():
-    assert models.names() == ["sphere", "cad-part", "blob", "remeshed", "small-sphere"] \
+    assert models.names() == ["sphere", "cad-part", "blob", "remeshed", "small-sphere",
+                              "irregular-bunny"] \
         == list(BUILDERS)
     assert set(models.describe()) == set(models.names())
 
@@ -97,7 +99,7 @@ def test_sphere_is_unit_and_sized_by_subdivision():
 def test_unknown_model_lists_the_valid_names():
     with pytest.raises(
         KeyError, match="unknown model 'cube'; built-in models: sphere, cad-part, blob, remeshed, "
-              "small-sphere"
+              "small-sphere, irregular-bunny"
     ):
         models.get("cube")
 
@@ -137,3 +139,49 @@ def test_small_sphere_is_the_icosphere_of_three_subdivisions():
     m = models.get("small-sphere")
     assert (m.n_vertices, m.n_faces) == (642, 1280)
     assert np.allclose(np.linalg.norm(m.V, axis=1), 1.0, rtol=0, atol=1e-14)
+
+
+def test_irregular_bunny_is_meshed_finely_at_its_features_and_coarsely_elsewhere():
+    m = models.get("irregular-bunny")
+    L = _edge_lengths(m)
+    assert L.std() / L.mean() >= 0.4  # the Stanford scan: 0.25; an adaptive remesh: ~0.6
+    deg = np.diff(m.topology.vertex_adjacency.indptr)
+    assert deg.min() >= 3 and deg.std() > 1.0  # valence spread of an irregular remesh
+    # a remesher's sizes follow the shape: edges near the features (ears, head, tail, feet)
+    # are much shorter than on the smooth body, measured on the sphere the shape is built on
+    E = m.topology.edges
+    U = m.V / np.array([1.0, 1.2, 0.9])
+    U /= np.linalg.norm(U, axis=1, keepdims=True)
+    mid = U[E[:, 0]] + U[E[:, 1]]
+    mid /= np.linalg.norm(mid, axis=1, keepdims=True)
+    # nearness as the model's density uses it: 1 in the dense zones, 0 far from them
+    near = sum(min(1.0, h) * models._bump(mid, c, 4.0 * w) for c, w, h in models.BUNNY_FEATURES)
+    chord = np.linalg.norm(U[E[:, 0]] - U[E[:, 1]], axis=1)
+    dense, sparse = near > 0.8, near < 0.05
+    assert dense.sum() > 500 and sparse.sum() > 500
+    # points thinned to 5 % have spacings ~ 1 / sqrt(0.05) ~ 4.5 times longer
+    assert np.median(chord[dense]) < 0.4 * np.median(chord[sparse])
+
+
+PAPER_VARIANTS = [("laplacian", None), ("mcf", None), ("taubin", "uniform"),
+                  ("taubin", "inverse-distance"), ("taubin", "cotangent"), ("bilaplacian", None),
+                  ("normal-mean", None)]
+
+
+def test_irregular_bunny_ranks_mcf_as_the_real_bunny_does():
+    # on the Stanford scan (normal noise, sigma 0.3, seed 1) MCF is the last of these seven
+    # variants by E_v(tau) and by E_n(tau) (docs/choices.md); on the smooth stand-ins (blob,
+    # remeshed) it is the first by E_n. The built-in bunny must put it among the last two by
+    # both metrics, with a Taubin weighting ahead of it, as the scan does.
+    from meshsmooth import add_noise
+    from meshsmooth.metrics import Reference
+    from meshsmooth.study.protocol import run_curve
+
+    m = models.get("irregular-bunny")
+    noisy = add_noise(m, sigma=0.3, direction="normal", seed=1)
+    ref = Reference(m)
+    runs = {(meth, w): run_curve(ref, noisy, meth, weights=w) for meth, w in PAPER_VARIANTS}
+    for metric in ("E_v_at_tau", "E_n_at_tau"):
+        order = sorted(runs, key=lambda k: getattr(runs[k], metric))
+        assert order.index(("mcf", None)) >= len(order) - 2, (metric, order)
+        assert order[0][0] in ("taubin", "bilaplacian", "normal-mean"), (metric, order)

@@ -11,7 +11,7 @@ The experiments (Sec. 4 of the paper):
     A model with sharp features (Fig. 5): the built-in ``cad-part``, or a given mesh such as
     fandisk.
 ``bunny``
-    An irregularly meshed organic model (Fig. 6): the built-in ``remeshed``, or a given mesh
+    An irregularly meshed organic model (Fig. 6): the built-in ``irregular-bunny``, or a given mesh
     such as the Stanford bunny.
 
 Every experiment runs over :data:`SEEDS` and three noise levels (both noise directions on
@@ -90,7 +90,7 @@ EXPERIMENTS = {
         sigmas=(0.2, 0.3, 0.5), directions=("normal",),
         taubin_weights=("uniform", "inverse-distance", "cotangent"), roles=("mcf-dt",)),
     "bunny": Experiment(
-        "bunny", "remeshed", "irregularly meshed organic model (Figs. 6, 9)",
+        "bunny", "irregular-bunny", "irregularly meshed organic model (Figs. 6, 9)",
         sigmas=(0.2, 0.3, 0.5), directions=("normal", "random"),
         taubin_weights=("uniform", "inverse-distance", "cotangent"), roles=("mcf-dt",)),
 }
