@@ -201,3 +201,25 @@ def test_the_report_states_each_verdict_in_a_coloured_sentence():
                      ("close", "too close to call", "6")]
     with pytest.raises(MeshsmoothError, match="verdict 0 must be a"):
         render_report(title="t", sections=[{"heading": "h", "verdicts": [("maybe", "x")]}])
+
+
+def test_the_full_plan_runs_each_curve_once_and_the_beyond_methods_on_the_figure_runs():
+    from meshsmooth.study.reproduce import EXPERIMENTS, SEEDS, build_tasks
+
+    tasks = build_tasks()
+    keys = [t.key for t, _, _ in tasks]
+    assert len(keys) == len(set(keys))  # no curve is run twice for two claims
+    for name, exp in EXPERIMENTS.items():
+        mine = [(run, role) for _, run, role in tasks if run[0] == name]
+        runs = {run for run, _ in mine}
+        assert len(runs) == len(SEEDS) * len(exp.sigmas) * len(exp.directions)
+        paper = {role for run, role in mine if not role.startswith("beyond:")}
+        for run in runs:  # every paper role in every run
+            assert {role for r, role in mine if r == run and not role.startswith("beyond:")} \
+                == paper
+        middle = exp.sigmas[len(exp.sigmas) // 2]
+        beyond = {run for run, role in mine if role.startswith("beyond:")}
+        if name == "sphere":
+            assert not beyond
+        else:
+            assert beyond == {(name, middle, exp.directions[0], s) for s in SEEDS}

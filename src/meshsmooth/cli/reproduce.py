@@ -10,7 +10,8 @@ def register(sub) -> None:
     p = sub.add_parser("reproduce", help="rerun the paper's experiments and decide its findings")
     p.add_argument("--out", default="meshsmooth-reproduce", metavar="DIR", help="output folder")
     p.add_argument("--sharp", metavar="PATH", help="sharp-feature model (default: cad-part)")
-    p.add_argument("--bunny", metavar="PATH", help="irregular organic model (default: irregular-bunny)")
+    p.add_argument("--bunny", metavar="PATH",
+                   help="irregular organic model (default: irregular-bunny)")
     p.add_argument("--quick", action="store_true",
                    help="one seed, the middle noise level, normal noise only")
     p.add_argument("--seeds", metavar="LIST", help="comma list of noise seeds (default 1-5)")

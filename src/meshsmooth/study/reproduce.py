@@ -23,7 +23,8 @@ parameters are the methods' defaults (or those given with ``--param``), except M
 step in claim 6, chosen per run by the documented rule of
 :func:`~meshsmooth.study.claims.mcf_dt_rule`.
 
-Registered methods beyond the paper's five run on the sharp and bunny experiments too and
+Registered methods beyond the paper's five run on the sharp and bunny experiments too, over
+the seeds at the middle noise level with normal noise (the runs shown with figures), and
 fill the "beyond the paper" section.
 """
 
@@ -103,7 +104,7 @@ def _beyond_methods() -> list[str]:
     return [m for m in registry.names() if m not in C.PAPER_METHODS]
 
 
-def _variants(exp: Experiment, method_params: dict) -> list[Variant]:
+def _variants(exp: Experiment, method_params: dict, *, beyond: bool = True) -> list[Variant]:
     from ..methods import registry
 
     def make(role, method, weights=None, extra=None, **kw):
@@ -124,7 +125,7 @@ def _variants(exp: Experiment, method_params: dict) -> list[Variant]:
         base = method_params.get("mcf", {}).get(
             "dt", next(p.default for p in get("mcf").parameters if p.name == "dt"))
         out += [make(f"mcf:dt={k * base:g}", "mcf", extra={"dt": k * base}) for k in DT_FACTORS]
-    if exp.name != "sphere":
+    if beyond and exp.name != "sphere":
         out += [make(f"beyond:{m}", m) for m in _beyond_methods()]
     return out
 
@@ -170,10 +171,16 @@ def build_tasks(*, models: dict | None = None, seeds=SEEDS, levels=None, directi
         digest = mesh_hash(resolve(spec))
         cap = max_iterations or exp.max_iterations
         extend = None if max_iterations else exp.extend_to
-        for sigma in _levels(exp, levels):
-            for direction in (directions or exp.directions):
+        sigmas, dirs = _levels(exp, levels), tuple(directions or exp.directions)
+        # the methods beyond the paper's five run on the run shown with figures, over the
+        # seeds: the level nearest the middle one, the first direction
+        middle = min(sigmas, key=lambda s: abs(s - exp.sigmas[len(exp.sigmas) // 2]))
+        for sigma in sigmas:
+            for direction in dirs:
+                variants = _variants(exp, method_params,
+                                     beyond=(sigma, direction) == (middle, dirs[0]))
                 for seed in seeds:
-                    for v in _variants(exp, method_params):
+                    for v in variants:
                         task = Task(spec, digest, float(sigma), direction, 1.0, "gaussian",
                                     int(seed), v.method, v.weights, v.params, cap,
                                     region=exp.region, min_iterations=v.min_iterations,
@@ -484,7 +491,8 @@ def _beyond_section(beyond) -> dict:
         return {"heading": heading, "text": "No method beyond the paper's five is registered."}
     return {"heading": heading,
             "text": "Each registered method beyond the paper's five against the best of the "
-                    "paper's methods in the same run (margin > 0: lower than all of them).",
+                    "paper's methods in the same run (margin > 0: lower than all of them), "
+                    "over the seeds at the middle noise level with normal noise.",
             "verdicts": [(b["verdict"], f"{b['method']} on the {b['experiment']} experiment, "
                           f"{b['metric']}: lowest in {b['holds_in']} of {b['runs']} runs"
                           + (f", margin median {_pct(b['margin']['median'])}" if b["margin"]
