@@ -194,6 +194,55 @@ def _open3d_oneshot(V, F, k, kind):
     return run
 
 
+def _libigl_cotangent_oneshot(V, F, k):
+    """Taubin with the frozen cotangent averaging Laplacian ``K / -diag(K)`` of libigl's
+    ``cotmatrix`` and scipy mat-vecs (libigl moves the boundary too)."""
+    igl = peers._import("igl")
+    import scipy.sparse as sp
+
+    def run():
+        K = igl.cotmatrix(np.asarray(V, dtype=np.float64), np.asarray(F))
+        d = -K.diagonal()
+        L = sp.diags(np.divide(1.0, d, out=np.zeros_like(d), where=d > 0)) @ K
+        X = np.array(V)
+        for _ in range(k):
+            X = X + LAM * (L @ X)
+            X = X + MU * (L @ X)
+        return X
+
+    return run
+
+
+def _smooth_frozen(V, F, k):
+    import meshsmooth
+
+    return lambda: meshsmooth.smooth(V, F, method="taubin", weights="cotangent",
+                                     freeze_weights=True, iterations=k)
+
+
+def cotangent_iterations(size: str, repeats: int) -> tuple[list, list]:
+    """A Taubin iteration with cotangent weights, frozen and recomputed, against a uniform
+    one (kernels, one process, interleaved)."""
+    from .smoothing import _smoother_run
+
+    mesh = subdivided(size, levels(size)["main"])
+    V, _ = _arrays(mesh)
+    k = 10
+    t = time_cases({
+        "uniform": (_smoother_run(mesh, V, "taubin", "uniform", k), k),
+        "cotangent, frozen": (_smoother_run(mesh, V, "taubin", "cotangent", k,
+                                            freeze_weights=True), k),
+        "cotangent, recomputed": (_smoother_run(mesh, V, "taubin", "cotangent", k), k),
+    }, repeats=repeats)
+    rows = _rows("Taubin iteration, cotangent weights (Smoother.run)", mesh, t, {}, "uniform")
+    u = t["uniform"]["median_s"]
+    targets = [_target("cotangent Taubin iteration, frozen weights: <= 1.5x uniform",
+                       t["cotangent, frozen"]["median_s"] / u, 1.5, at_least=False),
+               _target("cotangent Taubin iteration, recomputed weights: <= 3x uniform",
+                       t["cotangent, recomputed"]["median_s"] / u, 3.0, at_least=False)]
+    return rows, targets
+
+
 def one_shot(size: str, repeats: int, *, iterations=(1, 10, 100)) -> dict:
     mesh = subdivided(size, levels(size)["main"])
     V, F = _arrays(mesh)
@@ -210,7 +259,13 @@ def one_shot(size: str, repeats: int, *, iterations=(1, 10, 100)) -> dict:
                         lambda V, F, k, m=method: _pymeshlab_oneshot(V, F, k, m)
                     adapters[f"Open3D ({method}, inverse-distance)"] = \
                         lambda V, F, k, m=method: _open3d_oneshot(V, F, k, m)
+            if w == "cotangent":
+                adapters[f"libigl cotmatrix + scipy (frozen, {method})"] = \
+                    lambda V, F, k: _libigl_cotangent_oneshot(V, F, k)
             cases, missing = {ours: (_smooth(V, F, method, w, k), 1)}, {}
+            if w == "cotangent":
+                cases["meshsmooth smooth(taubin, cotangent, freeze_weights=True)"] = \
+                    (_smooth_frozen(V, F, k), 1)
             for label, make in adapters.items():
                 try:
                     cases[label] = (make(V, F, k), 1)
@@ -226,10 +281,15 @@ def one_shot(size: str, repeats: int, *, iterations=(1, 10, 100)) -> dict:
                         r = t[label]["median_s"] / t[ours]["median_s"] if label in t else None
                         targets.append(_target(f"one-shot {method} (10 iterations): >= {goal}x "
                                                f"{label.split(' (')[0]}", r, goal))
-    return {"title": "One-shot calls", "rows": rows, "targets": targets, "notes": [
+    cot_rows, cot_targets = cotangent_iterations(size, repeats)
+    return {"title": "One-shot calls", "rows": rows + cot_rows,
+            "targets": targets + cot_targets, "notes": [
         "Each run starts from arrays: meshsmooth validates, builds its topology and "
         "smooths; the peers build their mesh object and Laplacian, then filter. PyMeshLab "
-        "and Open3D are left out at 100 iterations (minutes per run)."]}
+        "and Open3D are left out at 100 iterations (minutes per run).",
+        "libigl's cotangent rows build `cotmatrix` once and apply the frozen averaging "
+        "Laplacian `K / -diag(K)` with scipy: the peer of `freeze_weights=True` (meshsmooth "
+        "recomputes the weights from the current positions by default)."]}
 
 
 # -- files --------------------------------------------------------------------------------------

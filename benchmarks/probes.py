@@ -1,7 +1,9 @@
 """Measurements that need a fresh process: peak memory and cold start.
 
-Run as ``python -m benchmarks.probes memory MESH.npz ITERATIONS`` or
-``python -m benchmarks.probes coldstart``; each prints one JSON object on stdout.
+Run as ``python -m benchmarks.probes memory MESH.npz ITERATIONS``,
+``python -m benchmarks.probes oneshot-memory LIBRARY MESH.npz ITERATIONS`` (``meshsmooth`` or
+``trimesh``) or ``python -m benchmarks.probes coldstart``; each prints one JSON object on
+stdout.
 """
 
 from __future__ import annotations
@@ -77,6 +79,40 @@ def memory(path: str, iterations: int) -> dict:
             "setup_s": setup, "iterations_s": seconds, "finite": bool(np.isfinite(out).all())}
 
 
+def oneshot_memory(library: str, path: str, iterations: int) -> dict:
+    """Peak RSS of one one-shot uniform Taubin call from arrays: ``meshsmooth.smooth`` or
+    trimesh's ``filter_taubin`` with its Laplacian built inside, as a user calls them."""
+    import numpy as np
+
+    data = np.load(path)
+    V, F = data["V"], data["F"]
+    del data
+    if library == "meshsmooth":
+        import meshsmooth
+        import meshsmooth.methods  # noqa: F401
+
+        def call():
+            return meshsmooth.smooth(V, F, method="taubin", iterations=iterations)
+    elif library == "trimesh":
+        import trimesh
+        import trimesh.smoothing
+
+        def call():
+            mesh = trimesh.Trimesh(V, F, process=False)
+            trimesh.smoothing.filter_taubin(mesh, lamb=0.6307, nu=0.6732,
+                                            iterations=2 * iterations)
+            return np.asarray(mesh.vertices)
+    else:
+        raise SystemExit(f"unknown library {library!r}; valid: meshsmooth, trimesh")
+    after_load = _peak_rss_bytes()
+    t0 = time.perf_counter()
+    out = call()
+    seconds = time.perf_counter() - t0
+    return {"n_vertices": len(V), "n_faces": len(F), "iterations": iterations,
+            "peak_rss_bytes": _peak_rss_bytes(), "rss_after_load_bytes": after_load,
+            "seconds": seconds, "finite": bool(np.isfinite(out).all())}
+
+
 def coldstart() -> dict:
     """Time of the first kernel calls in this process against the same calls repeated."""
     t0 = time.perf_counter()
@@ -123,8 +159,10 @@ if __name__ == "__main__":
     kind = sys.argv[1]
     if kind == "memory":
         result = memory(sys.argv[2], int(sys.argv[3]))
+    elif kind == "oneshot-memory":
+        result = oneshot_memory(sys.argv[2], sys.argv[3], int(sys.argv[4]))
     elif kind == "coldstart":
         result = coldstart()
     else:
-        raise SystemExit(f"unknown probe {kind!r}; valid: memory, coldstart")
+        raise SystemExit(f"unknown probe {kind!r}; valid: memory, oneshot-memory, coldstart")
     print(json.dumps(result))

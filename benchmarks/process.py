@@ -42,9 +42,7 @@ def memory(size: str) -> dict:
     mesh = subdivided(size, levels(size)["large"])
     iterations = 100 if size == "full" else 5
     with tempfile.TemporaryDirectory() as tmp:
-        path = Path(tmp) / "mesh.npz"
-        np.savez(path, V=np.asarray(mesh.V), F=np.asarray(mesh.F))
-        r = _probe("memory", str(path), str(iterations))
+        r = _probe("memory", str(_saved(mesh, tmp)), str(iterations))
     gb = r["peak_rss_bytes"] / 1e9
     row = {"task": f"{iterations} Taubin iterations ({r['how']})", "implementation": "meshsmooth",
            "n_vertices": r["n_vertices"], "n_faces": r["n_faces"], "peak_rss_GB": gb,
@@ -54,10 +52,55 @@ def memory(size: str) -> dict:
     target = {"target": f"memory: {iterations} Taubin iterations on a "
                         f"{r['n_vertices']:,}-vertex mesh with peak RSS under 2 GB",
               "measured": f"{gb:.2f} GB", "met": gb < 2.0 and r["finite"]}
-    return {"title": "Memory", "rows": [row], "targets": [target], "notes": [
+    rows, targets = [row], [target]
+    rows_1, target_1 = _oneshot_memory(mesh, iterations=10 if size == "full" else 2)
+    return {"title": "Memory", "rows": rows + rows_1, "targets": targets + target_1, "notes": [
         "Peak RSS is the high-water mark of the child process's own address space (VmHWM); "
         "getrusage's ru_maxrss, also shown, carries over the parent's peak across execve "
-        "on Linux and so overstates a child started by a large parent."]}
+        "on Linux and so overstates a child started by a large parent.",
+        "One-shot rows: a fresh process per library loads the arrays and makes one call "
+        "(`meshsmooth.smooth` from arrays; trimesh's `Trimesh` and `filter_taubin` with its "
+        "Laplacian built inside)."]}
+
+
+def _saved(mesh, tmp) -> Path:
+    path = Path(tmp) / "mesh.npz"
+    np.savez(path, V=np.asarray(mesh.V), F=np.asarray(mesh.F))
+    return path
+
+
+def _oneshot_memory(mesh, *, iterations: int) -> tuple[list, list]:
+    """Peak RSS of a one-shot uniform Taubin call, meshsmooth and trimesh, fresh processes."""
+    out = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        path = _saved(mesh, tmp)
+        for library in ("meshsmooth", "trimesh"):
+            try:
+                out[library] = _probe("oneshot-memory", library, str(path), str(iterations))
+            except RuntimeError as exc:
+                out[library] = {"error": str(exc)}
+    rows = []
+    for library, r in out.items():
+        if "error" in r:
+            rows.append({"task": f"one-shot Taubin, {iterations} iterations",
+                         "implementation": library, "note": r["error"]})
+            continue
+        rows.append({"task": f"one-shot Taubin, {iterations} iterations",
+                     "implementation": library, "n_vertices": r["n_vertices"],
+                     "n_faces": r["n_faces"], "peak_rss_GB": r["peak_rss_bytes"] / 1e9,
+                     "rss_after_numpy_load_GB": r["rss_after_load_bytes"] / 1e9,
+                     "note": f"the call took {r['seconds']:.3g} s"})
+    ours, theirs = out["meshsmooth"], out["trimesh"]
+    met = None
+    measured = "n/a"
+    if "error" not in ours and "error" not in theirs:
+        met = ours["peak_rss_bytes"] <= theirs["peak_rss_bytes"] and ours["finite"]
+        measured = (f"{ours['peak_rss_bytes'] / 1e9:.2f} GB vs "
+                    f"{theirs['peak_rss_bytes'] / 1e9:.2f} GB")
+    n = f"{ours['n_vertices']:,}" if "error" not in ours else "the large"
+    return rows, [{"target": f"memory: a one-shot Taubin call on {n} vertices peaks no "
+                             "higher than trimesh's",
+                   "measured": measured, "met": met}]
 
 
 def _help_time(repeats: int = 5) -> tuple[float, dict]:

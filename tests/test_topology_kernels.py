@@ -15,7 +15,8 @@ import scipy.sparse as sp
 from conftest import grid_mesh
 
 from meshsmooth import Mesh, models
-from meshsmooth.kernels.incidence import edge_structure, face_ring_csr, vertex_face_csr
+from meshsmooth.kernels.incidence import (edge_structure, face_ring_csr, vertex_face_csr,
+                                         vertex_rings)
 
 
 def reference(F: np.ndarray, n: int) -> dict:
@@ -40,11 +41,14 @@ def reference(F: np.ndarray, n: int) -> dict:
     inc = sp.csr_matrix((np.ones(3 * m), (np.repeat(np.arange(m), 3), flat)), shape=(m, n))
     R = (inc @ inc.T).tocsr()
     R.sort_indices()
+    boundary = np.zeros(n, dtype=bool)
+    boundary[edges[counts == 1].ravel()] = True
     return {
         "edges": edges, "halfedge_edge": inverse.reshape(-1), "counts": counts,
         "indptr": A.indptr, "indices": A.indices, "entry_edge": entry,
         "vf": (vf_indptr, (order // 3).astype(np.int64)),
         "rings": (R.indptr.astype(np.int64), R.indices.astype(np.int64)),
+        "vertex_rings": (A.indptr, A.indices, boundary),
     }
 
 
@@ -89,7 +93,8 @@ def build(F, n) -> dict:
     edges, he_edge, counts, indptr, indices, entry = edge_structure(F, n)
     vf = vertex_face_csr(F, n)
     return {"edges": edges, "halfedge_edge": he_edge, "counts": counts, "indptr": indptr,
-            "indices": indices, "entry_edge": entry, "vf": vf, "rings": face_ring_csr(F, vf)}
+            "indices": indices, "entry_edge": entry, "vf": vf, "rings": face_ring_csr(F, vf),
+            "vertex_rings": vertex_rings(F, n)}
 
 
 @pytest.mark.parametrize("name", MESHES)
@@ -112,6 +117,25 @@ def test_topology_exposes_the_kernel_build_as_scipy_matrices():
     np.testing.assert_array_equal(t.adjacency_edge_index, ref["entry_edge"])
     np.testing.assert_array_equal(t.adjacency_rows,
                                   np.repeat(np.arange(mesh.n_vertices), np.diff(A.indptr)))
+
+
+@pytest.mark.parametrize("name", ["fan, non-manifold", "duplicated face", "isolated vertices",
+                                  "grid", "random 3"])
+@pytest.mark.parametrize("first", ["rings", "edges"])
+def test_topology_answers_the_same_whichever_structure_is_built_first(name, first):
+    # the vertex filters build only the rings (no edges); the answers must not depend on it
+    F, n = MESHES[name]
+    t = Mesh(np.zeros((n, 3)), F).topology
+    if first == "edges":
+        t.edges  # noqa: B018
+    ref = reference(np.asarray(F, dtype=np.int64), n)
+    np.testing.assert_array_equal(t.boundary_vertices, ref["vertex_rings"][2])
+    np.testing.assert_array_equal(t.referenced_vertices,
+                                  np.isin(np.arange(n), np.asarray(F).ravel()))
+    A = t.vertex_adjacency
+    np.testing.assert_array_equal(A.indptr, ref["indptr"])
+    np.testing.assert_array_equal(A.indices, ref["indices"])
+    assert ("_edge_data" in t.__dict__) == (first == "edges")
 
 
 def test_real_meshes_equal_the_sort_based_build(shared_mesh):

@@ -5,7 +5,9 @@ smoothed, so every smoothing iteration reuses it and touches only vertex positio
 
 The edges, the vertex adjacency and the vertex and face rings are built by the counting-sort
 kernels of :mod:`meshsmooth.kernels.incidence` (linear in the mesh size; the kernels are
-imported, with numba, on first access only).
+imported, with numba, on first access only). The vertex adjacency and the boundary vertices,
+all a vertex filter needs, come from a kernel of their own that does not number the edges:
+the edges are built only for what asks for them.
 """
 
 from __future__ import annotations
@@ -105,6 +107,8 @@ class Topology:
     @cached_property
     def boundary_vertices(self) -> np.ndarray:
         """Boolean mask of the vertices on a boundary edge, shape (n,)."""
+        if "_edge_data" not in self.__dict__:  # no edges built: the rings know it too
+            return self._vertex_rings[2]
         mask = np.zeros(self.n_vertices, dtype=bool)
         mask[self.boundary_edges.ravel()] = True
         return mask
@@ -112,15 +116,33 @@ class Topology:
     @cached_property
     def referenced_vertices(self) -> np.ndarray:
         """Boolean mask of the vertices used by at least one face, shape (n,)."""
+        if "_vertex_rings" in self.__dict__:  # a used vertex has neighbours
+            indptr = self._vertex_rings[0]
+            return indptr[1:] > indptr[:-1]
         mask = np.zeros(self.n_vertices, dtype=bool)
         mask[self.faces.ravel()] = True
         return mask
 
     # -- adjacency -----------------------------------------------------------------------
     @cached_property
+    def _vertex_rings(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        from .kernels.incidence import vertex_rings
+
+        return vertex_rings(self.faces, self.n_vertices)
+
+    @property
+    def vertex_rings(self) -> tuple[np.ndarray, np.ndarray]:
+        """The neighbours of each vertex as a CSR pair ``(indptr (n + 1,), indices)`` (int32),
+        each row by increasing vertex: the structure of :attr:`vertex_adjacency`, without
+        building the edges or the matrix."""
+        if "_vertex_rings" not in self.__dict__ and "_edge_data" in self.__dict__:
+            return self._edge_data[3], self._edge_data[4]
+        return self._vertex_rings[:2]
+
+    @cached_property
     def vertex_adjacency(self) -> sp.csr_matrix:
         """Symmetric vertex adjacency, (n, n) CSR with ones at edges, sorted indices."""
-        _, _, _, indptr, indices, _ = self._edge_data
+        indptr, indices = self.vertex_rings
         n = self.n_vertices
         A = sp.csr_matrix((np.ones(len(indices)), indices, indptr), shape=(n, n))
         A.has_sorted_indices = True
@@ -134,7 +156,7 @@ class Topology:
     @cached_property
     def adjacency_rows(self) -> np.ndarray:
         """Row index of each stored entry of :attr:`vertex_adjacency`."""
-        indptr = self._edge_data[3]
+        indptr = self.vertex_rings[0]
         return np.repeat(np.arange(self.n_vertices, dtype=np.int64), np.diff(indptr))
 
     @cached_property

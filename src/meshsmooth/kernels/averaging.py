@@ -271,6 +271,15 @@ def triangle_at(P, r, j, k):
     return cot_j, cot_k, uu, vv, ww, cross
 
 
+@serial_kernel(inline="always")
+def corner_weights(P, r, j, k):
+    """The cotangent weights ``(w_rj, w_rk)`` that the triangle ``(r, j, k)`` gives vertex
+    ``r``: the edge (r, j) is opposite corner k, the edge (r, k) opposite corner j, each
+    weighing half the cotangent of its opposite corner."""
+    cot_j, cot_k, _, _, _, _ = triangle_at(P, r, j, k)
+    return 0.5 * cot_k, 0.5 * cot_j
+
+
 @kernel
 def _cotangent_pass(vf_indptr, corners, indptr, indices, movable, P, Y, lam, base, use_base,
                     out):
@@ -281,10 +290,7 @@ def _cotangent_pass(vf_indptr, corners, indptr, indices, movable, P, Y, lam, bas
             for t in range(vf_indptr[r], vf_indptr[r + 1]):
                 j = corners[t, 0]
                 k = corners[t, 1]
-                # the edge (r, j) is opposite corner k, the edge (r, k) opposite corner j
-                cot_j, cot_k, _, _, _, _ = triangle_at(P, r, j, k)
-                wj = 0.5 * cot_k
-                wk = 0.5 * cot_j
+                wj, wk = corner_weights(P, r, j, k)
                 s0 += wj * Y[j, 0] + wk * Y[k, 0]
                 s1 += wj * Y[j, 1] + wk * Y[k, 1]
                 s2 += wj * Y[j, 2] + wk * Y[k, 2]
@@ -329,8 +335,10 @@ def laplacian_pass(Y, topo: CompactTopology, weights: str, lam: float, *, P=None
     topo : CompactTopology
     weights : {"uniform", "inverse-distance", "cotangent"}
     lam : float
-    P : (n, 3) float64 array, optional
-        Positions the weights are computed from (default ``Y``).
+    P : (n, 3) float64 array or FrozenWeights, optional
+        Positions the weights are computed from (default ``Y``), or the coefficients
+        computed once from them (:class:`~meshsmooth.kernels.frozen.FrozenWeights`, frozen
+        weights: one coefficient read per entry).
     base : (n, 3) float64 array, optional
     out : (n, 3) float64 array, optional
         Where to write (must not be ``Y``, ``P`` or ``base``); a new array by default.
@@ -341,6 +349,10 @@ def laplacian_pass(Y, topo: CompactTopology, weights: str, lam: float, *, P=None
         Rows of fixed and unreferenced vertices are ``base`` (or zero).
     """
     _check_weights(weights)
+    if weights != "uniform" and P is not None and not isinstance(P, np.ndarray):
+        from .frozen import frozen_pass
+
+        return frozen_pass(Y, topo, P, lam, base=base, out=out)
     P = Y if P is None else P
     use_base = base is not None
     b = base if use_base else Y

@@ -32,6 +32,7 @@ from functools import cached_property
 import numpy as np
 from numba import prange
 
+from ..validation import first_non_finite
 from .jit import BLOCK, kernel, launch, n_blocks
 
 __all__ = ["CompactTopology", "REORDERINGS", "gather_rows", "sort_blocks_by_degree"]
@@ -215,37 +216,51 @@ class CompactTopology:
         self.n_vertices = n
         self.n_faces = topology.n_faces
         self.reorder = reorder
-        A = topology.vertex_adjacency
-        indptr = A.indptr.astype(np.int64)
+        ring_ptr, ring_idx = topology.vertex_rings  # int32, rows by increasing neighbour
         if reorder in ("rcm", "rcm-degree"):
+            import scipy.sparse as sp
             from scipy.sparse.csgraph import reverse_cuthill_mckee
 
-            order = reverse_cuthill_mckee(A, symmetric_mode=True).astype(np.int64)
+            # the pattern alone (one byte per entry, dropped after the ordering)
+            pattern = sp.csr_matrix((np.ones(len(ring_idx), dtype=np.bool_), ring_idx,
+                                     ring_ptr), shape=(n, n))
+            order = reverse_cuthill_mckee(pattern, symmetric_mode=True).astype(np.int64)
+            del pattern
             if reorder == "rcm-degree":
-                order = sort_blocks_by_degree(order, np.diff(indptr))
+                order = sort_blocks_by_degree(order, np.diff(ring_ptr))
         else:
             order = np.arange(n, dtype=np.int64)
-        rank = np.empty(n, dtype=np.int64)
-        rank[order] = np.arange(n, dtype=np.int64)
-        self.order, self.rank = order, rank
-        self._order32, self._rank32 = order.astype(np.uint32), rank.astype(np.uint32)
         self.identity = reorder is None
         if self.identity:
-            self.indptr = indptr.astype(_pointer_dtype(len(A.indices)))
-            self.indices = A.indices.astype(np.uint32)
+            rank = order
+            # the topology's arrays themselves, as unsigned (same bits: they are >= 0)
+            self.indptr = ring_ptr.view(np.uint32)
+            self.indices = ring_idx.view(np.uint32)
         else:
-            self.indptr, self.indices = _renumbered(indptr, A.indices, order, rank)
+            rank = np.empty(n, dtype=np.int64)
+            rank[order] = np.arange(n, dtype=np.int64)
+            self.indptr, self.indices = _renumbered(ring_ptr.astype(np.int64), ring_idx, order,
+                                                    rank)
+        self.order, self.rank = order, rank
         move = topology.referenced_vertices.copy()
         if fixed is not None:
             fixed = np.asarray(fixed, dtype=bool)
             if fixed.shape != (n,):
                 raise ValueError(f"fixed must have shape ({n},), got {fixed.shape}")
             move &= ~fixed
-        self.movable = move[order].astype(np.uint8)
-        degree = np.diff(self.indptr.astype(np.int64))
+        self.movable = (move if self.identity else move[order]).view(np.uint8)
+        degree = np.diff(self.indptr)
         moving = (self.movable > 0) & (degree > 0)
         self.inverse_degree = np.zeros(n)
-        self.inverse_degree[moving] = 1.0 / degree[moving]
+        np.divide(1.0, degree, out=self.inverse_degree, where=moving)
+
+    @cached_property
+    def _order32(self) -> np.ndarray:
+        return self.order.astype(np.uint32)
+
+    @cached_property
+    def _rank32(self) -> np.ndarray:
+        return self.rank.astype(np.uint32)
 
     @cached_property
     def upper_neighbours(self) -> np.ndarray:
@@ -328,6 +343,9 @@ class CompactTopology:
         finite : bool
             Whether every coordinate of ``V`` is finite.
         """
+        if self.identity:
+            out = np.array(V, dtype=np.float64, order="C")
+            return out, first_non_finite(out) < 0
         out, first_bad = self._gather_checked(V, self._order32)
         return out, bool((first_bad < 0).all())
 
@@ -351,6 +369,9 @@ class CompactTopology:
         bad : int
             The first (original) vertex index with a non-finite coordinate, or -1.
         """
+        if self.identity:
+            out = np.array(X, dtype=np.float64, order="C")
+            return out, first_non_finite(out)
         out, first_bad = self._gather_checked(X, self._rank32)
         bad = first_bad[first_bad >= 0]
         return out, int(bad[0]) if len(bad) else -1

@@ -12,18 +12,22 @@ Functions
 ---------
 :func:`edge_structure` — unique edges, the edge of each half-edge, the faces per edge, and the
 vertex adjacency in CSR form with the edge of each entry;
+:func:`vertex_rings` — the vertex adjacency and the boundary vertices alone, in 32-bit arrays
+(all a vertex filter needs: no edge numbering);
 :func:`vertex_face_csr` — the faces at each vertex;
 :func:`face_ring_csr` — the faces sharing a vertex with each face.
 """
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 from numba import prange
 
 from .jit import kernel, launch, serial_kernel
 
-__all__ = ["edge_structure", "vertex_face_csr", "face_ring_csr", "MAX_HALFEDGES"]
+__all__ = ["edge_structure", "vertex_rings", "vertex_face_csr", "face_ring_csr",
+           "MAX_HALFEDGES"]
 
 
 @serial_kernel
@@ -55,6 +59,18 @@ def _bucket_halfedges(F, n):
     return start, key
 
 
+@serial_kernel(inline="always")
+def _insertion_sort(x, a, b):
+    """Sort ``x[a:b]`` in place (stable; fast for the few items of a vertex's bucket)."""
+    for i in range(a + 1, b):
+        y = x[i]
+        j = i - 1
+        while j >= a and x[j] > y:
+            x[j + 1] = x[j]
+            j -= 1
+        x[j + 1] = y
+
+
 @kernel
 def _sort_buckets(start, key, n_unique):
     """Sort each bucket by larger vertex, then half-edge id (insertion sort: buckets hold a
@@ -62,13 +78,7 @@ def _sort_buckets(start, key, n_unique):
     for v in prange(len(start) - 1):
         a = start[v]
         b = start[v + 1]
-        for i in range(a + 1, b):
-            x = key[i]
-            j = i - 1
-            while j >= a and key[j] > x:
-                key[j + 1] = key[j]
-                j -= 1
-            key[j + 1] = x
+        _insertion_sort(key, a, b)
         count = 0
         for i in range(a, b):
             if i == a or (key[i] >> 32) != (key[i - 1] >> 32):
@@ -167,6 +177,143 @@ def edge_structure(faces: np.ndarray, n_vertices: int):
         entry_edge = np.empty(2 * k, dtype=np.int64)
         _adjacency(edges, first_edge, n, indptr, indices, entry_edge)
     return edges, he_edge, counts, indptr, indices, entry_edge
+
+
+@kernel
+def _count_corners(F, counts):
+    """``counts[t, v + 1]``: twice the corners at vertex ``v`` among the faces of chunk ``t``
+    (the chunks split the faces into ``len(counts)`` consecutive runs)."""
+    P = counts.shape[0]
+    m = F.shape[0]
+    for t in prange(P):
+        for f in range(m * t // P, m * (t + 1) // P):
+            counts[t, F[f, 0] + 1] += 2
+            counts[t, F[f, 1] + 1] += 2
+            counts[t, F[f, 2] + 1] += 2
+
+
+@serial_kernel
+def _chunk_starts(counts, start):
+    """Bucket pointers ``start`` (n + 1,), and ``counts`` turned into the first slot of each
+    chunk in each bucket (the chunks in order: the sort is stable)."""
+    P = counts.shape[0]
+    n = counts.shape[1] - 1
+    start[0] = 0
+    acc = 0
+    for v in range(n):
+        for t in range(P):
+            c = counts[t, v + 1]
+            counts[t, v + 1] = acc
+            acc += c
+        start[v + 1] = acc
+
+
+@kernel
+def _scatter_corners(F, pos, items):
+    """For every corner, the other two vertices of its face into its vertex's bucket, from
+    the slots ``pos[t, v + 1]`` of chunk ``t``."""
+    P = pos.shape[0]
+    m = F.shape[0]
+    for t in prange(P):
+        for f in range(m * t // P, m * (t + 1) // P):
+            a = F[f, 0]
+            b = F[f, 1]
+            c = F[f, 2]
+            p = pos[t, a + 1]
+            items[p] = b
+            items[p + 1] = c
+            pos[t, a + 1] = p + 2
+            p = pos[t, b + 1]
+            items[p] = c
+            items[p + 1] = a
+            pos[t, b + 1] = p + 2
+            p = pos[t, c + 1]
+            items[p] = a
+            items[p + 1] = b
+            pos[t, c + 1] = p + 2
+
+
+@kernel
+def _unique_buckets(start, items, degree, boundary):
+    """Sort each bucket (insertion sort: a bucket holds twice the faces of a vertex) and keep
+    its distinct vertices at its front; ``degree`` their count, ``boundary`` whether one of
+    them occurs once (an edge with one face)."""
+    for v in prange(len(start) - 1):
+        a = start[v]
+        b = start[v + 1]
+        _insertion_sort(items, a, b)
+        w = a
+        alone = False
+        i = a
+        while i < b:
+            x = items[i]
+            k = i + 1
+            while k < b and items[k] == x:
+                k += 1
+            if k - i == 1:
+                alone = True
+            items[w] = x
+            w += 1
+            i = k
+        degree[v] = w - a
+        boundary[v] = alone
+
+
+@kernel
+def _compact_buckets(start, items, indptr, indices):
+    for v in prange(len(start) - 1):
+        a = start[v]
+        o = indptr[v]
+        for k in range(indptr[v + 1] - o):
+            indices[o + k] = items[a + k]
+
+
+def vertex_rings(faces: np.ndarray, n_vertices: int):
+    """The vertex adjacency and the boundary vertices, without numbering the edges.
+
+    Every corner contributes the other two vertices of its face to its vertex's bucket (a
+    counting sort by vertex); each bucket, sorted and made unique, is the vertex's row of
+    the adjacency, and a neighbour met once marks an edge with a single face. The result
+    equals the adjacency and :attr:`~meshsmooth.topology.Topology.boundary_vertices` derived
+    from :func:`edge_structure` (``test_incidence.py`` checks both), at about half its cost
+    and memory: what a vertex filter needs before its first iteration.
+
+    Parameters
+    ----------
+    faces : (m, 3) int64 array
+        Vertex indices in ``[0, n_vertices)``, no face repeating a vertex.
+    n_vertices : int
+
+    Returns
+    -------
+    indptr : (n + 1,) int32 array
+    indices : (2k,) int32 array
+        Row ``v`` lists the neighbours of ``v`` by increasing index (``k`` unique edges).
+    boundary : (n,) bool array
+        The vertices on an edge with exactly one incident face.
+    """
+    F = np.ascontiguousarray(faces, dtype=np.int64)
+    n = int(n_vertices)
+    if 6 * len(F) > MAX_HALFEDGES or n > MAX_HALFEDGES:
+        raise ValueError(f"mesh too large for the connectivity kernels ({len(F)} faces)")
+    start = np.empty(n + 1, dtype=np.int32)
+    items = np.empty(6 * len(F), dtype=np.int32)
+    degree = np.empty(n, dtype=np.int32)
+    boundary = np.empty(n, dtype=np.bool_)
+    with launch(n):
+        # the counting sort in one chunk of faces per thread, each with its own slots
+        pos = np.zeros((numba.get_num_threads(), n + 1), dtype=np.int32)
+        _count_corners(F, pos)
+        _chunk_starts(pos, start)
+        _scatter_corners(F, pos, items)
+        del pos
+        _unique_buckets(start, items, degree, boundary)
+        indptr = np.empty(n + 1, dtype=np.int32)
+        indptr[0] = 0
+        np.cumsum(degree, out=indptr[1:])
+        indices = np.empty(int(indptr[-1]), dtype=np.int32)
+        _compact_buckets(start, items, indptr, indices)
+    return indptr, indices, boundary
 
 
 @serial_kernel

@@ -173,9 +173,10 @@ def fixed_vertex_mask(topology, *, fix_boundary: bool = True) -> np.ndarray:
     -------
     (n,) bool array
     """
+    boundary = topology.boundary_vertices if fix_boundary else None  # builds the rings first
     fixed = ~topology.referenced_vertices
-    if fix_boundary:
-        fixed = fixed | topology.boundary_vertices
+    if boundary is not None:
+        fixed |= boundary
     return fixed
 
 

@@ -118,7 +118,9 @@ class ExplicitSmoother(Smoother):
         reorder = "rcm-degree" if renumbering_pays(self.weights, iterations) else None
         topo = CompactTopology(self.mesh.topology, fixed=self.fixed, reorder=reorder)
         if self.weights != "uniform" and self.params["freeze_weights"]:
-            self._weights_at = topo.to_internal(self.mesh.V)
+            from ..kernels.frozen import FrozenWeights
+
+            self._weights_at = FrozenWeights(topo, self.weights, topo.to_internal(self.mesh.V))
         self._topo = topo
 
     def _build(self, V: np.ndarray) -> sp.csr_matrix:

@@ -1,0 +1,90 @@
+"""Frozen weights: the coefficients of ``L`` computed once per adjacency entry equal the
+scipy.sparse reference operator (``averaging_laplacian``) entry by entry, and a pass with them
+equals ``L(P) Y`` to round-off, in both numberings, with fixed, unreferenced and
+fallback rows."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from conftest import grid_mesh
+from meshsmooth import Mesh
+from meshsmooth.operators import averaging_laplacian
+from test_kernels import RTOL, bumpy, defective_mesh, fixed_mask, rel_diff
+
+pytest.importorskip("numba")
+from meshsmooth.kernels import averaging as av  # noqa: E402
+from meshsmooth.kernels.connectivity import CompactTopology  # noqa: E402
+from meshsmooth.kernels.frozen import FrozenWeights, frozen_pass  # noqa: E402
+
+FROZEN = ["inverse-distance", "cotangent"]
+
+
+def coefficient_matrix(topo: CompactTopology, frozen: FrozenWeights) -> sp.csr_matrix:
+    """The coefficients as an (n, n) matrix in the original numbering."""
+    n = topo.n_vertices
+    rows = np.repeat(np.arange(n), np.diff(topo.indptr.astype(np.int64)))
+    C = sp.csr_matrix((frozen.coeff, (topo.order[rows], topo.order[topo.indices])),
+                      shape=(n, n))
+    return C
+
+
+@pytest.mark.parametrize("weights", FROZEN)
+@pytest.mark.parametrize("reorder", [None, "rcm-degree"])
+@pytest.mark.parametrize("which", ["grid", "defective"])
+def test_coefficients_are_the_reference_operator_off_its_diagonal(weights, reorder, which):
+    mesh = grid_mesh(9, 7, jitter=0.35, seed=1) if which == "grid" else defective_mesh()
+    fixed = fixed_mask(mesh)
+    P = bumpy(mesh, seed=5)
+    topo = CompactTopology(mesh.topology, fixed=fixed, reorder=reorder)
+    frozen = FrozenWeights(topo, weights, topo.to_internal(P))
+    L = averaging_laplacian(P, mesh.topology, weights, fixed=fixed)
+    off = (L - sp.diags(L.diagonal())).toarray()
+    C = coefficient_matrix(topo, frozen).toarray()
+    np.testing.assert_allclose(C, off, rtol=1e-13, atol=1e-13 * np.abs(off).max())
+    active = np.zeros(mesh.n_vertices, dtype=bool)
+    active[topo.order] = frozen.active > 0
+    np.testing.assert_array_equal(active, L.diagonal() == -1)  # zero rows: not active
+    # rows of L + I sum to one on active rows
+    np.testing.assert_allclose(C[active].sum(axis=1), 1.0, rtol=1e-13)
+
+
+@pytest.mark.parametrize("weights", FROZEN)
+def test_a_frozen_pass_is_the_reference_operator_at_the_frozen_positions(weights):
+    mesh = defective_mesh()
+    fixed = fixed_mask(mesh)
+    P, Y = bumpy(mesh, seed=6), bumpy(mesh, seed=7)
+    topo = CompactTopology(mesh.topology, fixed=fixed, reorder="rcm")
+    frozen = FrozenWeights(topo, weights, topo.to_internal(P))
+    X = topo.to_internal(Y)
+    L = averaging_laplacian(P, mesh.topology, weights, fixed=fixed)
+    step = topo.to_external(frozen_pass(X, topo, frozen, 0.6, base=X))
+    apply = topo.to_external(frozen_pass(X, topo, frozen, 1.0))
+    assert rel_diff(step, Y + 0.6 * (L @ Y)) <= RTOL
+    assert rel_diff(apply, L @ Y) <= RTOL
+    # the on-the-fly pass at the same positions: equal to round-off
+    fly = topo.to_external(av.laplacian_pass(X, topo, weights, 1.0, P=topo.to_internal(P)))
+    assert rel_diff(apply, fly) <= RTOL
+    # laplacian_pass hands frozen coefficients to the frozen pass
+    assert np.array_equal(av.laplacian_pass(X, topo, weights, 1.0, P=frozen),
+                          frozen_pass(X, topo, frozen, 1.0))
+
+
+def test_cotangent_fallback_row_is_uniform_when_frozen():
+    # the collinear triangle of test_kernels.test_cotangent_fallback_row_is_uniform: rows 0
+    # and 1 have a negative cotangent sum and fall back to 1/3 per neighbour
+    V = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.5, 0.0, 0.0], [0.5, -0.5, 0.0]])
+    mesh = Mesh(V, np.array([[0, 1, 2], [1, 0, 3]]))
+    topo = CompactTopology(mesh.topology, reorder=None)
+    C = coefficient_matrix(topo, FrozenWeights(topo, "cotangent", V)).toarray()
+    np.testing.assert_allclose(C[0], [0, 1 / 3, 1 / 3, 1 / 3], rtol=1e-15)
+    np.testing.assert_allclose(C[1], [1 / 3, 0, 1 / 3, 1 / 3], rtol=1e-15)
+
+
+def test_uniform_weights_are_not_frozen():
+    mesh = grid_mesh(4, 4)
+    topo = CompactTopology(mesh.topology, reorder=None)
+    with pytest.raises(ValueError, match="inverse-distance or cotangent"):
+        FrozenWeights(topo, "uniform", mesh.V)
