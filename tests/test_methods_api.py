@@ -114,11 +114,14 @@ def test_default_weights_and_frozen_variants_differ_where_they_should(bumpy):
     frozen = meshsmooth.smooth(bumpy, method="taubin", weights="cotangent", iterations=3,
                                freeze_weights=True)
     assert np.abs(live.V - frozen.V).max() > 1e-9
-    # with one iteration the lambda step uses the input weights either way
+    # with one iteration the lambda step uses the input weights either way; frozen weights
+    # are stored normalized (w_ij / sum_k w_ik, kernels.frozen), so the sums run in another
+    # order and agree to round-off, not bit for bit
     one_live = meshsmooth.smoother(bumpy, "laplacian", weights="cotangent").step()
     one_frozen = meshsmooth.smoother(bumpy, "laplacian", weights="cotangent",
                                      freeze_weights=True).step()
-    np.testing.assert_array_equal(one_live, one_frozen)
+    scale = np.abs(one_live).max()
+    assert np.abs(one_live - one_frozen).max() <= 1e-12 * scale
 
 
 def count_calls(monkeypatch, module, name):
