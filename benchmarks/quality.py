@@ -40,9 +40,11 @@ GRIDS: dict[str, list[dict[str, list]]] = {
     # T across the article's range; the vertex steps per iteration
     "sun07": [{"threshold": [0.3, 0.5, 0.7], "vertex_steps": [10, 20]}],
     # the range width sigma_s around the article's 0.35; the global fidelity weight alpha
+    # (the default 0.5 and 1.0; the global variant's sigma_s = 0.25 and alpha = 2.0, which
+    # never gave a pair's best setting, were dropped: a global run, one sparse solve per
+    # iteration, takes most of the benchmark's time)
     "bilateral-normal": [{"variant": ["local"], "sigma_s": [0.25, 0.35, 0.5]},
-                         {"variant": ["global"], "sigma_s": [0.25, 0.35],
-                          "alpha": [0.5, 1.0, 2.0]}],
+                         {"variant": ["global"], "sigma_s": [0.35], "alpha": [0.5, 1.0]}],
     # the spatial width (neighbourhood radius 2 sigma_c)
     "bilateral-vertex": [{"sigma_c": [0.5, 1.0, 1.5]}],
     # the spatial width around the article's default (in mean edge lengths) and the range
@@ -130,8 +132,12 @@ def run(folder: Path, output: Path, *, methods=None) -> dict:
         for method in methods:
             rows = []
             for setting in settings(method):
-                print(f"quality: {pair} {method} {setting} ...", file=sys.stderr, flush=True)
+                print(f"quality: {pair} {method} {setting} ...", file=sys.stderr, end="",
+                      flush=True)
                 rows.append((setting, evaluate(original, noisy, reference, method, setting)))
+                r = rows[-1][1]
+                print(f" E_n {r['E_n']:.4f} at {r['iteration']} ({r['seconds']:.3g} s)",
+                      file=sys.stderr, flush=True)
             setting, best = min(rows, key=lambda r: r[1]["E_n"])
             results[pair, method] = {"setting": setting, **best, "settings_tried": len(rows)}
     text = render(results, methods, started=started, seconds=time.perf_counter() - t_all,

@@ -35,7 +35,7 @@ def test_every_grid_setting_is_valid_for_its_method(method):
 
 
 def test_settings_expand_each_sub_grid():
-    assert len(quality.settings("bilateral-normal")) == 3 + 2 * 3
+    assert len(quality.settings("bilateral-normal")) == 3 + 1 * 2
     assert quality.settings("laplacian") == [{}]  # no grid: the defaults
 
 

@@ -22,6 +22,7 @@ import numpy as np
 from numba import prange
 
 from .jit import BLOCK, kernel, launch, serial_kernel
+from .normals import store_unit
 
 __all__ = ["CONSISTENCY_EPS", "GuidedKernels", "ball_neighbourhoods", "opposite_faces"]
 
@@ -36,16 +37,6 @@ def _dist2(X, a, b):
     d1 = X[a, 1] - X[b, 1]
     d2 = X[a, 2] - X[b, 2]
     return d0 * d0 + d1 * d1 + d2 * d2
-
-
-@serial_kernel(inline="always")
-def _put_unit(out, i, s0, s1, s2):
-    """``out[i] = s / |s|`` (zero for a zero ``s``)."""
-    norm = math.sqrt(s0 * s0 + s1 * s1 + s2 * s2)
-    inv = 1.0 / norm if norm > 0 else 0.0
-    out[i, 0] = s0 * inv
-    out[i, 1] = s1 * inv
-    out[i, 2] = s2 * inv
 
 
 @serial_kernel
@@ -67,7 +58,7 @@ def _consistency_block(lo, hi, ring_indptr, ring, opposite, N, A, eps, H, G):
             s2 += A[a] * N[a, 2]
             for q in range(p + 1, end):
                 top = max(top, _dist2(N, a, ring[q]))
-        _put_unit(G, j, s0, s1, s2)
+        store_unit(G, j, s0, s1, s2)
         # the edges of the patch: both faces in the ring, counted from the smaller face
         tv_sum = 0.0
         tv_max = 0.0
@@ -122,7 +113,7 @@ def _joint_bilateral(nb_indptr, nb, C, N, A, guide, inv_2ss, inv_2sr, out):
             s0 += w * N[j, 0]
             s1 += w * N[j, 1]
             s2 += w * N[j, 2]
-        _put_unit(out, i, s0, s1, s2)
+        store_unit(out, i, s0, s1, s2)
 
 
 @serial_kernel

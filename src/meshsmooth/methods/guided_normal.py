@@ -230,11 +230,12 @@ class GuidedNormalSmoother(Smoother):
 
     def filtered_normals(self, V: np.ndarray) -> np.ndarray:
         """(m, 3) filtered face normals at positions ``V`` (n, 3), on the kernels."""
-        F = self.mesh.F
-        N, A = unit_face_normals(V, F)
+        from ..kernels.normal_fields import face_geometry
+
+        N, A, C = face_geometry(V, self.mesh.F)
         k = self._kernels
         guide = k.guidance(*k.consistency(N, A))
-        return k.filter(face_centroids(V, F), N, A, guide, self.sigma_s, self.params["sigma_r"])
+        return k.filter(C, N, A, guide, self.sigma_s, self.params["sigma_r"])
 
     def reference_filtered_normals(self, V: np.ndarray) -> np.ndarray:
         """:meth:`filtered_normals` with the numpy functions of this module."""
