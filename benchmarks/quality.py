@@ -4,7 +4,8 @@ Each registered method runs on the noisy mesh of each pair of ``MESHSMOOTH_SHARE
 (``pairs/Fandisk0.3`` and ``pairs/Block0.4``: ``noisy.obj`` against ``original.obj``, same
 connectivity), once per parameter setting of its grid (:data:`GRIDS`; a method without an
 entry runs with its defaults). A run iterates until :data:`MAX_ITERATIONS`, or until E_n has
-not improved for :data:`PATIENCE` iterations; its *best iteration* is the one of lowest E_n
+not improved for :data:`PATIENCE` iterations and the method's default run
+(``default_iterations``) has ended; its *best iteration* is the one of lowest E_n
 (the quantity the study's goals are stated in), and the method's row is its setting with the
 lowest best E_n. Reported at that iteration: E_v and E_n (meshsmooth's metrics, eqs. (4) and
 (5) of the paper), the mean angular error of the face normals in degrees (face by face,
@@ -91,6 +92,9 @@ def evaluate(original, noisy, reference, method: str, setting: dict) -> dict:
     params = dict(setting)
     weights = params.pop("weights", None)
     sm = meshsmooth.smoother(noisy, method, weights=weights, **params)
+    # a run reads at least the method's default run: l0's curve first rises, while its
+    # regularizer fades, and falls only as its beta schedule proceeds
+    min_run = min(MAX_ITERATIONS, type(sm).default_iterations or 0)
     start = reference.metrics(noisy)
     best = {"iteration": 0, **start, "angle": mean_angle_degrees(noisy.V, original.V, noisy.F),
             "seconds": 0.0}
@@ -105,7 +109,7 @@ def evaluate(original, noisy, reference, method: str, setting: dict) -> dict:
         if m["E_n"] < best["E_n"]:
             best = {"iteration": t, **m, "angle": mean_angle_degrees(X, original.V, noisy.F),
                     "seconds": elapsed}
-        elif t - best["iteration"] >= PATIENCE:
+        elif t - best["iteration"] >= PATIENCE and t >= min_run:
             break
     return {**best, "iterations_run": t, "start": start}
 
@@ -159,7 +163,7 @@ def render(results: dict, methods: list, *, started: str, seconds: float, loads)
         "time on a shared 2-core machine and vary with the load).", "",
         "Each method at its best iteration (lowest E_n, reading at most "
         f"{MAX_ITERATIONS} iterations, stopping {PATIENCE} iterations after the last "
-        "improvement) and with the best setting of its grid (`benchmarks/quality.py`, "
+        "improvement but not before the method's default run has ended) and with the best setting of its grid (`benchmarks/quality.py`, "
         "`GRIDS`; methods without a grid run their defaults). E_v and E_n are meshsmooth's "
         "metrics (eqs. 4 and 5 of the paper) against `original.obj`; the angle is the mean "
         "angle between the normals of the same face in the result and in the original; "

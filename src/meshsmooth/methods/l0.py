@@ -66,7 +66,9 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..geometry import face_areas, unit_face_normals
-from .base import FIX_BOUNDARY, Param, Smoother, positive
+from ..numerics.pcg import FactorReuse
+from ..numerics.sparse import SingularSystemError
+from .base import FIX_BOUNDARY, Param, SmoothingError, Smoother, positive
 from .mcf import fast_factor
 from .style import PlotStyle
 
@@ -208,8 +210,18 @@ class L0Smoother(Smoother):
         beta = min(p["beta0"] * p["kappa"] ** k, p["beta_max"])
         return p["alpha"] * self.gamma * p["alpha_decay"] ** k, beta
 
-    def solve_step(self, V: np.ndarray, start: np.ndarray, k: int) -> np.ndarray:
+    def solve_step(self, V: np.ndarray, start: np.ndarray, k: int, *,
+                   reuse: FactorReuse | None = None) -> np.ndarray:
         """Step ``k`` of a run from ``start`` (``p*``), at positions ``V``; both (n, 3).
+
+        Parameters
+        ----------
+        V, start : (n, 3) float arrays
+        k : int
+        reuse : FactorReuse, optional
+            The run's solver: the factor of an earlier step preconditions the conjugate
+            gradient solve of this one, from ``V`` (:mod:`meshsmooth.numerics.pcg`).
+            Without it, the system is factored and solved directly (the reference).
 
         Returns
         -------
@@ -233,29 +245,38 @@ class L0Smoother(Smoother):
         fixed_part = V.copy()
         fixed_part[free] = 0.0
         rhs = rhs - M @ fixed_part
-        out[free] = fast_factor(M[free][:, free])(rhs[free])
+        A = M[free][:, free]
+        if reuse is None:
+            out[free] = fast_factor(A)(rhs[free])
+            return out
+        try:
+            out[free] = reuse.solve(A, rhs[free], V[free])
+        except SingularSystemError as exc:
+            raise SmoothingError(f"l0: the system of step {k} is singular ({exc})") from None
         return out
 
     def _step(self, V: np.ndarray) -> np.ndarray:
         """The first step of a run from ``V``."""
         return self.solve_step(V, V, 0)
 
-    def _advance(self, X: np.ndarray, start: np.ndarray, k: int) -> np.ndarray:
-        """Step ``k`` of the run from ``start`` at ``X``: fixed vertices put back, checked
-        finite, remembered as the run's last result."""
-        Y = self.solve_step(X, start, k)
+    def _advance(self, X: np.ndarray, start: np.ndarray, k: int,
+                 reuse: FactorReuse) -> np.ndarray:
+        """Step ``k`` of the run from ``start`` at ``X`` with the run's solver: fixed
+        vertices put back, checked finite, remembered as the run's last result."""
+        Y = self.solve_step(X, start, k, reuse=reuse)
         Y[self.fixed] = X[self.fixed]
         finite = np.isfinite(Y).all(axis=1)
         if not finite.all():
             raise self._unstable(int(np.flatnonzero(~finite)[0]))
-        self._run = (Y.copy(), start, k + 1)
+        self._run = (Y.copy(), start, k + 1, reuse)
         return Y
 
     def _states(self, X: np.ndarray) -> Iterator[np.ndarray]:
         """The steps of a new run from ``X`` (which is ``p*``)."""
         start = X.copy()
+        reuse = FactorReuse()
         for k in itertools.count():
-            X = self._advance(X, start, k)
+            X = self._advance(X, start, k, reuse)
             yield X
 
     def step(self, V=None) -> np.ndarray:
@@ -275,5 +296,5 @@ class L0Smoother(Smoother):
         X = self.check_positions(V)
         run = self._run
         if run is not None and np.array_equal(X, run[0]):
-            return self._advance(X, run[1], run[2])
-        return self._advance(X, X.copy(), 0)
+            return self._advance(X, run[1], run[2], run[3])
+        return self._advance(X, X.copy(), 0, FactorReuse())
