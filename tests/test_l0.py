@@ -155,3 +155,20 @@ def test_step_continues_the_run_of_its_input_or_starts_one():
     # the third step of the run differs from a first step from the second result
     first_from_second = meshsmooth.smoother(noisy, "l0").step(run[1])
     assert np.abs(first_from_second - run[2]).max() > 1e-9
+
+
+def test_run_with_a_reused_factor_matches_direct_solves():
+    """The solver of a run (an earlier step's factor preconditioning CG) against the direct
+    solve of each step's system from the same positions (the reference): equal to round-off,
+    with fewer factorizations than steps."""
+    clean, noisy = staircase(0.1, 4)
+    sm = meshsmooth.smoother(noisy, "l0", fix_boundary=False)
+    n = l0.L0Smoother.default_iterations
+    states = list(sm.iterate(noisy.V, n))
+    reuse = sm._run[3]
+    assert reuse.factorizations < n // 2
+    X, start = noisy.V, noisy.V
+    for k, got in enumerate(states):
+        want = sm.solve_step(X, start, k)
+        assert np.abs(got - want).max() <= 1e-9 * np.abs(want).max(), k
+        X = got
