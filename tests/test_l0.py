@@ -165,7 +165,7 @@ def test_run_with_a_reused_factor_matches_direct_solves():
     sm = meshsmooth.smoother(noisy, "l0", fix_boundary=False)
     n = l0.L0Smoother.default_iterations
     states = list(sm.iterate(noisy.V, n))
-    reuse = sm._run[3]
+    reuse = sm.run_solver
     assert reuse.factorizations < n // 2
     X, start = noisy.V, noisy.V
     for k, got in enumerate(states):

@@ -203,6 +203,12 @@ class L0Smoother(Smoother):
         #: (last result, start p*, next step index) of the current run
         self._run = None
 
+    @property
+    def run_solver(self) -> FactorReuse | None:
+        """The sparse solver of the current run (its factorization and iteration counts),
+        None before the first step."""
+        return None if self._run is None else self._run[3]
+
     def schedule(self, k: int) -> tuple[float, float]:
         """``(alpha, beta)`` of step ``k`` (0-based) of a run (absolute alpha; beta capped at
         ``beta_max``)."""
