@@ -54,7 +54,7 @@ def denoisers(size: str, repeats: int = 5) -> dict:
     for label, t in time_cases(cases, repeats=repeats).items():
         rows.append(_row("one iteration", label, medium, t, 1))
     name, bunny = base_mesh(size)
-    W = noisy(bunny)
+    start = bunny.with_vertices(noisy(bunny))
     cases, counts = {}, {}
     for label, method, params in CASES:
         cls = meshsmooth.methods.registry.get(method)
@@ -62,8 +62,8 @@ def denoisers(size: str, repeats: int = 5) -> dict:
         if n is None:  # no article default (normal-mean's alternative Step 2)
             continue
         counts[label] = n
-        cases[label] = ((lambda cls=cls, n=n, params=params:
-                         cls(bunny, **params).run(W, n)), 1)
+        cases[label] = ((lambda method=method, n=n, params=params:
+                         meshsmooth.smooth(start, method=method, iterations=n, **params)), 1)
     timings = time_cases(cases, repeats=repeats)
     for label, t in timings.items():
         rows.append(_row(f"default run on the {name}", label, bunny, t, counts[label]))
@@ -74,6 +74,9 @@ def denoisers(size: str, repeats: int = 5) -> dict:
     return {"title": title, "rows": rows, "targets": targets, "notes": [
         "Positions with Gaussian noise of 0.3 mean edge lengths; each method with its "
         "default parameters; `iterations` is the default run's count (the classes' "
-        "`default_iterations`); a default run includes building the smoother (guided-normal's "
-        "neighbourhoods, l0's operators). l0 factors one sparse system per step (CHOLMOD "
-        "through cholespy)."]}
+        "`default_iterations`); a default run is one whole `meshsmooth.smooth` call (building "
+        "the smoother included: guided-normal's neighbourhoods, l0's operators). One l0 "
+        "iteration is the first step of a run: one sparse Cholesky factorization (CHOLMOD "
+        "through cholespy); within a run the factor of an earlier step preconditions "
+        "conjugate gradients on the next steps' systems and is refactored when they slow "
+        "down (`meshsmooth.numerics.pcg`)."]}
