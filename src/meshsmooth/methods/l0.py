@@ -31,8 +31,12 @@ One ``beta`` step: ``delta_e = D(e) p`` where ``|D(e) p|^2 >= lambda / beta``, e
 
     (I + alpha R^T R + beta D^T D) p = p* + beta D^T delta,
 
-fixed vertices as Dirichlet conditions, solved by sparse Cholesky with a residual check and
-a sparse LU fallback (:func:`meshsmooth.methods.mcf.fast_factor`). Step ``k`` (0-based) of
+fixed vertices as Dirichlet conditions. Within a run, the Cholesky factor of an earlier
+step's system preconditions conjugate gradients on this one, from the current positions, and
+is refactored when they slow down (:class:`meshsmooth.numerics.pcg.FactorReuse`; each solve
+passes the residual test of the direct solves); :meth:`L0Smoother.solve_step` without a
+solver factors the system and solves it directly (sparse Cholesky with a residual check and
+a sparse LU fallback, :func:`meshsmooth.methods.mcf.fast_factor`), the reference. Step ``k`` (0-based) of
 a run uses ``beta = min(beta0 kappa^k, beta_max)`` and ``alpha = alpha0 gamma alpha_decay^k``;
 ``p*`` is the start of the run (:meth:`L0Smoother.iterate`; :meth:`~L0Smoother.step` given
 the last result of a run continues it, given other positions starts a run there). The article's schedule (the default run) is the steps with
