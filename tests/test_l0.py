@@ -8,6 +8,7 @@ import math
 
 import numpy as np
 import pytest
+import scipy.sparse as sp
 
 import meshsmooth
 from meshsmooth import Mesh
@@ -157,12 +158,43 @@ def test_step_continues_the_run_of_its_input_or_starts_one():
     assert np.abs(first_from_second - run[2]).max() > 1e-9
 
 
-def test_run_with_a_reused_factor_matches_direct_solves():
-    """The solver of a run (an earlier step's factor preconditioning CG) against the direct
-    solve of each step's system from the same positions (the reference): equal to round-off,
-    with fewer factorizations than steps."""
+def test_system_on_its_pattern_matches_the_sparse_products():
+    """L0System's matrix and right-hand side against the scipy.sparse assembly
+    ``(I + alpha R^T R + beta D^T D)[free][:, free]`` with the fixed vertices' coupling moved
+    to the right-hand side."""
+    from meshsmooth.methods.l0_system import L0System
+
+    g = grid_mesh(7, 6, jitter=0.3, seed=5)
+    rng = np.random.default_rng(5)
+    V = g.V + rng.normal(0, 0.05, g.V.shape)
+    start = V + rng.normal(0, 0.01, V.shape)
+    quads, faces = l0.edge_quads(g.F, g.topology)
+    free = ~g.topology.boundary_vertices
+    free[3] = False                                  # an interior fixed vertex too
+    alpha, beta = 0.3, 7.0
+    D = l0.edge_operator(V, g.F, quads, faces)
+    R = l0.regularizer(quads, len(V))
+    M = (sp.identity(len(V)) + alpha * (R.T @ R) + beta * (D.T @ D)).tocsr()
+    delta = (D @ V) * (rng.random((len(quads), 1)) > 0.5)
+    fixed_part = np.where(free[:, None], 0.0, V)
+    want_rhs = (start + beta * (D.T @ delta) - M @ fixed_part)[free]
+    system = L0System(quads, free)
+    coef = l0.edge_coefficients(V, g.F, quads, faces)
+    A = system.matrix(coef, alpha, beta)
+    want = M[free][:, free]
+    assert abs(A - want).max() <= 1e-12 * abs(want).max()
+    np.testing.assert_allclose(system.right_hand_side(start, V, coef, delta, alpha, beta),
+                               want_rhs, rtol=0, atol=1e-12 * np.abs(want_rhs).max())
+
+
+@pytest.mark.parametrize("fix_boundary", [False, True])
+def test_run_with_a_reused_factor_matches_direct_solves(fix_boundary):
+    """The solver of a run (an earlier step's factor preconditioning CG, the system summed on
+    its fixed pattern) against the direct solve of each step's system assembled by sparse
+    products from the same positions (the reference): equal to round-off, with fewer
+    factorizations than steps."""
     clean, noisy = staircase(0.1, 4)
-    sm = meshsmooth.smoother(noisy, "l0", fix_boundary=False)
+    sm = meshsmooth.smoother(noisy, "l0", fix_boundary=fix_boundary)
     n = l0.L0Smoother.default_iterations
     states = list(sm.iterate(noisy.V, n))
     reuse = sm.run_solver
@@ -170,5 +202,6 @@ def test_run_with_a_reused_factor_matches_direct_solves():
     X, start = noisy.V, noisy.V
     for k, got in enumerate(states):
         want = sm.solve_step(X, start, k)
+        want[sm.fixed] = X[sm.fixed]
         assert np.abs(got - want).max() <= 1e-9 * np.abs(want).max(), k
         X = got

@@ -73,10 +73,12 @@ from ..geometry import face_areas, unit_face_normals
 from ..numerics.pcg import FactorReuse
 from ..numerics.sparse import SingularSystemError
 from .base import FIX_BOUNDARY, Param, SmoothingError, Smoother, positive
+from .l0_system import L0System
 from .mcf import fast_factor
 from .style import PlotStyle
 
-__all__ = ["edge_quads", "edge_operator", "regularizer", "mean_dihedral_angle", "L0Smoother"]
+__all__ = ["edge_quads", "edge_operator", "edge_coefficients", "regularizer",
+           "mean_dihedral_angle", "L0Smoother"]
 
 
 def edge_quads(F: np.ndarray, topology) -> tuple[np.ndarray, np.ndarray]:
@@ -119,6 +121,14 @@ def edge_operator(V: np.ndarray, F: np.ndarray, quads: np.ndarray, faces: np.nda
     (k2, n) scipy.sparse.csr_matrix
         Row ``e`` maps positions to ``D(e) p`` (rows of zero sum).
     """
+    coef = edge_coefficients(V, F, quads, faces)
+    rows = np.repeat(np.arange(len(quads)), 4)
+    return sp.csr_matrix((coef.ravel(), (rows, quads.ravel())), shape=(len(quads), len(V)))
+
+
+def edge_coefficients(V: np.ndarray, F: np.ndarray, quads: np.ndarray,
+                      faces: np.ndarray) -> np.ndarray:
+    """(k2, 4) coefficients of ``D(e)`` on the vertices ``quads[e]`` (:func:`edge_operator`)."""
     area = face_areas(V, F)
     s134, s123 = area[faces[:, 0]], area[faces[:, 1]]
     total = s123 + s134
@@ -130,9 +140,7 @@ def edge_operator(V: np.ndarray, F: np.ndarray, quads: np.ndarray, faces: np.nda
     w4 = np.divide(s123, total, out=np.zeros_like(total), where=ok)
     X = w2[:, None] * (p2 - p1) + w4[:, None] * (p4 - p1)
     t = np.divide(np.einsum("ij,ij->i", X, e), l2, out=np.zeros_like(l2), where=ok)
-    coef = np.stack([np.where(ok, t - 1.0, 0.0), w2, -t, w4], axis=1)
-    rows = np.repeat(np.arange(len(quads)), 4)
-    return sp.csr_matrix((coef.ravel(), (rows, quads.ravel())), shape=(len(quads), len(V)))
+    return np.stack([np.where(ok, t - 1.0, 0.0), w2, -t, w4], axis=1)
 
 
 def regularizer(quads: np.ndarray, n_vertices: int) -> sp.csr_matrix:
@@ -204,6 +212,7 @@ class L0Smoother(Smoother):
         self.schedule_steps = max(1, math.ceil(
             math.log(p["beta_max"] / p["beta0"]) / math.log(p["kappa"]) - 1e-12))
         self._free_idx = np.flatnonzero(self.free)
+        self._system = L0System(self.quads, self.free)
         #: (last result, start p*, next step index) of the current run
         self._run = None
 
@@ -241,6 +250,8 @@ class L0Smoother(Smoother):
         if k >= self.schedule_steps:
             return V.copy()
         alpha, beta = self.schedule(k)
+        if reuse is not None:
+            return self._solve_on_pattern(V, start, k, alpha, beta, reuse)
         D = edge_operator(V, self.mesh.F, self.quads, self.quad_faces)
         DV = D @ V
         keep = np.einsum("ij,ij->i", DV, DV) >= self.lam / beta
@@ -255,12 +266,25 @@ class L0Smoother(Smoother):
         fixed_part = V.copy()
         fixed_part[free] = 0.0
         rhs = rhs - M @ fixed_part
-        A = M[free][:, free]
-        if reuse is None:
-            out[free] = fast_factor(A)(rhs[free])
+        out[free] = fast_factor(M[free][:, free])(rhs[free])
+        return out
+
+    def _solve_on_pattern(self, V, start, k, alpha, beta, reuse: FactorReuse) -> np.ndarray:
+        """:meth:`solve_step` with a run's solver, the system summed on its fixed pattern
+        (:class:`~meshsmooth.methods.l0_system.L0System`)."""
+        out = V.copy()
+        system = self._system
+        if len(system.free_index) == 0:
             return out
+        coef = edge_coefficients(V, self.mesh.F, self.quads, self.quad_faces)
+        DV = np.einsum("ek,ekj->ej", coef, V[self.quads])
+        keep = np.einsum("ij,ij->i", DV, DV) >= self.lam / beta
+        delta = np.where(keep[:, None], DV, 0.0)
+        A = system.matrix(coef, alpha, beta)
+        rhs = system.right_hand_side(start, V, coef, delta, alpha, beta)
+        free = system.free_index
         try:
-            out[free] = reuse.solve(A, rhs[free], V[free])
+            out[free] = reuse.solve(A, rhs, V[free])
         except SingularSystemError as exc:
             raise SmoothingError(f"l0: the system of step {k} is singular ({exc})") from None
         return out
