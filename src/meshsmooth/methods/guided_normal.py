@@ -188,6 +188,9 @@ class GuidedNormalSmoother(Smoother):
     """Guided mesh normal filtering: one iteration is one guided joint bilateral pass over
     the face normals and ``vertex_steps`` vertex updates."""
 
+    family = "normal filters"
+    auto_plateau = 0.005  # their D levels off while E_n still falls (AUTOSTOP.md)
+
     name = "guided-normal"
     auto_stop_factor = 1.2  # the automatic stop's c for the normal-field filters (autostop)
     summary = ("guided normal filtering: joint bilateral filter of the face normals guided "

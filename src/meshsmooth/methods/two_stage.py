@@ -80,6 +80,9 @@ class TwoStageSmoother(Smoother):
     :meth:`reference_filter_normals` (numpy) and declare a ``vertex_steps`` parameter.
     """
 
+    family = "normal filters"
+    auto_plateau = 0.005  # their D levels off while E_n still falls (AUTOSTOP.md)
+
     #: iterations of a default run, from the article (``None``: the article gives none)
 
     def _setup(self) -> None:
