@@ -4,7 +4,8 @@ Each registered method runs on the noisy mesh of each pair of ``MESHSMOOTH_SHARE
 (``pairs/Fandisk0.3`` and ``pairs/Block0.4``: ``noisy.obj`` against ``original.obj``, same
 connectivity), once per parameter setting of its grid (:data:`GRIDS`; a method without an
 entry runs with its defaults). A run iterates until :data:`MAX_ITERATIONS`, or until E_n has
-not improved for :data:`PATIENCE` iterations; its *best iteration* is the one of lowest E_n
+not improved for :data:`PATIENCE` iterations and the method's default run
+(``default_iterations``) has ended; its *best iteration* is the one of lowest E_n
 (the quantity the study's goals are stated in), and the method's row is its setting with the
 lowest best E_n. Reported at that iteration: E_v and E_n (meshsmooth's metrics, eqs. (4) and
 (5) of the paper), the mean angular error of the face normals in degrees (face by face,
@@ -40,9 +41,11 @@ GRIDS: dict[str, list[dict[str, list]]] = {
     # T across the article's range; the vertex steps per iteration
     "sun07": [{"threshold": [0.3, 0.5, 0.7], "vertex_steps": [10, 20]}],
     # the range width sigma_s around the article's 0.35; the global fidelity weight alpha
+    # (the default 0.5 and 1.0; the global variant's sigma_s = 0.25 and alpha = 2.0, which
+    # never gave a pair's best setting, were dropped: a global run, one sparse solve per
+    # iteration, takes most of the benchmark's time)
     "bilateral-normal": [{"variant": ["local"], "sigma_s": [0.25, 0.35, 0.5]},
-                         {"variant": ["global"], "sigma_s": [0.25, 0.35],
-                          "alpha": [0.5, 1.0, 2.0]}],
+                         {"variant": ["global"], "sigma_s": [0.35], "alpha": [0.5, 1.0]}],
     # the spatial width (neighbourhood radius 2 sigma_c)
     "bilateral-vertex": [{"sigma_c": [0.5, 1.0, 1.5]}],
     # the spatial width around the article's default (in mean edge lengths) and the range
@@ -89,6 +92,9 @@ def evaluate(original, noisy, reference, method: str, setting: dict) -> dict:
     params = dict(setting)
     weights = params.pop("weights", None)
     sm = meshsmooth.smoother(noisy, method, weights=weights, **params)
+    # a run reads at least the method's default run: l0's curve first rises, while its
+    # regularizer fades, and falls only as its beta schedule proceeds
+    min_run = min(MAX_ITERATIONS, type(sm).default_iterations or 0)
     start = reference.metrics(noisy)
     best = {"iteration": 0, **start, "angle": mean_angle_degrees(noisy.V, original.V, noisy.F),
             "seconds": 0.0}
@@ -103,7 +109,7 @@ def evaluate(original, noisy, reference, method: str, setting: dict) -> dict:
         if m["E_n"] < best["E_n"]:
             best = {"iteration": t, **m, "angle": mean_angle_degrees(X, original.V, noisy.F),
                     "seconds": elapsed}
-        elif t - best["iteration"] >= PATIENCE:
+        elif t - best["iteration"] >= PATIENCE and t >= min_run:
             break
     return {**best, "iterations_run": t, "start": start}
 
@@ -130,8 +136,12 @@ def run(folder: Path, output: Path, *, methods=None) -> dict:
         for method in methods:
             rows = []
             for setting in settings(method):
-                print(f"quality: {pair} {method} {setting} ...", file=sys.stderr, flush=True)
+                print(f"quality: {pair} {method} {setting} ...", file=sys.stderr, end="",
+                      flush=True)
                 rows.append((setting, evaluate(original, noisy, reference, method, setting)))
+                r = rows[-1][1]
+                print(f" E_n {r['E_n']:.4f} at {r['iteration']} ({r['seconds']:.3g} s)",
+                      file=sys.stderr, flush=True)
             setting, best = min(rows, key=lambda r: r[1]["E_n"])
             results[pair, method] = {"setting": setting, **best, "settings_tried": len(rows)}
     text = render(results, methods, started=started, seconds=time.perf_counter() - t_all,
@@ -153,7 +163,7 @@ def render(results: dict, methods: list, *, started: str, seconds: float, loads)
         "time on a shared 2-core machine and vary with the load).", "",
         "Each method at its best iteration (lowest E_n, reading at most "
         f"{MAX_ITERATIONS} iterations, stopping {PATIENCE} iterations after the last "
-        "improvement) and with the best setting of its grid (`benchmarks/quality.py`, "
+        "improvement but not before the method's default run has ended) and with the best setting of its grid (`benchmarks/quality.py`, "
         "`GRIDS`; methods without a grid run their defaults). E_v and E_n are meshsmooth's "
         "metrics (eqs. 4 and 5 of the paper) against `original.obj`; the angle is the mean "
         "angle between the normals of the same face in the result and in the original; "

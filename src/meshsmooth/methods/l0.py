@@ -31,8 +31,12 @@ One ``beta`` step: ``delta_e = D(e) p`` where ``|D(e) p|^2 >= lambda / beta``, e
 
     (I + alpha R^T R + beta D^T D) p = p* + beta D^T delta,
 
-fixed vertices as Dirichlet conditions, solved by sparse Cholesky with a residual check and
-a sparse LU fallback (:func:`meshsmooth.methods.mcf.fast_factor`). Step ``k`` (0-based) of
+fixed vertices as Dirichlet conditions. Within a run, the Cholesky factor of an earlier
+step's system preconditions conjugate gradients on this one, from the current positions, and
+is refactored when they slow down (:class:`meshsmooth.numerics.pcg.FactorReuse`; each solve
+passes the residual test of the direct solves); :meth:`L0Smoother.solve_step` without a
+solver factors the system and solves it directly (sparse Cholesky with a residual check and
+a sparse LU fallback, :func:`meshsmooth.methods.mcf.fast_factor`), the reference. Step ``k`` (0-based) of
 a run uses ``beta = min(beta0 kappa^k, beta_max)`` and ``alpha = alpha0 gamma alpha_decay^k``;
 ``p*`` is the start of the run (:meth:`L0Smoother.iterate`; :meth:`~L0Smoother.step` given
 the last result of a run continues it, given other positions starts a run there). The article's schedule (the default run) is the steps with
@@ -66,11 +70,15 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..geometry import face_areas, unit_face_normals
-from .base import FIX_BOUNDARY, Param, Smoother, positive
+from ..numerics.pcg import FactorReuse
+from ..numerics.sparse import SingularSystemError
+from .base import FIX_BOUNDARY, Param, SmoothingError, Smoother, positive
+from .l0_system import L0System
 from .mcf import fast_factor
 from .style import PlotStyle
 
-__all__ = ["edge_quads", "edge_operator", "regularizer", "mean_dihedral_angle", "L0Smoother"]
+__all__ = ["edge_quads", "edge_operator", "edge_coefficients", "regularizer",
+           "mean_dihedral_angle", "L0Smoother"]
 
 
 def edge_quads(F: np.ndarray, topology) -> tuple[np.ndarray, np.ndarray]:
@@ -113,6 +121,14 @@ def edge_operator(V: np.ndarray, F: np.ndarray, quads: np.ndarray, faces: np.nda
     (k2, n) scipy.sparse.csr_matrix
         Row ``e`` maps positions to ``D(e) p`` (rows of zero sum).
     """
+    coef = edge_coefficients(V, F, quads, faces)
+    rows = np.repeat(np.arange(len(quads)), 4)
+    return sp.csr_matrix((coef.ravel(), (rows, quads.ravel())), shape=(len(quads), len(V)))
+
+
+def edge_coefficients(V: np.ndarray, F: np.ndarray, quads: np.ndarray,
+                      faces: np.ndarray) -> np.ndarray:
+    """(k2, 4) coefficients of ``D(e)`` on the vertices ``quads[e]`` (:func:`edge_operator`)."""
     area = face_areas(V, F)
     s134, s123 = area[faces[:, 0]], area[faces[:, 1]]
     total = s123 + s134
@@ -124,9 +140,7 @@ def edge_operator(V: np.ndarray, F: np.ndarray, quads: np.ndarray, faces: np.nda
     w4 = np.divide(s123, total, out=np.zeros_like(total), where=ok)
     X = w2[:, None] * (p2 - p1) + w4[:, None] * (p4 - p1)
     t = np.divide(np.einsum("ij,ij->i", X, e), l2, out=np.zeros_like(l2), where=ok)
-    coef = np.stack([np.where(ok, t - 1.0, 0.0), w2, -t, w4], axis=1)
-    rows = np.repeat(np.arange(len(quads)), 4)
-    return sp.csr_matrix((coef.ravel(), (rows, quads.ravel())), shape=(len(quads), len(V)))
+    return np.stack([np.where(ok, t - 1.0, 0.0), w2, -t, w4], axis=1)
 
 
 def regularizer(quads: np.ndarray, n_vertices: int) -> sp.csr_matrix:
@@ -200,8 +214,15 @@ class L0Smoother(Smoother):
         self.schedule_steps = max(1, math.ceil(
             math.log(p["beta_max"] / p["beta0"]) / math.log(p["kappa"]) - 1e-12))
         self._free_idx = np.flatnonzero(self.free)
+        self._system = L0System(self.quads, self.free)
         #: (last result, start p*, next step index) of the current run
         self._run = None
+
+    @property
+    def run_solver(self) -> FactorReuse | None:
+        """The sparse solver of the current run (its factorization and iteration counts),
+        None before the first step."""
+        return None if self._run is None else self._run[3]
 
     def schedule(self, k: int) -> tuple[float, float]:
         """``(alpha, beta)`` of step ``k`` (0-based) of a run (absolute alpha; beta capped at
@@ -210,8 +231,18 @@ class L0Smoother(Smoother):
         beta = min(p["beta0"] * p["kappa"] ** k, p["beta_max"])
         return p["alpha"] * self.gamma * p["alpha_decay"] ** k, beta
 
-    def solve_step(self, V: np.ndarray, start: np.ndarray, k: int) -> np.ndarray:
+    def solve_step(self, V: np.ndarray, start: np.ndarray, k: int, *,
+                   reuse: FactorReuse | None = None) -> np.ndarray:
         """Step ``k`` of a run from ``start`` (``p*``), at positions ``V``; both (n, 3).
+
+        Parameters
+        ----------
+        V, start : (n, 3) float arrays
+        k : int
+        reuse : FactorReuse, optional
+            The run's solver: the factor of an earlier step preconditions the conjugate
+            gradient solve of this one, from ``V`` (:mod:`meshsmooth.numerics.pcg`).
+            Without it, the system is factored and solved directly (the reference).
 
         Returns
         -------
@@ -221,6 +252,8 @@ class L0Smoother(Smoother):
         if k >= self.schedule_steps:
             return V.copy()
         alpha, beta = self.schedule(k)
+        if reuse is not None:
+            return self._solve_on_pattern(V, start, k, alpha, beta, reuse)
         D = edge_operator(V, self.mesh.F, self.quads, self.quad_faces)
         DV = D @ V
         keep = np.einsum("ij,ij->i", DV, DV) >= self.lam / beta
@@ -238,26 +271,48 @@ class L0Smoother(Smoother):
         out[free] = fast_factor(M[free][:, free])(rhs[free])
         return out
 
+    def _solve_on_pattern(self, V, start, k, alpha, beta, reuse: FactorReuse) -> np.ndarray:
+        """:meth:`solve_step` with a run's solver, the system summed on its fixed pattern
+        (:class:`~meshsmooth.methods.l0_system.L0System`)."""
+        out = V.copy()
+        system = self._system
+        if len(system.free_index) == 0:
+            return out
+        coef = edge_coefficients(V, self.mesh.F, self.quads, self.quad_faces)
+        DV = np.einsum("ek,ekj->ej", coef, V[self.quads])
+        keep = np.einsum("ij,ij->i", DV, DV) >= self.lam / beta
+        delta = np.where(keep[:, None], DV, 0.0)
+        A = system.matrix(coef, alpha, beta)
+        rhs = system.right_hand_side(start, V, coef, delta, alpha, beta)
+        free = system.free_index
+        try:
+            out[free] = reuse.solve(A, rhs, V[free])
+        except SingularSystemError as exc:
+            raise SmoothingError(f"l0: the system of step {k} is singular ({exc})") from None
+        return out
+
     def _step(self, V: np.ndarray) -> np.ndarray:
         """The first step of a run from ``V``."""
         return self.solve_step(V, V, 0)
 
-    def _advance(self, X: np.ndarray, start: np.ndarray, k: int) -> np.ndarray:
-        """Step ``k`` of the run from ``start`` at ``X``: fixed vertices put back, checked
-        finite, remembered as the run's last result."""
-        Y = self.solve_step(X, start, k)
+    def _advance(self, X: np.ndarray, start: np.ndarray, k: int,
+                 reuse: FactorReuse) -> np.ndarray:
+        """Step ``k`` of the run from ``start`` at ``X`` with the run's solver: fixed
+        vertices put back, checked finite, remembered as the run's last result."""
+        Y = self.solve_step(X, start, k, reuse=reuse)
         Y[self.fixed] = X[self.fixed]
         finite = np.isfinite(Y).all(axis=1)
         if not finite.all():
             raise self._unstable(int(np.flatnonzero(~finite)[0]))
-        self._run = (Y.copy(), start, k + 1)
+        self._run = (Y.copy(), start, k + 1, reuse)
         return Y
 
     def _states(self, X: np.ndarray) -> Iterator[np.ndarray]:
         """The steps of a new run from ``X`` (which is ``p*``)."""
         start = X.copy()
+        reuse = FactorReuse()
         for k in itertools.count():
-            X = self._advance(X, start, k)
+            X = self._advance(X, start, k, reuse)
             yield X
 
     def step(self, V=None) -> np.ndarray:
@@ -277,5 +332,5 @@ class L0Smoother(Smoother):
         X = self.check_positions(V)
         run = self._run
         if run is not None and np.array_equal(X, run[0]):
-            return self._advance(X, run[1], run[2])
-        return self._advance(X, X.copy(), 0)
+            return self._advance(X, run[1], run[2], run[3])
+        return self._advance(X, X.copy(), 0, FactorReuse())
