@@ -12,8 +12,6 @@ from __future__ import annotations
 
 import importlib
 
-__version__ = "0.1.0"
-
 # public name -> (module, attribute); attribute None means the module itself
 _LAZY = {
     "Mesh": ("meshsmooth.mesh", "Mesh"),
@@ -56,6 +54,11 @@ __all__ = ["__version__", *_LAZY]
 
 
 def __getattr__(name: str):
+    if name == "__version__":  # from the package metadata: pyproject.toml's version
+        from ._version import version
+
+        globals()[name] = value = version()
+        return value
     try:
         module, attr = _LAZY[name]
     except KeyError:

@@ -6,11 +6,16 @@ from __future__ import annotations
 import sys
 import warnings
 
+from .common import add_command
+
 DEFAULT_REFERENCE = "cad-part"
 
 
 def register(sub) -> None:
-    p = sub.add_parser("compare", help="compare the smoothing methods on one noisy mesh")
+    p = add_command(sub, "compare", func=run,
+                    help="compare the smoothing methods on one noisy mesh",
+                    example="meshsmooth compare fandisk.obj --sigma 0.2 --methods "
+                            "laplacian,taubin:cotangent --out fandisk-report")
     p.add_argument("reference", nargs="?", default=DEFAULT_REFERENCE, metavar="REF",
                    help=f"reference (noise-free) mesh or built-in model (default {DEFAULT_REFERENCE})")
     p.add_argument("--noisy", metavar="NOISY",
@@ -27,16 +32,17 @@ def register(sub) -> None:
     p.add_argument("--up", choices=["x", "y", "z"], default=None,
                    help="up axis of the renders (default: z for built-in models, y for files)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
-    p.set_defaults(func=run)
 
 
 def add_noise_options(p) -> None:
     p.add_argument("--sigma", type=float, default=0.3,
                    help="noise in mean edge lengths (default 0.3)")
-    p.add_argument("--direction", choices=["normal", "random"], default="normal")
+    p.add_argument("--direction", choices=["normal", "random"], default="normal",
+                   help="noise along the vertex normals or in random directions")
     p.add_argument("--fraction", type=float, default=1.0, help="fraction of vertices corrupted")
-    p.add_argument("--kind", choices=["gaussian", "impulsive"], default="gaussian")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--kind", choices=["gaussian", "impulsive"], default="gaussian",
+                   help="Gaussian lengths, or a fixed length with a random sign")
+    p.add_argument("--seed", type=int, default=0, help="noise seed")
 
 
 def add_param_option(p) -> None:

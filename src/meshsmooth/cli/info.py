@@ -4,14 +4,16 @@ from __future__ import annotations
 
 import json
 
-from .common import add_mesh_argument, load_mesh
+from .common import add_command, add_format_option, check_streams, load_mesh
 
 
 def register(sub) -> None:
-    p = sub.add_parser("info", help="describe a mesh: counts, boundaries, defects, sizes")
-    add_mesh_argument(p)
+    p = add_command(sub, "info", func=run,
+                    help="describe a mesh: counts, boundaries, defects, sizes",
+                    example="meshsmooth info fandisk.obj --json")
+    p.add_argument("mesh", metavar="MESH", help="mesh file, built-in model name, or '-'")
+    add_format_option(p, "MESH")
     p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.set_defaults(func=run)
 
 
 def run(args) -> int:
@@ -20,7 +22,8 @@ def run(args) -> int:
 
     import numpy as np
 
-    mesh = load_mesh(args.mesh)
+    check_streams(args, inputs=[("MESH", args.mesh)])
+    mesh = load_mesh(args.mesh, args.format)
     with np.errstate(over="ignore", invalid="ignore"):
         summary = mesh.summary()
     if not all(math.isfinite(v) for v in summary.values() if isinstance(v, float)):

@@ -4,11 +4,14 @@ from __future__ import annotations
 
 import json
 
+from .common import add_command
+
 
 def register(sub) -> None:
-    p = sub.add_parser("methods", help="list the smoothing methods and their parameters")
+    p = add_command(sub, "methods", func=run,
+                    help="list the smoothing methods and their parameters",
+                    example="meshsmooth methods --json")
     p.add_argument("--json", action="store_true", help="print the registry as JSON")
-    p.set_defaults(func=run)
 
 
 def run(args) -> int:

@@ -5,31 +5,35 @@ from __future__ import annotations
 
 import json
 
-from .common import add_mesh_argument, check_output_mesh, load_mesh
+from .common import (add_command, add_format_option, add_mesh_argument, check_output_mesh,
+                     check_streams, load_mesh)
 
 
 def register(sub) -> None:
-    p = sub.add_parser(
-        "metrics", help="error metrics E_v and E_n (eqs. 4, 5 of the paper) of TEST against REF"
-    )
-    add_mesh_argument(p, "ref", help="reference mesh file or built-in model name")
-    add_mesh_argument(p, "test", help="test mesh file or built-in model name")
+    p = add_command(
+        sub, "metrics", func=run,
+        help="error metrics E_v and E_n (eqs. 4, 5 of the paper) of TEST against REF",
+        example="meshsmooth metrics fandisk.obj smoothed.obj --json")
+    add_mesh_argument(p, "ref", help="reference mesh file, built-in model name, or '-'")
+    add_mesh_argument(p, "test", help="test mesh file, built-in model name, or '-' "
+                                      "(one of REF and TEST at most)")
+    add_format_option(p, "REF or TEST")
     p.add_argument("--json", action="store_true", help='print {"E_v": ..., "E_n": ...}')
     p.add_argument("--ties", choices=["best", "first"], default="best",
                    help="E_n: among reference faces equally close to a test face centroid, "
-                        "take the best-matching normal (default) or the index's first pick")
+                        "take the best-matching normal or the index's first pick")
     p.add_argument("--field-out", metavar="FILE.ply",
                    help="also write TEST with each vertex's distance to REF (E_v's field) as "
                         "PLY vertex quality and RGB colours (MeshLab: Color > Per Vertex)")
     p.add_argument("--colormap", default="viridis", metavar="NAME",
                    help="matplotlib colormap of --field-out, 0 to the largest distance "
                         "(default: viridis)")
-    p.set_defaults(func=run)
 
 
 def run(args) -> int:
     from ..metrics import Reference
 
+    check_streams(args, inputs=[("REF", args.ref), ("TEST", args.test)])
     if args.field_out is not None:
         check_output_mesh(args.field_out, args.ref, args.test, label="--field-out")
         if not args.field_out.lower().endswith(".ply"):
@@ -38,8 +42,8 @@ def run(args) -> int:
             raise MeshsmoothError(f"--field-out {args.field_out}: must end in .ply (the "
                                   "format with per-vertex quality and colours)")
         _check_colormap(args.colormap)
-    ref = Reference(load_mesh(args.ref), ties=args.ties)
-    test = load_mesh(args.test)
+    ref = Reference(load_mesh(args.ref, args.format), ties=args.ties)
+    test = load_mesh(args.test, args.format)
     values = ref.metrics(test)
     if args.field_out is not None:
         from ..error_field import write_error_field

@@ -2,14 +2,15 @@
 
 from __future__ import annotations
 
-from .common import check_output_mesh
+from .common import add_command, check_output_mesh
 
 
 def register(sub) -> None:
-    p = sub.add_parser("models", help="list the built-in models, or write one to a file")
+    p = add_command(sub, "models", func=run,
+                    help="list the built-in models, or write one to a file",
+                    example="meshsmooth models cad-part part.obj")
     p.add_argument("name", nargs="?", help="model to write")
     p.add_argument("out", nargs="?", help="output file (.obj, .ply, .stl, .off)")
-    p.set_defaults(func=run)
 
 
 def run(args) -> int:

@@ -4,10 +4,15 @@ decide its findings."""
 from __future__ import annotations
 
 
+from .common import add_command, add_executor_options
+
+
 def register(sub) -> None:
     from .compare import add_param_option
 
-    p = sub.add_parser("reproduce", help="rerun the paper's experiments and decide its findings")
+    p = add_command(sub, "reproduce", func=run,
+                    help="rerun the paper's experiments and decide its findings",
+                    example="meshsmooth reproduce --quick --out reproduction")
     p.add_argument("--out", default="meshsmooth-reproduce", metavar="DIR", help="output folder")
     p.add_argument("--sharp", metavar="PATH", help="sharp-feature model (default: cad-part)")
     p.add_argument("--bunny", metavar="PATH", help="irregular organic model (default: remeshed)")
@@ -18,18 +23,12 @@ def register(sub) -> None:
                    help="one cap for every curve (default: 300, the sphere's extended to 600 "
                         "while a minimum is not certain)")
     add_param_option(p)
-    where = p.add_mutually_exclusive_group()
-    where.add_argument("--scheduler", metavar="tcp://HOST:PORT",
-                       help="run on this Dask scheduler (needs meshsmooth[dask])")
-    where.add_argument("--workers", type=int, metavar="N",
-                       help="start a local Dask cluster of N worker processes")
-    where.add_argument("--processes", type=int, metavar="N",
-                       help="local worker processes (default: one per core; 1: in this process)")
+    add_executor_options(p, processes="local worker processes (default: one per core; 1: "
+                                      "in this process)")
     p.add_argument("--restart", action="store_true",
                    help="rerun every curve instead of resuming from DIR/reproduce.sqlite")
     p.add_argument("--no-figures", action="store_true", help="claims and results only")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
-    p.set_defaults(func=run)
 
 
 def _seeds(text):

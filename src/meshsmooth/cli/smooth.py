@@ -2,17 +2,22 @@
 
 from __future__ import annotations
 
-from .common import check_output_mesh, load_mesh
+from .common import (add_command, add_format_option, check_output_mesh, check_streams,
+                     load_mesh, messages_stream, output_name, save_mesh)
 
 
 def register(sub) -> None:
-    p = sub.add_parser(
-        "smooth",
+    p = add_command(
+        sub, "smooth", func=run,
         help="smooth a mesh with one of the methods (see 'meshsmooth methods')",
-        description="Smooth IN (a mesh file or a built-in model name) and write OUT.",
+        description="Smooth IN (a mesh file, a built-in model name, or '-' for standard "
+                    "input) and write OUT (a mesh file, or '-' for standard output).",
+        example="meshsmooth smooth noisy.obj smoothed.obj --method taubin --weights "
+                "cotangent --iterations 20",
     )
-    p.add_argument("input", metavar="IN", help="mesh file or built-in model name")
-    p.add_argument("output", metavar="OUT", help="output mesh file (never the input)")
+    p.add_argument("input", metavar="IN", help="mesh file, built-in model name, or '-'")
+    p.add_argument("output", metavar="OUT", help="output mesh file (never the input), or '-'")
+    add_format_option(p, "IN or OUT")
     p.add_argument("--method", required=True, help="smoothing method")
     p.add_argument("--weights", help="edge weights: uniform, inverse-distance or cotangent")
     p.add_argument("--iterations", type=_iterations, required=True, metavar="N|auto",
@@ -35,7 +40,6 @@ def register(sub) -> None:
     p.add_argument("--allow-unstable", action="store_true",
                    help="accept step sizes outside the method's stable range (a run that "
                         "diverges still stops with an error)")
-    p.set_defaults(func=run)
 
 
 def _iterations(text: str):
@@ -110,7 +114,6 @@ def parse_params(args) -> dict:
 
 
 def run(args) -> int:
-    from ..io import save
     from ..methods import registry, smooth
 
     params = parse_params(args)
@@ -118,16 +121,18 @@ def run(args) -> int:
     # (unstable values too), and an output that cannot be written
     registry.check_params(args.method, params, weights=args.weights,
                           allow_unstable=args.allow_unstable)
+    check_streams(args, inputs=[("IN", args.input)], outputs=[("OUT", args.output)])
     check_output_mesh(args.output, args.input)
     chosen = selections(args)
-    mesh = load_mesh(args.input)
+    mesh = load_mesh(args.input, args.format)
     out = smooth(mesh, method=args.method, iterations=args.iterations, weights=args.weights,
                  full_output=True, allow_unstable=args.allow_unstable, **chosen, **params)
     out, auto = out
-    save(out, args.output)
+    save_mesh(out, args.output, args.format)
     count = args.iterations if auto is None else auto.iterations
-    print(f"wrote {args.output}: {args.method} x {count} "
-          f"({out.n_vertices} vertices, {out.n_faces} faces)")
+    report = messages_stream(args.output)
+    print(f"wrote {output_name(args.output)}: {args.method} x {count} "
+          f"({out.n_vertices} vertices, {out.n_faces} faces)", file=report)
     if auto is not None:
-        print(f"automatic stop: {auto}")
+        print(f"automatic stop: {auto}", file=report)
     return 0

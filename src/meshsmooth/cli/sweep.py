@@ -6,19 +6,18 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from .common import add_command, add_executor_options
+
 
 def register(sub) -> None:
-    p = sub.add_parser("sweep", help="run a sweep of comparisons (local processes or Dask)")
+    p = add_command(sub, "sweep", func=run,
+                    help="run a sweep of comparisons (local processes or Dask)",
+                    example="meshsmooth sweep examples/sweep-small.toml --store small.sqlite")
     p.add_argument("config", metavar="CONFIG.toml", help="sweep configuration")
     p.add_argument("--store", default=None,
                    help="SQLite results store (default: CONFIG with suffix .sqlite)")
-    where = p.add_mutually_exclusive_group()
-    where.add_argument("--scheduler", metavar="tcp://HOST:PORT",
-                       help="run on this Dask scheduler (needs meshsmooth[dask])")
-    where.add_argument("--workers", type=int, metavar="N",
-                       help="start a local Dask cluster of N worker processes")
-    p.add_argument("--processes", type=int, metavar="N",
-                   help="local worker processes without Dask (default: one per core)")
+    add_executor_options(p, processes="local worker processes without Dask "
+                                      "(default: one per core)")
     p.add_argument("--resume", dest="resume", action="store_true", default=True,
                    help="skip the tasks already done in the store (default)")
     p.add_argument("--restart", dest="resume", action="store_false",
@@ -30,7 +29,6 @@ def register(sub) -> None:
     p.add_argument("--take-over", action="store_true",
                    help="take the store from a sweep on another host that died")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.set_defaults(func=run)
 
 
 def run(args) -> int:

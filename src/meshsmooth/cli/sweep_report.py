@@ -4,12 +4,15 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from .common import add_command
+
 
 def register(sub) -> None:
-    p = sub.add_parser("sweep-report", help="summarize a sweep's results store")
+    p = add_command(sub, "sweep-report", func=run, help="summarize a sweep's results store",
+                    example="meshsmooth sweep-report small.sqlite --out small-report")
     p.add_argument("store", metavar="STORE", help="SQLite store written by 'meshsmooth sweep'")
-    p.add_argument("--out", default="meshsmooth-sweep-report", help="output folder")
-    p.set_defaults(func=run)
+    p.add_argument("--out", default="meshsmooth-sweep-report", metavar="DIR",
+                   help="output folder")
 
 
 def run(args) -> int:

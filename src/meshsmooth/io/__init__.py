@@ -36,22 +36,29 @@ Examples
 
 from __future__ import annotations
 
+import io as _io
 import os
 import warnings
 from pathlib import Path
-
 
 from ..errors import MeshFormatError, MeshFormatWarning
 from ..mesh import Mesh, as_mesh
 from . import obj, off, ply, stl
 from ._common import atomic_write, read_file, to_mesh
 
-__all__ = ["load", "save", "from_object", "FORMATS"]
+__all__ = ["load", "save", "loads", "dumps", "from_object", "FORMATS", "is_binary"]
 
 _MODULES = {"obj": obj, "ply": ply, "stl": stl, "off": off}
 FORMATS = tuple(f".{name}" for name in _MODULES)
 _BINARY_FORMATS = ("ply", "stl")
 _ATTRIBUTE_FORMATS = ("obj", "ply")  # the writers that take attributes=
+
+
+def is_binary(format: str, binary: bool | None = None) -> bool:
+    """Whether :func:`save`/:func:`dumps` write ``format`` as binary data (PLY and STL
+    unless ``binary=False``)."""
+    fmt = str(format).lower().lstrip(".")
+    return fmt in _BINARY_FORMATS and binary is not False
 
 
 def load(source, *, format: str | None = None) -> Mesh:
@@ -153,27 +160,124 @@ def save(mesh, path, *, binary: bool | None = None) -> None:
         directory, a folder that does not exist, or a folder that cannot be written to. No
         partial file is left behind.
     """
-    if not isinstance(mesh, Mesh):
-        if isinstance(mesh, (str, os.PathLike)):
-            raise TypeError("save() takes a mesh (or a (V, F) pair) first, then the path")
-        mesh = from_object(mesh)
+    if isinstance(mesh, (str, os.PathLike)):
+        raise TypeError("save() takes a mesh (or a (V, F) pair) first, then the path")
     name = Path(path).suffix.lstrip(".").lower()
     if name not in _MODULES:
         raise MeshFormatError(
             path,
             f"cannot write: unknown extension {Path(path).suffix!r} (use {', '.join(FORMATS)})",
         )
+    write, notes = _writer(mesh, name, path, binary)
+    atomic_write(path, write)
+    for note in notes:
+        warnings.warn(f"{os.fspath(path)}: {note}", MeshFormatWarning, stacklevel=2)
+
+
+def loads(data: bytes, *, format: str, name: str = "<bytes>") -> Mesh:
+    """Read a mesh from the bytes of a file (e.g. standard input).
+
+    Parameters
+    ----------
+    data : bytes
+        The whole content of an OBJ, PLY (ASCII or binary), STL or OFF file.
+    format : {"obj", "ply", "stl", "off"}
+        The format of ``data`` (a leading dot is accepted).
+    name : str
+        What the error messages and warnings call the data (``"<stdin>"``).
+
+    Returns
+    -------
+    Mesh
+        As :func:`load` returns for a file with these bytes.
+
+    Raises
+    ------
+    MeshFormatError
+        For an unknown format, no bytes, or malformed data (naming ``name`` and, for text
+        formats, the line).
+
+    Examples
+    --------
+    >>> m = loads(b"v 0 0 0\\nv 1 0 0\\nv 0 1 0\\nf 1 2 3\\n", format="obj")
+    >>> m.n_vertices, m.F.tolist()
+    (3, [[0, 1, 2]])
+    """
+    fmt = _format_name(format, name)
+    if not data:
+        raise MeshFormatError(name, "no data (0 bytes)")
+    raw = _MODULES[fmt].read(name, bytes(data))
+    mesh = to_mesh(name, raw)
+    for note in raw.notes:
+        warnings.warn(f"{name}: {note}", MeshFormatWarning, stacklevel=2)
+    return mesh
+
+
+def dumps(mesh, *, format: str, binary: bool | None = None, name: str = "<bytes>") -> bytes:
+    """The bytes :func:`save` would write for ``mesh`` in ``format`` (e.g. for standard
+    output).
+
+    Parameters
+    ----------
+    mesh : Mesh, (V, F) pair or any object :func:`from_object` accepts
+    format : {"obj", "ply", "stl", "off"}
+        A leading dot is accepted.
+    binary : bool, optional
+        As for :func:`save`: PLY and STL are binary by default.
+    name : str
+        What the warnings call the output (``"<stdout>"``).
+
+    Returns
+    -------
+    bytes
+        The whole file, built in memory (nothing is written when it cannot be made).
+
+    Raises
+    ------
+    MeshFormatError
+        For an unknown format and the other cases of :func:`save`.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> text = dumps((np.eye(3), [[0, 1, 2]]), format="off").decode()
+    >>> text.splitlines()[:2]
+    ['OFF', '3 1 0']
+    """
+    fmt = _format_name(format, name)
+    write, notes = _writer(mesh, fmt, name, binary)
+    buf = _io.BytesIO()
+    write(buf)
+    for note in notes:
+        warnings.warn(f"{name}: {note}", MeshFormatWarning, stacklevel=2)
+    return buf.getvalue()
+
+
+def _format_name(format, where) -> str:
+    """``format`` as a key of the format modules, or a one-line error."""
+    fmt = str(format).lower().lstrip(".")
+    if fmt not in _MODULES:
+        raise MeshFormatError(
+            where, f"unknown mesh format {format!r} (supported: {', '.join(_MODULES)})")
+    return fmt
+
+
+def _writer(mesh, name: str, where, binary):
+    """``(write(fh), notes)``: the writer of ``mesh`` in format ``name``, checked before a
+    byte is written, and the warnings it adds to (``where`` names the output in errors)."""
+    if not isinstance(mesh, Mesh):
+        mesh = from_object(mesh)
     options = {}
     if name in _BINARY_FORMATS:
         options["binary"] = True if binary is None else bool(binary)
     elif binary:
         raise MeshFormatError(
-            path, f"cannot write: .{name} is a text format (binary=True is for .ply and .stl)"
+            where, f"cannot write: .{name} is a text format (binary=True is for .ply and .stl)"
         )
     check = getattr(_MODULES[name], "problems", None)
     problem = check(mesh.V, mesh.F, **options) if check else None
     if problem:
-        raise MeshFormatError(path, f"cannot write: {problem}")
+        raise MeshFormatError(where, f"cannot write: {problem}")
     notes: list[str] = []
 
     if not mesh.attributes:
@@ -187,6 +291,4 @@ def save(mesh, path, *, binary: bool | None = None) -> None:
     def write(fh):
         notes.extend(_MODULES[name].write(fh, mesh.V, mesh.F, **options) or [])
 
-    atomic_write(path, write)
-    for note in notes:
-        warnings.warn(f"{os.fspath(path)}: {note}", MeshFormatWarning, stacklevel=2)
+    return write, notes
