@@ -3,8 +3,10 @@ at τ and 5τ (the comparison protocol of Sec. 4 of the paper)."""
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 
+from ..progress import Progress
 from .protocol import CurveResult, run_curve, variant_label
 
 __all__ = ["Comparison", "compare", "best_weightings", "best_taubin", "improvement_score",
@@ -86,7 +88,8 @@ def compare(reference, noisy, *, variants=None, max_iterations: int = DEFAULT_MA
     description : dict, optional
         Stored with the results.
     progress : bool
-        Show a progress bar per method on stderr.
+        Report on stderr the methods finished (and the iterations of the one under way),
+        as a bar on a terminal, else one line per method (:mod:`meshsmooth.progress`).
 
     Returns
     -------
@@ -105,27 +108,25 @@ def compare(reference, noisy, *, variants=None, max_iterations: int = DEFAULT_MA
             or max_iterations < 1:
         raise ParameterError(f"max_iterations must be a whole number >= 1, got {max_iterations!r}")
     ref = Reference(reference)
+    variants = list(variants or default_variants())
     out = []
-    for variant in (variants or default_variants()):
-        method, weights, params = (tuple(variant) + ({},))[:3]
-        label = variant_label(method, weights, params)
-        bar = _progress_bar(label, max_iterations) if progress else None
-        try:
+    bar = Progress(len(variants), desc="compare", unit="method",
+                   lines_on_terminal=True) if progress else None
+    try:
+        for variant in variants:
+            method, weights, params = (tuple(variant) + ({},))[:3]
+            label = variant_label(method, weights, params)
+            start = time.perf_counter()
             r = run_curve(ref, noisy, method, weights=weights, params=params,
                           max_iterations=max_iterations, label=label,
-                          progress=bar.update_to if bar else None)
-        finally:
+                          progress=(lambda t, label=label: bar.working(f"{label}: t={t}"))
+                          if bar else None)
             if bar:
-                bar.close()
-        out.append(r)
+                bar.finished(label, f"{r.iterations} iterations, tau = {r.tau:g}, "
+                                    f"{time.perf_counter() - start:.1f} s"
+                                    + ("" if r.minimum_reached else ", minimum not reached"))
+            out.append(r)
+    finally:
+        if bar:
+            bar.close()
     return Comparison(reference, noisy, out, dict(description or {}))
-
-
-def _progress_bar(label: str, total: int):
-    from tqdm.auto import tqdm
-
-    class Bar(tqdm):
-        def update_to(self, t):
-            self.update(t - self.n)
-
-    return Bar(total=total, desc=f"{label:<28}", unit="it", leave=False, disable=None)

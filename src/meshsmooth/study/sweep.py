@@ -23,7 +23,9 @@ from concurrent.futures import FIRST_COMPLETED, CancelledError, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import asdict
 from functools import lru_cache
+from pathlib import Path
 
+from ..progress import Progress
 from .executors import ExecutorLostError
 from .lease import hold_lease
 from .store import ResultStore
@@ -136,7 +138,8 @@ def run_sweep(tasks, store: ResultStore, make_executor, *, resume: bool = True,
         Bound on submitted but unfinished tasks (default: 4 per core), so that a very large
         sweep does not queue everything at once.
     progress : bool
-        Show a progress bar (done / failed / remaining, ETA) on stderr.
+        Report the tasks finished on stderr: a bar (done / failed / remaining, ETA) on a
+        terminal, else one line per finished task (:mod:`meshsmooth.progress`).
     take_over : bool
         Take the store's lease even from a holder on another host (one that died).
 
@@ -169,7 +172,8 @@ def _run_sweep(tasks, store, make_executor, *, resume, max_attempts, max_in_flig
                            failed=0, interrupted=False)
     attempts = {t.key: 0 for t in pending}
     bound = max_in_flight or 4 * (os.cpu_count() or 1)
-    bar = _bar(len(tasks), summary) if progress else None
+    bar = Progress(len(tasks), desc="sweep", unit="task",
+                   initial=summary["skipped"]) if progress else None
     queue = list(reversed(pending))
     executor = make_executor()
     in_flight = {}
@@ -204,7 +208,7 @@ def _run_sweep(tasks, store, make_executor, *, resume, max_attempts, max_in_flig
                 store.put(row)
                 summary[row["status"]] += 1
                 if bar is not None:
-                    _advance(bar, summary)
+                    _advance(bar, summary, task, row)
             if broken:
                 for fut, task in in_flight.items():
                     queue.append(task)  # the broken pool lost them too
@@ -238,16 +242,15 @@ def _check(executor) -> None:
         check()
 
 
-def _bar(total, summary):
-    from tqdm.auto import tqdm
-
-    bar = tqdm(total=total, initial=summary["skipped"], unit="task", desc="sweep", disable=None)
-    _advance(bar, summary, step=0)
-    return bar
-
-
-def _advance(bar, summary, step: int = 1):
-    bar.update(step)
+def _advance(bar, summary, task, row) -> None:
+    """One more task finished: its line (or the bar's counts on a terminal)."""
     remaining = summary["total"] - summary["skipped"] - summary["done"] - summary["failed"]
-    bar.set_postfix(done=summary["done"] + summary["skipped"], failed=summary["failed"],
-                    remaining=remaining)
+    where = f"{Path(str(task.mesh)).name} sigma {task.sigma:g} seed {task.seed}"
+    if row["status"] == "done":
+        detail = f"done, {row.get('iterations')} iterations, tau = {row.get('tau'):g}" + (
+            "" if row.get("minimum_reached", 1) else ", minimum not reached")
+    else:
+        detail = f"failed: {row.get('error')}"
+    bar.finished(f"{where} {task.label}", detail,
+                 postfix={"done": summary["done"] + summary["skipped"],
+                          "failed": summary["failed"], "remaining": remaining})
