@@ -188,6 +188,8 @@ def print_table(rows: list[dict], columns: list[str], file=None) -> None:
 
 
 def _fmt(v) -> str:
+    if v is None:
+        return "-"
     if isinstance(v, float):
         return f"{v:.6g}"
     return str(v)

@@ -25,6 +25,10 @@ def run(args) -> int:
     check_output_folder(args.out)
     result = write_sweep_report(args.store, args.out)
     print_table(result["headline"], ["mesh", "sigma", "runs", "best_E_v", "E_v_tau",
-                                     "best_E_n", "E_n_tau"])
+                                     "best_E_n", "E_n_tau", "left_out"])
+    capped = sum(r["runs_capped"] for r in result["summary"])
+    if capped:
+        print(f"{capped} runs stopped at their iteration cap before their minimum: they win "
+              "no seed, and their methods are left out of the best (left_out)")
     print(f"report: {result['paths']['html']}")
     return 0

@@ -3,6 +3,13 @@
 Per model and noise level: each method's mean ± standard deviation of E_v(τ) and E_n(τ)
 over the seeds, how often it wins (lowest value among the methods for one seed), and its
 mean rank; a CSV export, rank plots and an HTML page in the style of ``meshsmooth compare``.
+
+A run that stopped at its iteration cap with a curve still falling (``minimum_reached``
+false, :attr:`~meshsmooth.study.protocol.CurveResult.minimum_reached`) has no certain
+minimum, so its τ and its values at τ are not those of the method: such runs are counted
+(``runs_capped``), listed and marked in the report, never win a seed, and a method with
+one of them in a group is left out of that group's best method. Ranks still include them
+(at the values recorded).
 """
 
 from __future__ import annotations
@@ -15,12 +22,31 @@ from pathlib import Path
 
 from ..atomic import atomic_write_text
 
-__all__ = ["aggregate", "auto_stop_table", "SUMMARY_COLUMNS", "write_sweep_report"]
+__all__ = ["aggregate", "auto_stop_table", "capped", "capped_runs", "headline_table",
+           "SUMMARY_COLUMNS", "SUMMARY_HEADERS", "write_sweep_report"]
 
 SUMMARY_COLUMNS = [
     "mesh", "sigma", "label", "runs", "E_v_tau_mean", "E_v_tau_sd", "E_n_tau_mean",
     "E_n_tau_sd", "wins_E_v", "wins_E_n", "mean_rank_E_v", "mean_rank_E_n", "tau_mean",
+    "runs_capped",
 ]
+
+#: The summary's columns in the HTML page, under headers that can wrap (:data:`SUMMARY_COLUMNS`
+#: keeps the CSV's names).
+SUMMARY_HEADERS = {
+    "mesh": "mesh", "sigma": "σ", "label": "method", "runs": "runs",
+    "runs_capped": "capped runs", "E_v_tau_mean": "E_v(τ) mean", "E_v_tau_sd": "E_v(τ) sd",
+    "E_n_tau_mean": "E_n(τ) mean", "E_n_tau_sd": "E_n(τ) sd", "wins_E_v": "wins E_v",
+    "wins_E_n": "wins E_n", "mean_rank_E_v": "mean rank E_v", "mean_rank_E_n": "mean rank E_n",
+    "tau_mean": "τ mean",
+}
+
+
+def capped(row) -> bool:
+    """Whether a stored run stopped at its iteration cap before its minimum (an unknown
+    ``minimum_reached``, from a row that lacks it, counts as reached)."""
+    reached = row.get("minimum_reached")
+    return reached is not None and not reached
 
 
 def _sd(values):
@@ -37,7 +63,8 @@ def aggregate(rows) -> list[dict]:
     """Summary rows from the ``done`` rows of a store.
 
     A group is (mesh, sigma); a run is (group, seed). Wins and ranks compare the methods
-    present in one run.
+    present in one run; a run stopped at the cap before its minimum (:func:`capped`) is
+    ranked but never wins (the lowest of the other methods does).
 
     Returns
     -------
@@ -52,6 +79,9 @@ def aggregate(rows) -> list[dict]:
     for (mesh, sigma, _seed), by_label in runs.items():
         rank_v = _ranks({k: r["E_v_at_tau"] for k, r in by_label.items()})
         rank_n = _ranks({k: r["E_n_at_tau"] for k, r in by_label.items()})
+        fair = {k: r for k, r in by_label.items() if not capped(r)}
+        win_v = _ranks({k: r["E_v_at_tau"] for k, r in fair.items()})
+        win_n = _ranks({k: r["E_n_at_tau"] for k, r in fair.items()})
         for label, r in by_label.items():
             s = stats[(mesh, sigma, label)]
             s["E_v"].append(r["E_v_at_tau"])
@@ -59,8 +89,9 @@ def aggregate(rows) -> list[dict]:
             s["tau"].append(r["tau"])
             s["rank_v"].append(rank_v[label])
             s["rank_n"].append(rank_n[label])
-            s["win_v"].append(rank_v[label] == 1)
-            s["win_n"].append(rank_n[label] == 1)
+            s["win_v"].append(win_v.get(label) == 1)
+            s["win_n"].append(win_n.get(label) == 1)
+            s["capped"].append(capped(r))
     out = []
     for (mesh, sigma, label), s in stats.items():
         out.append({
@@ -71,6 +102,7 @@ def aggregate(rows) -> list[dict]:
             "mean_rank_E_v": statistics.fmean(s["rank_v"]),
             "mean_rank_E_n": statistics.fmean(s["rank_n"]),
             "tau_mean": statistics.fmean(s["tau"]),
+            "runs_capped": sum(s["capped"]),
         })
     out.sort(key=lambda r: (r["mesh"], r["sigma"], r["E_n_tau_mean"]))
     return out
@@ -158,16 +190,31 @@ def _ratio_stats(ratios) -> dict:
 
 
 def headline_table(summary) -> list[dict]:
-    """The best method of each (mesh, sigma) group by mean E_v(τ) and by mean E_n(τ)."""
+    """The best method of each (mesh, sigma) group by mean E_v(τ) and by mean E_n(τ).
+
+    Methods with a run stopped at the cap before its minimum in the group
+    (``runs_capped`` > 0) are left out, and counted in ``left_out``; when every method is,
+    the best entries are None.
+    """
     out = []
     for g in sorted({(r["mesh"], r["sigma"]) for r in summary}):
         rows = [r for r in summary if (r["mesh"], r["sigma"]) == g]
-        bv = min(rows, key=lambda r: r["E_v_tau_mean"])
-        bn = min(rows, key=lambda r: r["E_n_tau_mean"])
-        out.append({"mesh": g[0], "sigma": g[1], "runs": bn["runs"],
-                    "best_E_v": bv["label"], "E_v_tau": bv["E_v_tau_mean"],
-                    "best_E_n": bn["label"], "E_n_tau": bn["E_n_tau_mean"]})
+        fair = [r for r in rows if not r.get("runs_capped")]
+        bv = min(fair, key=lambda r: r["E_v_tau_mean"]) if fair else {}
+        bn = min(fair, key=lambda r: r["E_n_tau_mean"]) if fair else {}
+        out.append({"mesh": g[0], "sigma": g[1], "runs": max(r["runs"] for r in rows),
+                    "best_E_v": bv.get("label"), "E_v_tau": bv.get("E_v_tau_mean"),
+                    "best_E_n": bn.get("label"), "E_n_tau": bn.get("E_n_tau_mean"),
+                    "left_out": len(rows) - len(fair)})
     return out
+
+
+def capped_runs(rows) -> list[dict]:
+    """The stored runs that stopped at the cap before their minimum, by mesh, sigma, seed."""
+    out = [{"mesh": r["mesh"], "sigma": r["sigma"], "seed": r["seed"], "label": r["label"],
+            "iterations": r.get("iterations"), "max_iterations": r.get("max_iterations")}
+           for r in rows if capped(r)]
+    return sorted(out, key=lambda r: (r["mesh"], r["sigma"], r["seed"], r["label"]))
 
 
 def write_sweep_report(store_path, out_dir) -> dict:
@@ -191,16 +238,33 @@ def write_sweep_report(store_path, out_dir) -> dict:
     paths = {"csv": write_summary_csv(summary, out / "summary.csv")}
     if summary:
         paths["ranks"] = plot_ranks(summary, out / "ranks.png")
-    cols = SUMMARY_COLUMNS
+    cols = [c for c in SUMMARY_HEADERS if c not in ("mesh", "sigma")]  # one table a group
+    capped_list = capped_runs(rows)
+    note = (f"{len(capped_list)} of {len(rows)} runs stopped at their iteration cap with a "
+            "curve still falling (no certain minimum): they are listed below, their methods' "
+            "rows are marked ▶, they never win a seed, and a method with one of them is left "
+            "out of its group's best method (left_out).") if capped_list else (
+            "Every run reached its minimum before its iteration cap.")
     sections = [
-        {"heading": "Sweep", "text": f"Store {Path(store_path).name}: "
-            f"{counts.get('done', 0)} tasks done, {counts.get('failed', 0)} failed."},
+        {"heading": "Sweep", "text": [f"Store {Path(store_path).name}: "
+            f"{counts.get('done', 0)} tasks done, {counts.get('failed', 0)} failed.", note]},
         {"heading": "Best method per model and noise level",
-         "table": {"columns": list(headline[0]) if headline else [],
+         "table": {"columns": ["mesh", "σ", "runs", "best by E_v(τ)", "E_v(τ)",
+                               "best by E_n(τ)", "E_n(τ)", "left out"],
                    "rows": [list(r.values()) for r in headline]}},
-        {"heading": "All methods (mean ± sd over seeds)",
-         "table": {"columns": cols, "rows": [[r[c] for c in cols] for r in summary]}},
     ]
+    for mesh, sigma in sorted({(r["mesh"], r["sigma"]) for r in summary}):
+        group = [r for r in summary if (r["mesh"], r["sigma"]) == (mesh, sigma)]
+        sections.append({
+            "heading": f"All methods on {mesh}, σ = {sigma:g} (mean and sd over seeds)",
+            "table": {"columns": [SUMMARY_HEADERS[c] for c in cols],
+                      "rows": [[r[c] for c in cols] for r in group],
+                      "mark_rows": [i for i, r in enumerate(group) if r["runs_capped"]]}})
+    if capped_list:
+        sections.append({
+            "heading": "Runs stopped at the iteration cap before their minimum",
+            "table": {"columns": ["mesh", "σ", "seed", "method", "iterations", "cap"],
+                      "rows": [list(r.values()) for r in capped_list]}})
     auto = auto_stop_table(rows)
     if auto:
         sections.append({

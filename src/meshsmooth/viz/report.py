@@ -29,7 +29,8 @@ import numpy as np
 from ..atomic import atomic_write_text
 from ..errors import MeshsmoothError
 
-__all__ = ["write_report", "render_report", "format_cell", "PNG_SIGNATURE"]
+__all__ = ["write_report", "render_report", "format_cell", "PNG_SIGNATURE", "PAGE_WIDTH_PX",
+           "CONTENT_WIDTH_PX"]
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
@@ -39,18 +40,26 @@ _SECTION_KEYS = {"heading", "text", "table", "images", "verdicts"}
 VERDICTS = ("holds", "does not hold", "too close to call")
 _TABLE_KEYS = {"columns", "rows", "highlight", "mark_rows", "caption"}
 
+#: The widest page the reports are laid out for, and the width of their content there: the
+#: body is at most ``CONTENT_WIDTH_PX`` wide; a table wider than that scrolls in its own box
+#: (``div.table-wrap``), never the page.
+PAGE_WIDTH_PX = 1400
+CONTENT_WIDTH_PX = 1200
+
 _CSS = """
 body { font-family: -apple-system, "Segoe UI", Helvetica, Arial, sans-serif; color: #1d1f23;
-       max-width: 1200px; margin: 2em auto; padding: 0 1.2em; line-height: 1.45; }
+       max-width: @CONTENT_WIDTH@px; margin: 2em auto; padding: 0 1.2em; line-height: 1.45; }
 h1 { font-size: 1.7em; border-bottom: 2px solid #d0d4da; padding-bottom: .25em; }
 h2 { font-size: 1.3em; margin-top: 2em; border-bottom: 1px solid #e3e6ea; padding-bottom: .15em; }
 nav ol { padding-left: 1.4em; margin: .3em 0 1.5em; }
 nav a, nav a:visited { color: #2454a6; text-decoration: none; }
-table { border-collapse: collapse; margin: 1em 0; font-size: .93em; }
+div.table-wrap { max-width: 100%; overflow-x: auto; margin: 1em 0; }
+table { border-collapse: collapse; font-size: .93em; }
 caption { caption-side: top; text-align: left; color: #555; padding-bottom: .3em; }
 th, td { border-bottom: 1px solid #e3e6ea; padding: .3em .8em; text-align: left; }
-th { background: #f3f5f7; border-bottom: 2px solid #c9ced6; }
-td.num { text-align: right; font-variant-numeric: tabular-nums; }
+th { background: #f3f5f7; border-bottom: 2px solid #c9ced6; vertical-align: bottom; }
+td { overflow-wrap: anywhere; }
+td.num { text-align: right; font-variant-numeric: tabular-nums; white-space: nowrap; }
 td.best { font-weight: 700; }
 tr.marked td { background: #fff6d6; }
 tr.marked td:first-child::before { content: "\\25B6\\00a0"; color: #b07d00; }
@@ -62,7 +71,8 @@ p.verdict.holds { border-color: #2e8540; background: #eaf6ec; }
 p.verdict.fails { border-color: #c0392b; background: #fbeceb; }
 p.verdict.close { border-color: #c98a00; background: #fff6d6; }
 p.verdict b { text-transform: uppercase; font-size: .85em; letter-spacing: .03em; }
-"""
+div.generated { color: #555; font-size: .9em; margin-top: -.6em; }
+""".replace("@CONTENT_WIDTH@", str(CONTENT_WIDTH_PX))
 
 
 def format_cell(value) -> str:
@@ -142,7 +152,7 @@ def _table_html(table, where: str) -> str:
             raise MeshsmoothError(f"{where}: mark_rows entry {i!r} is not a row index (0..{len(rows) - 1})")
         marked.add(int(i))
     e = html.escape
-    out = ["<table>"]
+    out = ['<div class="table-wrap"><table>']
     if table.get("caption"):
         out.append(f"<caption>{e(str(table['caption']))}</caption>")
     out.append("<thead><tr>" + "".join(f"<th>{e(c)}</th>" for c in columns) + "</tr></thead><tbody>")
@@ -155,7 +165,7 @@ def _table_html(table, where: str) -> str:
             cells.append(f"<td{attr}>{e(format_cell(v))}</td>")
         attr = ' class="marked"' if i in marked else ""
         out.append(f"<tr{attr}>" + "".join(cells) + "</tr>")
-    out.append("</tbody></table>")
+    out.append("</tbody></table></div>")
     return "\n".join(out)
 
 
@@ -206,7 +216,7 @@ def _verdicts_html(items, where: str) -> str:
     return "\n".join(out)
 
 
-def render_report(*, title: str, sections) -> str:
+def render_report(*, title: str, sections, generated=None) -> str:
     """The HTML text of :func:`write_report` (see there)."""
     e = html.escape
     body = []
@@ -240,11 +250,26 @@ def render_report(*, title: str, sections) -> str:
         "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n"
         f"<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">\n"
         f"<title>{e(str(title))}</title>\n<style>{_CSS}</style>\n</head>\n<body>\n"
-        f"<h1>{e(str(title))}</h1>\n{nav}\n" + "\n".join(body) + "\n</body>\n</html>\n"
+        f"<h1>{e(str(title))}</h1>\n{_generated_html(generated)}\n{nav}\n"
+        + "\n".join(body) + "\n</body>\n</html>\n"
     )
 
 
-def write_report(path, *, title: str, sections) -> Path:
+def _generated_html(when) -> str:
+    """The line under the title: the meshsmooth version and the date the page was made."""
+    import datetime as dt
+
+    from .. import __version__
+
+    when = when or dt.datetime.now(dt.timezone.utc)
+    if when.tzinfo is not None:
+        when = when.astimezone(dt.timezone.utc)
+    stamp = when.strftime("%Y-%m-%d %H:%M") + (" UTC" if when.tzinfo is not None else "")
+    return (f'<div class="generated">made by meshsmooth {html.escape(__version__)} on '
+            f'<time datetime="{when.isoformat(timespec="seconds")}">{stamp}</time></div>')
+
+
+def write_report(path, *, title: str, sections, generated=None) -> Path:
     """Write one self-contained HTML page, atomically.
 
     Parameters
@@ -263,10 +288,15 @@ def write_report(path, *, title: str, sections) -> Path:
             ``highlight`` ("min" or "max" for every numeric column, or a dict
             ``{column: "min" | "max"}``) to set the best entries in bold, ``mark_rows``
             (row indices drawn with a marker and a tint), and ``caption``. Floats are shown
-            with 4 significant digits.
+            with 4 significant digits. Each table sits in a ``div.table-wrap`` that
+            scrolls sideways when the table is wider than the page's content
+            (:data:`CONTENT_WIDTH_PX`); text cells may wrap anywhere, numbers never.
         ``images``
             A list of PNG paths, ``(path, caption)`` pairs or dicts ``{"path", "caption"}``;
             each is embedded as a base64 data URI.
+    generated : datetime.datetime, optional
+        When the page was made, shown under the title with the meshsmooth version
+        (default: now, in UTC).
 
     Returns
     -------
@@ -281,6 +311,6 @@ def write_report(path, *, title: str, sections) -> Path:
     OSError
         When an image cannot be read or the page cannot be written.
     """
-    text = render_report(title=title, sections=sections)
+    text = render_report(title=title, sections=sections, generated=generated)
     atomic_write_text(path, text)
     return Path(path)
