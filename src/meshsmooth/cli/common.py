@@ -98,10 +98,12 @@ def check_streams(args, *, inputs=(), outputs=()) -> None:
     if len(read) > 1:
         raise MeshsmoothError(f"{' and '.join(read)} are both '-': only one mesh can come "
                               "from standard input")
+    if read and sys.stdin is None:
+        raise MeshsmoothError(f"{read[0]} is '-' but there is no standard input")
     if read and sys.stdin.isatty():
         raise MeshsmoothError(f"{read[0]} is '-' but standard input is a terminal: pipe a "
                               "mesh into it")
-    if written and is_binary(args.format) and sys.stdout.isatty():
+    if written and is_binary(args.format) and sys.stdout is not None and sys.stdout.isatty():
         raise MeshsmoothError(f"{written[0]} is '-': refusing to write binary {args.format} "
                               "to a terminal (redirect standard output)")
 
@@ -155,13 +157,13 @@ def check_output_folder(path: str, label: str = "--out") -> None:
     check(path, label=label)
 
 
-def check_output_mesh(path: str, *inputs: str, label: str = "OUT") -> None:
+def check_output_mesh(path: str, *inputs: str, label: str = "OUT", stream: bool = False) -> None:
     """Fail early (before any work) if the mesh file ``path`` cannot be written: unknown
-    extension, missing or read-only folder, a folder, or one of ``inputs``. Standard output
-    (``-``) is checked by :func:`check_streams`."""
+    extension, missing or read-only folder, a folder, or one of ``inputs``. With ``stream``,
+    ``-`` is standard output (checked by :func:`check_streams`)."""
     from ..io import FORMATS
 
-    if path == STDIO:
+    if stream and path == STDIO:
         return
     from ..paths import check_output_file
 

@@ -30,7 +30,7 @@ def run(args) -> int:
     from ..noise import add_noise
 
     check_streams(args, inputs=[("IN", args.input)], outputs=[("OUT", args.output)])
-    check_output_mesh(args.output, args.input)
+    check_output_mesh(args.output, args.input, stream=True)
     mesh = load_mesh(args.input, args.format)
     noisy = add_noise(mesh, sigma=args.sigma, direction=args.direction,
                       fraction=args.fraction, kind=args.kind, seed=args.seed)

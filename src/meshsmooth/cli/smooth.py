@@ -122,7 +122,7 @@ def run(args) -> int:
     registry.check_params(args.method, params, weights=args.weights,
                           allow_unstable=args.allow_unstable)
     check_streams(args, inputs=[("IN", args.input)], outputs=[("OUT", args.output)])
-    check_output_mesh(args.output, args.input)
+    check_output_mesh(args.output, args.input, stream=True)
     chosen = selections(args)
     mesh = load_mesh(args.input, args.format)
     out = smooth(mesh, method=args.method, iterations=args.iterations, weights=args.weights,
