@@ -15,8 +15,6 @@ import importlib
 import sys
 import warnings
 
-from .. import __version__
-
 # sub-command modules, in the order of ``meshsmooth --help``
 COMMANDS = [
     "compare", "reproduce", "smooth", "methods", "noise", "metrics", "info", "models",
@@ -31,12 +29,23 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
+class _Version(argparse.Action):
+    """``--version``: the package metadata is read only when asked for (reading it costs
+    more than the rest of ``--help``)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        from .. import __version__
+
+        parser.exit(0, f"meshsmooth {__version__}\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="meshsmooth",
         description="Smooth triangle meshes and compare smoothing methods quantitatively.",
     )
-    parser.add_argument("--version", action="version", version=f"meshsmooth {__version__}")
+    parser.add_argument("--version", action=_Version, nargs=0,
+                        help="show the version of meshsmooth and exit")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMANDS:
         importlib.import_module(f"{__name__}.{name.replace('-', '_')}").register(sub)
