@@ -36,7 +36,8 @@ class _Version(argparse.Action):
     def __call__(self, parser, namespace, values, option_string=None):
         from .. import __version__
 
-        parser.exit(0, f"meshsmooth {__version__}\n")
+        print(f"meshsmooth {__version__}")
+        parser.exit(0)
 
 
 def build_parser() -> argparse.ArgumentParser:
