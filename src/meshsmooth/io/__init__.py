@@ -19,6 +19,9 @@ meshsmooth (objects are recognised by their type's module and their attributes).
 :func:`os.replace`); text formats print coordinates with ``%.17g``, so every format but
 binary STL (float32) round-trips float64 coordinates exactly.
 
+:func:`loads` and :func:`dumps` do the same with the bytes of a file held in memory (the
+command line's ``-`` for standard input and output), the format given by name.
+
 A file that cannot be read raises :class:`~meshsmooth.errors.MeshFormatError` with one line
 naming the file, what is wrong and, for text formats, the line.
 
