@@ -4,14 +4,17 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from .common import add_command
+
 
 def register(sub) -> None:
-    p = sub.add_parser("sweep-report", help="summarize a sweep's results store")
+    p = add_command(sub, "sweep-report", func=run, help="summarize a sweep's results store",
+                    example="meshsmooth sweep-report small.sqlite --out small-report")
     p.add_argument("store", metavar="STORE", help="SQLite store written by 'meshsmooth sweep'")
-    p.add_argument("--out", default="meshsmooth-sweep-report", help="output folder")
+    p.add_argument("--out", default="meshsmooth-sweep-report", metavar="DIR",
+                   help="output folder")
     p.add_argument("--auto-stop-md", metavar="FILE.md", default=None,
                    help="also write the automatic stop's goal tables here (e.g. AUTOSTOP.md)")
-    p.set_defaults(func=run)
 
 
 def run(args) -> int:
@@ -31,7 +34,11 @@ def run(args) -> int:
     result = write_sweep_report(args.store, args.out, auto_stop_md=args.auto_stop_md,
                                 command=command)
     print_table(result["headline"], ["mesh", "sigma", "runs", "best_E_v", "E_v_tau",
-                                     "best_E_n", "E_n_tau"])
+                                     "best_E_n", "E_n_tau", "left_out"])
+    capped = sum(r["runs_capped"] for r in result["summary"])
+    if capped:
+        print(f"{capped} runs stopped at their iteration cap before their minimum: they win "
+              "no seed, and their methods are left out of the best (left_out)")
     auto = result["paths"].get("auto_stop_md") or result["paths"].get("autostop")
     if auto is not None:
         print(f"automatic stop: {auto}")
