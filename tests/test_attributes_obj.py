@@ -130,3 +130,68 @@ def test_bad_texture_index_is_a_note_not_garbage(tmp_path):
     with pytest.warns(MeshFormatWarning, match=r"line 5: face 1 .* texture coordinates ignored"):
         mesh = load(src)
     assert "texcoord" not in mesh.attributes.corner
+
+
+# -- vertex colours: v x y z r g b (MeshLab's convention) ----------------------------------------
+def _coloured_obj(path, *, extra_line=""):
+    """A tetrahedron whose vertices carry colours in [0, 1] as MeshLab writes them."""
+    rgb = np.array([[1, 0, 0], [0, 1, 0], [0, 0, 1], [0.501961, 0.25, 0.75]])
+    V = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]], dtype=float)
+    lines = ["v " + " ".join(map(repr, p + c)) for p, c in zip(V.tolist(), rgb.tolist())]
+    lines += [extra_line, "f 1 3 2", "f 1 2 4", "f 1 4 3", "f 2 3 4"]
+    path.write_text("\n".join(lines) + "\n")
+    return V, rgb
+
+
+def _obj_colours(path):
+    """The colour columns after x y z of every v line, read with plain string handling."""
+    return np.array([[float(x) for x in line.split()[4:]]
+                     for line in open(path, encoding="utf-8") if line.startswith("v ")])
+
+
+@pytest.mark.parametrize("extra_line", ["", "vt 0.5 0.5"], ids=["block-parse", "line-parse"])
+def test_obj_vertex_colours_survive_smoothing(tmp_path, extra_line):
+    V0, rgb = _coloured_obj(tmp_path / "c.obj", extra_line=extra_line)
+    mesh = load(tmp_path / "c.obj")
+    got = np.stack([mesh.attributes.vertex[c] for c in ("red", "green", "blue")], axis=1)
+    assert np.array_equal(got, rgb)
+    out = ms.smooth(mesh, method="laplacian", iterations=2, fixed=[])
+    assert not np.array_equal(out.V, V0)  # the geometry moved
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # OBJ holds the colours: nothing is dropped
+        save(out, tmp_path / "out.obj")
+    assert np.array_equal(_obj_colours(tmp_path / "out.obj"), rgb)  # every value, exactly
+    again = load(tmp_path / "out.obj")
+    assert np.array_equal(again.V, out.V)
+
+
+def test_obj_colours_become_ply_uchar_colours(tmp_path):
+    trimesh = pytest.importorskip("trimesh", reason="trimesh is the independent PLY reader")
+    _, rgb = _coloured_obj(tmp_path / "c.obj")
+    save(load(tmp_path / "c.obj"), tmp_path / "c.ply")
+    read = trimesh.load(tmp_path / "c.ply", process=False)
+    expected = np.rint(rgb * 255).astype(np.uint8)  # 0.501961 * 255 = 128.000...
+    assert np.array_equal(read.visual.vertex_colors[:, :3], expected)
+    # and back to OBJ: the uchar values divided by 255
+    save(load(tmp_path / "c.ply"), tmp_path / "back.obj")
+    np.testing.assert_array_equal(_obj_colours(tmp_path / "back.obj"), expected / 255.0)
+
+
+def test_pymeshlab_reads_the_written_obj_colours(tmp_path):
+    pymeshlab = pytest.importorskip("pymeshlab", reason="PyMeshLab is the independent reader")
+    _, rgb = _coloured_obj(tmp_path / "c.obj")
+    mesh = load(tmp_path / "c.obj")
+    save(ms.smooth(mesh, method="taubin", iterations=1), tmp_path / "out.obj")
+    mesh_set = pymeshlab.MeshSet()
+    mesh_set.load_new_mesh(str(tmp_path / "out.obj"))
+    colours = mesh_set.current_mesh().vertex_color_matrix()  # (n, 4) floats in [0, 1]
+    np.testing.assert_allclose(colours[:, :3], rgb, atol=1 / 255)
+
+
+def test_obj_colours_on_only_some_vertices_are_ignored_with_a_note(tmp_path):
+    src = tmp_path / "m.obj"
+    src.write_text("v 0 0 0 1 0 0\nv 1 0 0\nv 0 1 0 0 0 1\nf 1 2 3\n")
+    with pytest.warns(MeshFormatWarning, match=r"only 2 of the 3 vertices have colours "
+                                               r"\(vertex 2 has none"):
+        mesh = load(src)
+    assert not mesh.attributes.vertex

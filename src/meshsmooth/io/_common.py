@@ -27,6 +27,8 @@ from ..attributes import Attributes
 from ..errors import MeshFormatError, MeshValidationError
 from ..mesh import Mesh, first_bad_index, first_non_finite, first_repeating_face
 
+_KERNEL_CHECK_FROM = 100_000  # faces: below this the numpy checks are as fast
+
 __all__ = ["read_file", "strip_bom", "decode_text", "RawMesh", "to_mesh", "fan_triangulate", "atomic_write"]
 
 
@@ -216,7 +218,7 @@ def to_mesh(path, raw: RawMesh) -> Mesh:
             line=raw.vertex_line(i),
         )
     n = len(V)
-    t = first_bad_index(F, n)
+    t, repeat = _first_invalid_face(F, n)
     if t >= 0:
         bad = (F[t] < 0) | (F[t] >= n)
         index = int(F[t][bad][0])
@@ -226,7 +228,7 @@ def to_mesh(path, raw: RawMesh) -> Mesh:
         else:
             what = f"{face} refers to vertex {index + base}, but the file has {n} vertices"
         raise MeshFormatError(path, what, line=raw.face_line(t))
-    t = first_repeating_face(F)
+    t = repeat
     if t >= 0:
         corners = " ".join(str(int(v) + base) for v in F[t])
         raise MeshFormatError(
@@ -241,6 +243,15 @@ def to_mesh(path, raw: RawMesh) -> Mesh:
             raise MeshFormatError(path, str(exc)) from None
     # validated once, here: the arrays are the reader's own, so the mesh takes them uncopied
     return Mesh._from_checked(V, F, attributes=raw.attributes)
+
+
+def _first_invalid_face(F: np.ndarray, n: int) -> tuple[int, int]:
+    """The first face with an index out of range, and the first that repeats a vertex."""
+    if len(F) >= _KERNEL_CHECK_FROM:
+        from ..kernels.face_checks import first_invalid_face
+
+        return first_invalid_face(F, n)
+    return first_bad_index(F, n), first_repeating_face(F)
 
 
 def fan_triangulate(counts: np.ndarray, flat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -7,11 +7,15 @@ last one), as the OBJ specification allows. Faces with more than three corners a
 into triangle fans (with a warning). Texture coordinates (``vt`` with ``f v/vt`` corners) are
 kept as a table and per-corner indices, ``mtllib``, ``usemtl``, ``g``, ``o`` and ``s`` records
 are kept verbatim with their place among the faces, and ``vn`` normals are noted and
-recomputed from the positions on writing (:mod:`meshsmooth.attributes`). Lines, points and
-free-form geometry are ignored.
+recomputed from the positions on writing (:mod:`meshsmooth.attributes`). Vertex colours
+written after the coordinates (``v x y z r g b``, MeshLab's convention, floats in [0, 1];
+``r g b a`` too) become the vertex attributes ``red``, ``green``, ``blue`` (``alpha``) and are
+written back the same way (PLY ``uchar`` colours divided by 255); when only some vertices
+have them they are ignored with a note. Lines, points and free-form geometry are ignored.
 
 A file whose lines are all simple (no line continuations, no leading white space before
-``v``/``f``) and that holds no attributes (only ``v`` and ``f`` lines and comments) is parsed
+``v``/``f``) and that holds no attributes but vertex colours (only ``v`` and ``f`` lines and
+comments) is parsed
 block-wise with numpy; any other file, and any file with an error, is
 parsed line by line, which names the offending line.
 
@@ -38,6 +42,7 @@ _CHUNK = 1 << 18  # bytes per numpy pass over face text (kept cache-sized)
 _INDEX_LIMIT = 2**62
 _STATEMENTS = ("mtllib", "usemtl", "g", "o", "s")
 _RECORD_BYTES = np.frombuffer(b"gosum", dtype=np.uint8)  # first letters of _STATEMENTS
+_COLOUR_NAMES = ("red", "green", "blue", "alpha")
 
 
 def read(path, data: bytes) -> RawMesh:
@@ -81,6 +86,7 @@ def _read_blocks(data: bytes) -> RawMesh | None:
     V = _loadtxt(_join_lines(text, lines, is_v), np.float64)
     if V is None or len(V) != len(v_lines) or V.shape[1] < 3:
         return None
+    colours = vertex_colours(V[:, 3:]) if V.shape[1] in (6, 7) else None
     face_text = _join_lines(text, lines, is_f)
     if b"/" in face_text:
         face_text = _drop_after_slash(face_text)
@@ -103,6 +109,8 @@ def _read_blocks(data: bytes) -> RawMesh | None:
         face_lines=f_lines + 1,
         index_base=1,
     )
+    if colours is not None:
+        raw.attributes = Attributes(vertex=colours)
     if P.shape[1] > 3:
         raw.F, raw.tri_face = fan_triangulate(np.full(len(P), P.shape[1]), P.ravel())
         raw.notes.append(polygon_note(len(P), len(P), len(raw.F)))
@@ -150,7 +158,7 @@ def _drop_after_slash(block: bytes) -> bytes | None:
 # -- careful path: line by line ----------------------------------------------------------------
 def _read_lines(path, data: bytes) -> RawMesh:
     text = decode_text(path, data, comment=b"#")
-    V, v_lines, VT, n_normals = [], [], [], 0
+    V, v_lines, VT, n_normals, colours = [], [], [], 0, []
     counts, flat, flat_vt, f_lines, statements, notes = [], [], [], [], [], []
     physical = text.split("\n")
     lineno = 0
@@ -172,6 +180,8 @@ def _read_lines(path, data: bytes) -> RawMesh:
                 )
             V.append(float_tokens(path, parts[1:4], start))
             v_lines.append(start)
+            if len(parts) in (7, 8):  # x y z r g b [a]
+                colours.append((len(V) - 1, float_tokens(path, parts[4:], start)))
         elif parts[0] == "vt":
             VT.append(float_tokens(path, parts[1:4], start))
         elif parts[0] == "vn":
@@ -215,13 +225,37 @@ _texture_index(fields[1], len(VT)) if has_vt else -1
         if n_poly:
             raw.tri_face = tri_face
             raw.notes.append(polygon_note(n_poly, len(counts_a), len(raw.F)))
-        raw.attributes = _attributes(counts_a, tri_face, flat_vt, VT, n_normals, statements)
+        raw.attributes = _attributes(counts_a, tri_face, flat_vt, VT, n_normals, statements,
+                                     _line_colours(colours, len(V), notes))
     raw.notes.extend(notes)
     return raw
 
 
-def _attributes(counts, tri_face, flat_vt, VT, n_normals, statements) -> Attributes:
-    """Texture coordinates, records and normals of an OBJ, per triangle."""
+def _line_colours(colours: list, n: int, notes: list) -> dict:
+    """The vertex colours of the line-by-line parse: kept when every vertex has the same
+    number of them, else ignored with a note."""
+    if not colours:
+        return {}
+    widths = {len(c) for _, c in colours}
+    if len(colours) < n or len(widths) > 1:
+        first_without = next((i for i, (j, _) in enumerate(colours) if i != j), len(colours))
+        notes.append(
+            f"only {len(colours)} of the {n} vertices have colours (vertex {first_without + 1} "
+            "has none, or their counts differ): vertex colours ignored"
+        )
+        return {}
+    return vertex_colours(np.array([c for _, c in colours], dtype=np.float64))
+
+
+def vertex_colours(columns: np.ndarray) -> dict:
+    """Vertex attributes of the colour columns after ``x y z`` (MeshLab's ``v x y z r g b``,
+    floats in [0, 1], and ``r g b a``): ``red``, ``green``, ``blue`` [, ``alpha``]."""
+    names = _COLOUR_NAMES[: columns.shape[1]]
+    return {name: np.ascontiguousarray(columns[:, k]) for k, name in enumerate(names)}
+
+
+def _attributes(counts, tri_face, flat_vt, VT, n_normals, statements, colours) -> Attributes:
+    """Texture coordinates, records, normals and vertex colours of an OBJ, per triangle."""
     first_tri = np.concatenate([[0], np.cumsum(counts - 2)])  # triangle of each file face
     placed = tuple((int(first_tri[f]), text) for f, text in statements)
     corner, tables = {}, {}
@@ -233,7 +267,8 @@ def _attributes(counts, tri_face, flat_vt, VT, n_normals, statements) -> Attribu
             table[i, : len(row)] = row
         corner["texcoord"], _ = fan_triangulate(counts, vt)
         tables["texcoord"] = table
-    return Attributes(corner=corner, tables=tables, statements=placed, normals=n_normals > 0)
+    return Attributes(vertex=colours, corner=corner, tables=tables, statements=placed,
+                      normals=n_normals > 0)
 
 
 def _texture_index(word: str, n_defined: int) -> int:
@@ -288,7 +323,11 @@ def write(fh, V: np.ndarray, F: np.ndarray, *, attributes: Attributes | None = N
     fh.write(f"# {len(V)} vertices, {len(F)} faces\n".encode("ascii"))
     head = [text for t, text in a.statements if t == 0 and text.split()[0] == "mtllib"]
     fh.write("".join(f"{text}\n" for text in head).encode("utf-8", "surrogateescape"))
-    write_rows(fh, f"v {COORD} {COORD} {COORD}\n", V)
+    colours = _colours_to_write(a.vertex)
+    if colours is None:
+        write_rows(fh, f"v {COORD} {COORD} {COORD}\n", V)
+    else:
+        _write_coloured_vertices(fh, V, colours)
     vt = a.corner.get("texcoord")
     if vt is not None:
         table = a.tables["texcoord"]
@@ -306,8 +345,38 @@ def write(fh, V: np.ndarray, F: np.ndarray, *, attributes: Attributes | None = N
         if k < len(statements):
             fh.write(f"{statements[k][1]}\n".encode("utf-8", "surrogateescape"))
         start = stop
-    lost = [name for name in a.names() if name.startswith(("vertex ", "face "))]
+    kept = {f"vertex {name}" for name in _COLOUR_NAMES} if colours is not None else set()
+    lost = [name for name in a.names() if name.startswith(("vertex ", "face "))
+            and name not in kept]
     return [f"OBJ cannot hold the {', '.join(lost)}; not written"] if lost else []
+
+
+def _colours_to_write(vertex: dict) -> np.ndarray | None:
+    """The (n, 3) or (n, 4) colour columns of ``v x y z r g b [a]``, or ``None``: floats as
+    they are, integer colours (PLY ``uchar``) divided by the largest value of their type."""
+    names = [name for name in _COLOUR_NAMES if name in vertex]
+    if names not in (list(_COLOUR_NAMES[:3]), list(_COLOUR_NAMES)):
+        return None
+    columns = []
+    for name in names:
+        c = vertex[name]
+        if c.ndim != 1 or c.dtype.kind not in "fiu":
+            return None
+        columns.append(c / np.iinfo(c.dtype).max if c.dtype.kind in "iu" else c)
+    return np.stack(columns, axis=1).astype(np.float64)
+
+
+def _write_coloured_vertices(fh, V: np.ndarray, colours: np.ndarray, chunk: int = 65536):
+    """``v x y z r g b [a]`` lines: ``%.17g`` positions, and each colour as the shortest text
+    that reads back the same double (as ``vt`` values are written)."""
+    width = colours.shape[1]
+    for s in range(0, len(V), chunk):
+        pos = V[s : s + chunk].tolist()
+        col = colours[s : s + chunk].tolist()
+        fh.write("".join(
+            f"v {p[0]:.17g} {p[1]:.17g} {p[2]:.17g} " + " ".join(map(repr, c[:width])) + "\n"
+            for p, c in zip(pos, col, strict=True)
+        ).encode("ascii"))
 
 
 def _write_faces(fh, F1: np.ndarray, T1: np.ndarray | None, normals: bool) -> None:

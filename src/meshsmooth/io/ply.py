@@ -50,6 +50,7 @@ _FACE_LISTS = ("vertex_indices", "vertex_index")
 _NAMES = {"i1": "char", "u1": "uchar", "i2": "short", "u2": "ushort", "i4": "int",
           "u4": "uint", "f4": "float", "f8": "double"}  # fmt: skip
 _NORMALS = ("nx", "ny", "nz")
+_COLOURS = ("red", "green", "blue", "alpha")
 
 
 @dataclass
@@ -97,7 +98,7 @@ def read(path, data: bytes) -> RawMesh:
         values, lines_of = _read_ascii(path, data[body:], n_header_lines + 1, elements, wanted)
     else:
         values, lines_of = _read_binary(path, data, body, byteorder, elements, wanted), {}
-    V = np.stack([np.asarray(values["vertex"][a], dtype=np.float64) for a in "xyz"], axis=1)
+    V = _positions(values["vertex"], vertex.count)
     counts, flat = values["face"][face_list.name]
     raw = RawMesh(
         V,
@@ -122,6 +123,20 @@ def read(path, data: bytes) -> RawMesh:
     if len(counts):
         raw.notes.append(polygon_note(int(np.count_nonzero(counts > 3)), len(counts), len(raw.F)))
     return raw
+
+
+def _positions(columns: dict, n: int) -> np.ndarray:
+    """The (n, 3) float64 positions from the ``x``, ``y``, ``z`` columns: the records
+    themselves when they are just three doubles (binary files written as meshsmooth writes
+    them), else one copy per column."""
+    base = columns["x"].base
+    if (isinstance(base, np.ndarray) and base.shape == (n,) and base.dtype.names == tuple("xyz")
+            and all(base.dtype[a] == np.float64 for a in "xyz")):
+        return base.view(np.float64).reshape(n, 3)
+    V = np.empty((n, 3))
+    for k, axis in enumerate("xyz"):
+        V[:, k] = columns[axis]
+    return V
 
 
 def _attributes(elements, vertex, face, face_list, values, tri_face):
@@ -264,18 +279,58 @@ def _binary_element(path, data: bytes, offset: int, bo: str, el: _Element):
     dtype = np.dtype(fields)
     if el.count * dtype.itemsize <= have:
         rec = np.frombuffer(data, dtype=dtype, count=el.count, offset=offset)
-        if all((rec[f"{p.name}#n"] == lengths[p.name]).all() for p in lists):
+        if not lists:  # one copy to aligned memory: numpy casts unaligned fields slowly
+            return _aligned_columns(rec), offset + el.count * dtype.itemsize
+        raw = np.frombuffer(data, dtype=np.uint8, count=el.count * dtype.itemsize,
+                            offset=offset).reshape(el.count, dtype.itemsize)
+        if all(_list_lengths(raw, dtype, p, bo) == lengths[p.name] for p in lists):
             out = {}
             for p in el.props:
                 if p.count_type is None:
                     out[p.name] = rec[p.name]
                 else:
-                    items = rec[p.name].astype(np.int64).reshape(-1)
-                    out[p.name] = (np.full(el.count, lengths[p.name], dtype=np.int64), items)
+                    out[p.name] = (np.full(el.count, lengths[p.name], dtype=np.int64),
+                                   _list_items(raw, dtype, p, bo, rec).reshape(-1))
             return out, offset + el.count * dtype.itemsize
     if not lists:
         raise _truncated(path, el, el.count * dtype.itemsize, have)
     return _binary_records(path, data, offset, bo, el)
+
+
+def _aligned_columns(rec: np.ndarray) -> dict:
+    """The fields of the records ``rec`` as separate aligned arrays (one copy of the bytes
+    to aligned memory, then one strided copy per field)."""
+    aligned = np.empty(len(rec), dtype=rec.dtype)
+    aligned.view(np.uint8)[:] = rec.view(np.uint8)
+    return {name: aligned[name] for name in rec.dtype.names}
+
+
+def _list_lengths(raw: np.ndarray, dtype: np.dtype, p: _Property, bo: str) -> int:
+    """The length every record gives the list ``p``, or -1 when they differ."""
+    offset = dtype.fields[f"{p.name}#n"][1]
+    if p.count_type[1] == "1":  # uchar or char: the byte itself
+        column = raw[:, offset].view(np.int8) if p.count_type[0] == "i" else raw[:, offset]
+    else:
+        column = _integer_field(raw, offset, 1, p.count_type, bo)[:, 0]
+    n = int(column[0])
+    return n if (column == n).all() else -1
+
+
+def _list_items(raw: np.ndarray, dtype: np.dtype, p: _Property, bo: str, rec) -> np.ndarray:
+    """The items of the fixed-length list ``p`` of every record, (m, length) int64."""
+    width = dtype.fields[p.name][0].shape[0]
+    if p.type[0] == "f" or width == 0:
+        return rec[p.name].astype(np.int64)
+    return _integer_field(raw, dtype.fields[p.name][1], width, p.type, bo)
+
+
+def _integer_field(raw, offset: int, width: int, code: str, bo: str) -> np.ndarray:
+    """``width`` integers of type ``code`` at ``offset`` of each record, int64, read by the
+    byte-moving kernel (the unaligned structured fields numpy would cast one by one)."""
+    from ..kernels.records import integer_columns
+
+    return integer_columns(raw, offset=offset, width=width, item=int(code[1]),
+                           signed=code[0] == "i", big_endian=bo == ">")
 
 
 def _first_record_lengths(path, data, offset, bo, el) -> dict[str, int]:
@@ -432,7 +487,7 @@ def write(fh, V: np.ndarray, F: np.ndarray, *, binary: bool = True, attributes=N
             if arr.ndim != 1 or arr.dtype.str[1:] not in _NAMES:
                 notes.append(f"PLY cannot hold the {kind} {name} ({arr.dtype}, {arr.shape})")
             elif cols is not None:
-                cols.append((name, arr))
+                cols.append((name, _uchar_colour(name, arr)))
     vcols += [(name, np.asarray(arr)) for name, arr in (vertex_properties or {}).items()]
     fcols = [(n, c) for n, c in a.face.items() if c.ndim == 1 and c.dtype.str[1:] in _NAMES]
     header = [
@@ -448,13 +503,30 @@ def write(fh, V: np.ndarray, F: np.ndarray, *, binary: bool = True, attributes=N
     fh.write(("\n".join(header) + "\n").encode("ascii"))
     index_code = _TYPES[index_type]
     if binary:
-        fh.write(_records(vcols, len(V)).tobytes())
-        fcols = [("#n", np.full(len(F), 3, np.uint8)), ("#i", F.astype("<" + index_code))] + fcols
-        fh.write(_records(fcols, len(F)).tobytes())
+        if len(vcols) == 3 and np.little_endian:  # positions only: the array is the records
+            fh.write(np.ascontiguousarray(V, dtype="<f8"))
+        else:
+            fh.write(_records(vcols, len(V)))
+        if not fcols and np.little_endian:
+            from ..kernels.records import triangle_records
+
+            fh.write(triangle_records(F))
+        else:
+            fcols = [("#n", np.full(len(F), 3, np.uint8)),
+                     ("#i", F.astype("<" + index_code))] + fcols
+            fh.write(_records(fcols, len(F)))
     else:
         _write_ascii(fh, vcols, [], len(V))
         _write_ascii(fh, fcols, [F], len(F))
     return notes
+
+
+def _uchar_colour(name: str, values: np.ndarray) -> np.ndarray:
+    """Float vertex colours (OBJ's ``v x y z r g b``, in [0, 1]) as the ``uchar`` 0-255 that
+    PLY readers such as MeshLab expect; any other column as it is."""
+    if name not in _COLOURS or values.dtype.kind != "f":
+        return values
+    return np.rint(np.clip(values, 0.0, 1.0) * 255.0).astype(np.uint8)
 
 
 def _records(cols, n: int) -> np.ndarray:

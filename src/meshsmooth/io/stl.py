@@ -22,10 +22,11 @@ import io
 import numpy as np
 
 from ..errors import MeshFormatError
+from ..validation import first_non_finite
 from ._common import RawMesh, decode_text, fan_triangulate, polygon_note, strip_bom
 from ._text import COORD, Lines, float_tokens, write_rows
 
-__all__ = ["read", "write", "merge_equal_points"]
+__all__ = ["read", "write", "merge_equal_points", "group_sorted"]
 
 _RECORD = np.dtype([("normal", "<f4", (3,)), ("corners", "<f4", (3, 3)), ("attribute", "<u2")])
 _HEADER = b"binary STL written by meshsmooth".ljust(80, b" ")
@@ -38,9 +39,8 @@ def read(path, data: bytes) -> RawMesh:
         corners, counts, corner_lines, facet_lines = _read_binary(path, data), None, None, None
     else:
         corners, counts, corner_lines, facet_lines = _read_ascii(path, strip_bom(data))
-    finite = np.isfinite(corners).all(axis=1)
-    if not finite.all():
-        c = int(np.flatnonzero(~finite)[0])
+    c = first_non_finite(corners)
+    if c >= 0:
         facet = (
             int(np.searchsorted(np.cumsum(counts), c, side="right"))
             if counts is not None
@@ -75,9 +75,13 @@ def read(path, data: bytes) -> RawMesh:
 def merge_equal_points(P: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Merge rows of ``P`` that are exactly equal, keeping the order of first appearance.
 
+    One pass of a hash table over the bit patterns of the rows
+    (:func:`meshsmooth.kernels.welding.weld_rows`); :func:`group_sorted` is the same grouping
+    by a lexicographic sort.
+
     Parameters
     ----------
-    P : (k, 3) float64 array
+    P : (k, 3) float32 or float64 array
         Finite points.
 
     Returns
@@ -96,32 +100,30 @@ def merge_equal_points(P: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarra
     >>> V.tolist(), inv.tolist(), first.tolist()
     ([[1.0, 0.0, 0.0], [0.0, 0.0, 0.0]], [0, 1, 0], [0, 1])
     """
-    P = np.ascontiguousarray(P, dtype=np.float64) + 0.0  # -0.0 becomes 0.0
+    from ..kernels.welding import weld_rows
+
+    P = np.asarray(P)
+    if P.dtype not in (np.float32, np.float64):
+        P = P.astype(np.float64)
+    P = np.ascontiguousarray(P) + P.dtype.type(0.0)  # -0.0 becomes 0.0
     if len(P) == 0:
-        return P.reshape(0, 3), np.zeros(0, np.int64), np.zeros(0, np.int64)
-    bits = P.view(np.uint64)
-    key = _mix(_mix(_mix(bits[:, 0]) ^ bits[:, 1]) ^ bits[:, 2])
-    _, first, inverse = np.unique(key, return_index=True, return_inverse=True)
-    if not (P[first][inverse] == P).all():  # a hash collision: group by full comparison
-        first, inverse = _group_sorted(P)
-    inverse = inverse.reshape(-1)
-    order = np.argsort(first, kind="stable")
-    rank = np.empty(len(first), dtype=np.int64)
-    rank[order] = np.arange(len(first))
-    first = first[order].astype(np.int64)
-    return P[first], rank[inverse], first
+        return np.zeros((0, 3)), np.zeros(0, np.int64), np.zeros(0, np.int64)
+    inverse, first = weld_rows(P.view(np.uint32))
+    return P[first].astype(np.float64), inverse, first
 
 
-def _mix(z: np.ndarray) -> np.ndarray:
-    """The splitmix64 finaliser: a bijective scrambling of 64-bit keys."""
-    with np.errstate(over="ignore"):
-        z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
-        z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
-    return z ^ (z >> np.uint64(31))
+def group_sorted(P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Group equal rows of ``P`` (k, 3) by a lexicographic sort: the reference of
+    :func:`merge_equal_points`.
 
-
-def _group_sorted(P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """First row and group of each row of ``P`` by lexicographic sorting (no hashing)."""
+    Returns
+    -------
+    inverse : (k,) int64 array
+        Group of each row, groups numbered in order of first appearance.
+    first : (n,) int64 array
+        First row of each group, increasing.
+    """
+    P = np.asarray(P, dtype=np.float64) + 0.0
     order = np.lexsort(P.T[::-1])
     S = P[order]
     new = np.ones(len(P), dtype=bool)
@@ -130,7 +132,10 @@ def _group_sorted(P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     inverse = np.empty(len(P), dtype=np.int64)
     inverse[order] = group
     first = np.minimum.reduceat(order, np.flatnonzero(new))
-    return first, inverse
+    rank = np.empty(len(first), dtype=np.int64)
+    by_first = np.argsort(first, kind="stable")
+    rank[by_first] = np.arange(len(first))
+    return rank[inverse], first[by_first].astype(np.int64)
 
 
 # -- binary --------------------------------------------------------------------------------------
@@ -170,7 +175,7 @@ def _read_binary(path, data: bytes) -> np.ndarray:
     if n == 0:
         raise MeshFormatError(path, "binary STL with 0 triangles")
     rec = np.frombuffer(data, dtype=_RECORD, count=n, offset=84)
-    return rec["corners"].reshape(-1, 3).astype(np.float64)
+    return rec["corners"].reshape(-1, 3)  # float32, a strided view of the file
 
 
 # -- ASCII ---------------------------------------------------------------------------------------
@@ -307,26 +312,34 @@ def _unit_normals(V: np.ndarray, F: np.ndarray) -> np.ndarray:
 
 
 def write(fh, V: np.ndarray, F: np.ndarray, *, binary: bool = True) -> list[str]:
-    """Write the faces as a binary (float32) or ASCII (``%.17g``) STL; returns warnings."""
+    """Write the faces as a binary (float32) or ASCII (``%.17g``) STL; returns warnings.
+
+    A binary file is one buffer of records (:func:`meshsmooth.kernels.records.stl_records`):
+    the unit face normals (:func:`meshsmooth.kernels.facets.unit_normal`) and the float32
+    copy of the vertices gathered by the faces.
+    """
+    from ..kernels.facets import unit_face_normals
+    from ..kernels.records import stl_records
+
     notes = []
-    unused = len(V) - int(np.count_nonzero(np.bincount(F.ravel(), minlength=len(V))))
+    used = np.zeros(len(V), dtype=bool)
+    used[F.ravel()] = True
+    unused = len(V) - int(np.count_nonzero(used))
     if unused:
         notes.append(f"STL cannot store unreferenced vertices: {unused} not written")
-    normals = _unit_normals(V, F)
     if binary:
-        rec = np.zeros(len(F), dtype=_RECORD)
-        rec["normal"] = normals
-        rec["corners"] = V[F]
-        moved = np.abs(rec["corners"].astype(np.float64) - V[F]).max()
+        V32 = V.astype(np.float32)
+        moved = float(np.abs(V32[used] - V[used]).max())
         if moved > 0:
             notes.append(
                 f"binary STL stores float32: coordinates rounded by up to {moved:.3g} "
                 "(use binary=False for an exact ASCII STL)"
             )
-        fh.write(_HEADER + np.uint32(len(F)).astype("<u4").tobytes() + rec.tobytes())
+        fh.write(_HEADER + np.uint32(len(F)).astype("<u4").tobytes())
+        fh.write(stl_records(V, V32, F))
         return notes
     fh.write(b"solid meshsmooth\n")
-    rows = np.concatenate([normals, V[F].reshape(len(F), 9)], axis=1)
+    rows = np.concatenate([unit_face_normals(V, F), V[F].reshape(len(F), 9)], axis=1)
     vertex = f"      vertex {COORD} {COORD} {COORD}\n"
     write_rows(
         fh,

@@ -201,20 +201,23 @@ COMPILE_NOTICES = os.environ.get("MESHSMOOTH_COMPILE_NOTICES", "1").strip().lowe
 numba.core.event.register("numba:compile", _CompileNotices())
 
 
-def kernel(fn=None, /, *, parallel: bool = True, inline: str = "never"):
-    """Compile ``fn`` with the kernels' settings (see the module notes)."""
+def kernel(fn=None, /, *, parallel: bool = True, inline: str = "never",
+           contract: bool = True):
+    """Compile ``fn`` with the kernels' settings (see the module notes); ``contract=False``
+    keeps every product rounded before a sum (where a fused multiply-add would turn an exact
+    cancellation, such as the cross product of two equal edges, into a rounding residue)."""
     options = dict(
         cache=True, nogil=True, parallel=parallel, error_model="numpy",
-        boundscheck=False, fastmath={"contract"}, inline=inline,
+        boundscheck=False, fastmath={"contract"} if contract else False, inline=inline,
     )
     if fn is None:
         return lambda f: numba.njit(**options)(f)
     return numba.njit(**options)(fn)
 
 
-def serial_kernel(fn=None, /, *, inline: str = "never"):
+def serial_kernel(fn=None, /, *, inline: str = "never", contract: bool = True):
     """Compile ``fn`` like :func:`kernel`, without parallel loops (helpers called by kernels)."""
-    return kernel(fn, parallel=False, inline=inline)
+    return kernel(fn, parallel=False, inline=inline, contract=contract)
 
 
 def n_blocks(n_items: int) -> int:

@@ -1,0 +1,178 @@
+"""Fixed-size binary records of mesh files, read and written in one pass.
+
+Binary PLY faces are 13-byte records (a ``uchar`` count and three ``int`` indices) and binary
+STL facets 50-byte records (twelve ``float32`` and a ``uint16``): their fields are not aligned,
+and numpy's assignments and casts through unaligned structured fields run element by element.
+These kernels move the bytes instead:
+
+* :func:`integer_columns`: ``w`` integers of any PLY size, signedness and byte order at a
+  fixed offset of each record, as int64 (the reference is the structured-dtype
+  ``np.frombuffer`` of :mod:`meshsmooth.io.ply`);
+* :func:`triangle_records`: the 13-byte ``uchar 3, int i j k`` face records of a binary PLY;
+* :func:`stl_records`: the 50-byte facet records of a binary STL from the vertices (float64 for
+  the face normals, float32 as stored) and the faces (the reference is a structured array filled field by field).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import prange
+
+from .facets import unit_normal
+from .jit import kernel, launch
+
+__all__ = ["integer_columns", "stl_records", "triangle_records"]
+
+
+@kernel
+def _int32_le_columns(raw, offset, width, signed, out):
+    """The common case (``int`` or ``uint`` little endian), unrolled."""
+    for r in prange(raw.shape[0]):
+        for j in range(width):
+            s = offset + 4 * j
+            value = (np.int64(raw[r, s]) | (np.int64(raw[r, s + 1]) << 8)
+                     | (np.int64(raw[r, s + 2]) << 16) | (np.int64(raw[r, s + 3]) << 24))
+            if signed and value >= 2147483648:
+                value -= 4294967296
+            out[r, j] = value
+
+
+@kernel
+def _integer_columns(raw, offset, width, item, signed, big, out):
+    for r in prange(raw.shape[0]):
+        for j in range(width):
+            start = offset + j * item
+            value = np.int64(0)
+            for b in range(item):
+                byte = np.int64(raw[r, start + (item - 1 - b if big else b)])
+                value |= byte << np.int64(8 * b)
+            if signed and value >= (np.int64(1) << np.int64(8 * item - 1)):
+                value -= np.int64(1) << np.int64(8 * item)
+            out[r, j] = value
+
+
+def integer_columns(raw: np.ndarray, *, offset: int, width: int, item: int, signed: bool,
+                    big_endian: bool) -> np.ndarray:
+    """Integers stored at the same place in every record.
+
+    Parameters
+    ----------
+    raw : (m, s) uint8 array
+        The records, ``s`` bytes each.
+    offset : int
+        Byte offset of the first integer in a record.
+    width : int
+        Integers per record, one after the other.
+    item : {1, 2, 4}
+        Bytes per integer.
+    signed, big_endian : bool
+
+    Returns
+    -------
+    (m, width) int64 array
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> rec = np.array([(3, [1, -2, 70000])], dtype=[("n", "u1"), ("i", "<i4", (3,))])
+    >>> integer_columns(rec.view(np.uint8).reshape(1, 13), offset=1, width=3, item=4,
+    ...                 signed=True, big_endian=False).tolist()
+    [[1, -2, 70000]]
+    """
+    if item not in (1, 2, 4):
+        raise ValueError(f"item must be 1, 2 or 4 bytes, got {item}")
+    if raw.ndim != 2 or offset < 0 or offset + width * item > raw.shape[1]:
+        raise ValueError(f"{width} integers of {item} bytes at offset {offset} do not fit in "
+                         f"records of shape {raw.shape}")
+    out = np.empty((len(raw), width), dtype=np.int64)
+    with launch(len(raw)):
+        if item == 4 and not big_endian:
+            _int32_le_columns(raw, offset, width, bool(signed), out)
+        else:
+            _integer_columns(raw, offset, width, item, bool(signed), bool(big_endian), out)
+    return out
+
+
+@kernel(contract=False)  # the inlined unit normals need exact cancellations
+def _facet_table(V, V32, F, table):
+    for f in prange(F.shape[0]):
+        table[f, 0], table[f, 1], table[f, 2] = unit_normal(V, F[f, 0], F[f, 1], F[f, 2])
+        for c in range(3):
+            v = F[f, c]
+            for k in range(3):
+                table[f, 3 + 3 * c + k] = V32[v, k]
+
+
+@kernel
+def _interleave(table16, out16):
+    for f in prange(table16.shape[0]):
+        for j in range(24):
+            out16[f, j] = table16[f, j]
+        out16[f, 24] = 0
+
+
+def stl_records(V: np.ndarray, V32: np.ndarray, F: np.ndarray) -> np.ndarray:
+    """The facet records of a binary STL, little endian, attribute bytes zero.
+
+    Parameters
+    ----------
+    V : (n, 3) float64 array
+        Vertex positions, of which the unit face normals are computed
+        (:func:`meshsmooth.kernels.facets.unit_normal`, stored as float32).
+    V32 : (n, 3) float32 array
+        Vertex positions as stored.
+    F : (m, 3) int array
+
+    Returns
+    -------
+    (50 m,) uint8 array
+        Per facet: the normal, the three corners (twelve ``<f4``), then a zero ``<u2``.
+    """
+    if np.dtype("<f4") != np.dtype("=f4"):  # pragma: no cover - big-endian hosts
+        raise NotImplementedError("binary STL records are built on little-endian hosts only")
+    V32 = np.ascontiguousarray(V32, dtype=np.float32)
+    F = np.ascontiguousarray(F, dtype=np.int64)
+    V = np.ascontiguousarray(V, dtype=np.float64)
+    table = np.empty((len(F), 12), dtype=np.float32)
+    out = np.empty((len(F), 25), dtype=np.uint16)
+    with launch(len(F)):
+        _facet_table(V, V32, F, table)
+        _interleave(table.view(np.uint16), out)
+    return out.reshape(-1).view(np.uint8)
+
+
+@kernel
+def _triangle_records(F, out):
+    for f in prange(F.shape[0]):
+        out[f, 0] = 3
+        for c in range(3):
+            v = F[f, c]
+            for b in range(4):
+                out[f, 1 + 4 * c + b] = (v >> (8 * b)) & 255
+
+
+def triangle_records(F: np.ndarray) -> np.ndarray:
+    """The face records of a binary little-endian PLY, ``list uchar int vertex_indices``.
+
+    Parameters
+    ----------
+    F : (m, 3) int array
+        Indices below ``2**32`` (stored as ``int`` below ``2**31``, else as ``uint``: the bytes
+        are the same).
+
+    Returns
+    -------
+    (m, 13) uint8 array
+        Per face the byte 3, then the three indices as 4-byte little-endian integers.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> triangle_records(np.array([[0, 1, 258]]))[0].tolist()
+    [3, 0, 0, 0, 0, 1, 0, 0, 0, 2, 1, 0, 0]
+    """
+    F = np.ascontiguousarray(F, dtype=np.int64)
+    out = np.empty((len(F), 13), dtype=np.uint8)
+    with launch(len(F)):
+        _triangle_records(F, out)
+    return out

@@ -1,0 +1,119 @@
+"""The compiled passes of the file formats against their numpy references: welding STL
+corners, unit facet normals, binary STL and PLY records, integer fields of PLY records and the
+face checks of a loaded file."""
+
+import numpy as np
+import pytest
+
+from meshsmooth.io import stl
+from meshsmooth.kernels import welding
+from meshsmooth.kernels.face_checks import first_invalid_face
+from meshsmooth.kernels.facets import unit_face_normals
+from meshsmooth.kernels.records import integer_columns, stl_records, triangle_records
+from meshsmooth.validation import first_bad_index, first_repeating_face
+
+
+def _soup(rng, n_points=500, k=4000, dtype=np.float64):
+    """Rows drawn with many repeats from a few points, with -0.0 beside 0.0."""
+    points = rng.integers(-3, 4, size=(n_points, 3)).astype(dtype) * dtype(0.25)
+    P = points[rng.integers(0, n_points, size=k)]
+    P[rng.random(P.shape) < 0.2] *= -1  # turns some 0.0 into -0.0
+    return P
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+def test_weld_agrees_with_the_sorting_reference(dtype):
+    P = _soup(np.random.default_rng(1), dtype=dtype)
+    V, inverse, first = stl.merge_equal_points(P)
+    ref_inverse, ref_first = stl.group_sorted(P)
+    assert np.array_equal(inverse, ref_inverse) and np.array_equal(first, ref_first)
+    assert np.array_equal(V[inverse], P.astype(np.float64))  # -0.0 == 0.0
+    assert np.all(np.diff(first) > 0)  # numbered in order of first appearance
+    assert len(V) == len(np.unique(P.astype(np.float64) + 0.0, axis=0))
+
+
+def test_weld_never_merges_rows_that_differ_in_one_bit():
+    P = np.ones((64, 3))
+    bits = P.view(np.uint64)
+    bits[np.arange(64), np.arange(64) % 3] += np.arange(64, dtype=np.uint64) // 3  # 22 points
+    inverse, first = welding.weld_rows((P + 0.0).view(np.uint32))
+    assert len(first) == len(np.unique(P, axis=0))
+    assert np.array_equal(P[first][inverse], P)
+
+
+def test_weld_grows_its_table_when_every_row_is_distinct():
+    P = np.random.default_rng(2).random((20_000, 3))  # k distinct rows: more than k / 2 slots
+    inverse, first = welding.weld_rows(P.view(np.uint32))
+    assert np.array_equal(inverse, np.arange(len(P))) and np.array_equal(first, inverse)
+
+
+def test_sorting_fallback_groups_like_the_hash_table():
+    words = _soup(np.random.default_rng(3)).view(np.uint32) + np.uint32(0)
+    a = welding.weld_rows(words)
+    b = welding._group_by_sorting(words)
+    assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
+
+
+@pytest.mark.parametrize("scale", [1e-150, 1.0, 1e150])
+def test_unit_normals_kernel_matches_numpy_reference(scale):
+    rng = np.random.default_rng(4)
+    V = rng.normal(size=(300, 3)) * scale
+    V[:5] = 0.0  # degenerate faces among them
+    F = rng.integers(0, 300, size=(2000, 3))
+    F[:3] = [[0, 1, 2], [0, 1, 7], [7, 7, 8]]
+    got, ref = unit_face_normals(V, F), stl._unit_normals(V, F)
+    np.testing.assert_allclose(got, ref, rtol=0, atol=1e-15)
+    length = np.linalg.norm(got, axis=1)
+    assert np.all((np.abs(length - 1) < 1e-15) | (length == 0))
+    assert np.array_equal(got[:3], np.zeros((3, 3)))
+
+
+def test_stl_records_hold_the_reference_fields():
+    rng = np.random.default_rng(5)
+    V = rng.normal(size=(100, 3))
+    F = rng.integers(0, 100, size=(400, 3))
+    got = np.frombuffer(stl_records(V, V.astype(np.float32), F).tobytes(), dtype=stl._RECORD)
+    assert np.array_equal(got["corners"], V.astype(np.float32)[F])  # bit for bit
+    assert not got["attribute"].any()
+    # the normals, stored as float32, agree with the numpy reference to float32 rounding
+    np.testing.assert_allclose(got["normal"], stl._unit_normals(V, F), rtol=0, atol=1e-7)
+
+
+def test_ply_triangle_records_are_the_structured_array_bytes():
+    F = np.random.default_rng(6).integers(0, 2**31 - 1, size=(500, 3))
+    ref = np.zeros(len(F), dtype=[("n", "u1"), ("i", "<i4", (3,))])
+    ref["n"], ref["i"] = 3, F
+    assert triangle_records(F).tobytes() == ref.tobytes()
+
+
+@pytest.mark.parametrize("code", ["i1", "u1", "i2", "u2", "i4", "u4"])
+@pytest.mark.parametrize("order", ["<", ">"])
+def test_integer_columns_match_frombuffer(code, order):
+    info = np.iinfo(np.dtype(code))
+    values = np.random.default_rng(7).integers(info.min, info.max, size=(300, 3),
+                                               endpoint=True)
+    dtype = np.dtype([("n", "u1"), ("i", order + code, (3,)), ("q", order + "f4")])
+    rec = np.zeros(len(values), dtype=dtype)
+    rec["n"], rec["i"] = 3, values
+    raw = rec.view(np.uint8).reshape(len(rec), dtype.itemsize)
+    got = integer_columns(raw, offset=1, width=3, item=np.dtype(code).itemsize,
+                          signed=code[0] == "i", big_endian=order == ">")
+    assert got.dtype == np.int64 and np.array_equal(got, values)
+
+
+def test_integer_columns_refuse_fields_beyond_the_record():
+    with pytest.raises(ValueError, match="do not fit in records of shape"):
+        integer_columns(np.zeros((4, 10), np.uint8), offset=1, width=3, item=4, signed=True,
+                        big_endian=False)
+
+
+def test_face_checks_agree_with_the_numpy_checks():
+    rng = np.random.default_rng(8)
+    for trial in range(200):
+        F = rng.integers(-1 if trial % 3 == 0 else 0, 12, size=(rng.integers(1, 30), 3))
+        bad, repeat = first_invalid_face(F, 10)
+        assert bad == first_bad_index(F, 10)
+        if bad < 0:
+            assert repeat == first_repeating_face(F)
+        else:  # a repeat is only reported before the first bad index
+            assert repeat == first_repeating_face(F[:bad]) if bad else repeat == -1
