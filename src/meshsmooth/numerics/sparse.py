@@ -15,7 +15,6 @@ import tempfile
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.sparse.linalg import splu
 
 from .tolerances import RESIDUAL_TOL
 
@@ -121,6 +120,8 @@ def factor(A: sp.csc_matrix):
     SingularSystemError
         When ``A`` is singular.
     """
+    from scipy.sparse.linalg import splu  # here: importing it costs the explicit methods time
+
     pivoted = []
 
     def general():
