@@ -195,3 +195,16 @@ def test_obj_colours_on_only_some_vertices_are_ignored_with_a_note(tmp_path):
                                                r"\(vertex 2 has none"):
         mesh = load(src)
     assert not mesh.attributes.vertex
+
+
+def test_cli_smooth_carries_obj_colours_to_obj_and_ply(tmp_path):
+    from meshsmooth.cli import main
+
+    _, rgb = _coloured_obj(tmp_path / "c.obj")
+    for out in ("out.obj", "out.ply"):
+        assert main(["smooth", str(tmp_path / "c.obj"), str(tmp_path / out),
+                     "--method", "taubin", "--iterations", "3"]) == 0
+    assert np.array_equal(_obj_colours(tmp_path / "out.obj"), rgb)
+    a = load(tmp_path / "out.ply").attributes.vertex
+    got = np.stack([a["red"], a["green"], a["blue"]], axis=1)
+    assert got.dtype == np.uint8 and np.array_equal(got, np.rint(rgb * 255))
