@@ -22,10 +22,13 @@ def _soup(rng, n_points=500, k=4000, dtype=np.float64):
 
 
 @pytest.mark.parametrize("dtype", [np.float32, np.float64])
-def test_weld_agrees_with_the_sorting_reference(dtype):
-    P = _soup(np.random.default_rng(1), dtype=dtype)
+@pytest.mark.parametrize("k", [4000, 150_000], ids=["numpy", "kernel"])
+def test_weld_agrees_with_the_sorting_reference(dtype, k):
+    P = _soup(np.random.default_rng(1), k=k, dtype=dtype)
     V, inverse, first = stl.merge_equal_points(P)
     ref_inverse, ref_first = stl.group_sorted(P)
+    direct = welding.weld_rows((P + dtype(0)).view(np.uint32))
+    assert np.array_equal(direct[0], ref_inverse) and np.array_equal(direct[1], ref_first)
     assert np.array_equal(inverse, ref_inverse) and np.array_equal(first, ref_first)
     assert np.array_equal(V[inverse], P.astype(np.float64))  # -0.0 == 0.0
     assert np.all(np.diff(first) > 0)  # numbered in order of first appearance
@@ -73,10 +76,12 @@ def test_stl_records_hold_the_reference_fields():
     V = rng.normal(size=(100, 3))
     F = rng.integers(0, 100, size=(400, 3))
     got = np.frombuffer(stl_records(V, V.astype(np.float32), F).tobytes(), dtype=stl._RECORD)
-    assert np.array_equal(got["corners"], V.astype(np.float32)[F])  # bit for bit
+    ref = stl.binary_records(V, V.astype(np.float32), F)
+    assert np.array_equal(got["corners"], ref["corners"])  # bit for bit
+    assert np.array_equal(ref["corners"], V.astype(np.float32)[F])
     assert not got["attribute"].any()
     # the normals, stored as float32, agree with the numpy reference to float32 rounding
-    np.testing.assert_allclose(got["normal"], stl._unit_normals(V, F), rtol=0, atol=1e-7)
+    np.testing.assert_allclose(got["normal"], ref["normal"], rtol=0, atol=1e-7)
 
 
 def test_ply_triangle_records_are_the_structured_array_bytes():
@@ -117,3 +122,56 @@ def test_face_checks_agree_with_the_numpy_checks():
             assert repeat == first_repeating_face(F)
         else:  # a repeat is only reported before the first bad index
             assert repeat == first_repeating_face(F[:bad]) if bad else repeat == -1
+
+
+@pytest.fixture(scope="module")
+def large_mesh():
+    """The built-in blob subdivided twice: 110,240 faces, beyond ``KERNELS_FROM``."""
+    from meshsmooth import models
+    from meshsmooth.io._common import KERNELS_FROM
+    from meshsmooth.models import _midpoint_subdivide
+
+    V, F = np.asarray(models.get("blob").V), np.asarray(models.get("blob").F)
+    for _ in range(2):
+        V, F = _midpoint_subdivide(V, F)
+    assert len(F) >= KERNELS_FROM
+    return V, F
+
+
+def test_large_files_written_by_trimesh_load_as_written(large_mesh, tmp_path):
+    trimesh = pytest.importorskip("trimesh", reason="trimesh is the independent writer")
+    import warnings
+
+    from meshsmooth.io import load
+
+    V, F = large_mesh
+    tm = trimesh.Trimesh(V, F, process=False)
+    tm.export(tmp_path / "m.ply")
+    tm.export(tmp_path / "m.stl")
+    m = load(tmp_path / "m.ply")
+    written = np.asarray(trimesh.load(tmp_path / "m.ply", process=False).vertices)
+    assert np.array_equal(m.V, written) and np.array_equal(m.F, F)
+    np.testing.assert_allclose(m.V, V, rtol=0, atol=1e-6)  # trimesh writes its own precision
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the merged corners
+        s = load(tmp_path / "m.stl")
+    # STL: vertices in order of first use, the triangles the same float32 corners
+    assert np.array_equal(s.V[s.F], V.astype(np.float32)[F].astype(np.float64))
+    assert s.n_vertices == len(np.unique(V.astype(np.float32), axis=0))
+
+
+def test_large_files_written_by_meshsmooth_read_back_by_trimesh(large_mesh, tmp_path):
+    trimesh = pytest.importorskip("trimesh", reason="trimesh is the independent reader")
+    import warnings
+
+    from meshsmooth.io import save
+
+    V, F = large_mesh
+    save((V, F), tmp_path / "m.ply")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # float32 rounding
+        save((V, F), tmp_path / "m.stl")
+    p = trimesh.load(tmp_path / "m.ply", process=False)
+    assert np.array_equal(p.vertices, V) and np.array_equal(p.faces, F)
+    s = trimesh.load(tmp_path / "m.stl", process=False)
+    assert np.array_equal(s.vertices.reshape(-1, 3, 3), V.astype(np.float32)[F])

@@ -27,9 +27,13 @@ from ..attributes import Attributes
 from ..errors import MeshFormatError, MeshValidationError
 from ..mesh import Mesh, first_bad_index, first_non_finite, first_repeating_face
 
-_KERNEL_CHECK_FROM = 100_000  # faces: below this the numpy checks are as fast
+#: Items (faces, records, corners) from which the readers and writers use the compiled passes
+#: of :mod:`meshsmooth.kernels`; below it numpy is as fast and a process that only reads a
+#: small file does not pay the first call of a kernel (loading it from the cache).
+KERNELS_FROM = 100_000
 
-__all__ = ["read_file", "strip_bom", "decode_text", "RawMesh", "to_mesh", "fan_triangulate", "atomic_write"]
+__all__ = ["read_file", "strip_bom", "decode_text", "RawMesh", "to_mesh", "fan_triangulate", "atomic_write",
+           "KERNELS_FROM"]
 
 
 BOM = b"\xef\xbb\xbf"  # UTF-8 byte-order mark
@@ -247,7 +251,7 @@ def to_mesh(path, raw: RawMesh) -> Mesh:
 
 def _first_invalid_face(F: np.ndarray, n: int) -> tuple[int, int]:
     """The first face with an index out of range, and the first that repeats a vertex."""
-    if len(F) >= _KERNEL_CHECK_FROM:
+    if len(F) >= KERNELS_FROM:
         from ..kernels.face_checks import first_invalid_face
 
         return first_invalid_face(F, n)

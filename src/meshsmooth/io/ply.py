@@ -26,7 +26,7 @@ import numpy as np
 
 from ..attributes import Attributes, vertex_normals
 from ..errors import MeshFormatError
-from ._common import RawMesh, decode_text, fan_triangulate, polygon_note, strip_bom
+from ._common import KERNELS_FROM, RawMesh, decode_text, fan_triangulate, polygon_note, strip_bom
 from ._text import (
     COORD,
     Lines,
@@ -326,7 +326,12 @@ def _list_items(raw: np.ndarray, dtype: np.dtype, p: _Property, bo: str, rec) ->
 
 def _integer_field(raw, offset: int, width: int, code: str, bo: str) -> np.ndarray:
     """``width`` integers of type ``code`` at ``offset`` of each record, int64, read by the
-    byte-moving kernel (the unaligned structured fields numpy would cast one by one)."""
+    byte-moving kernel (the unaligned structured fields numpy would cast one by one) for large
+    elements, by numpy (the bytes copied out, then viewed) for small ones."""
+    if len(raw) < KERNELS_FROM:
+        size = int(code[1])
+        block = np.ascontiguousarray(raw[:, offset : offset + width * size])
+        return block.view(bo + code).astype(np.int64).reshape(len(raw), width)
     from ..kernels.records import integer_columns
 
     return integer_columns(raw, offset=offset, width=width, item=int(code[1]),
@@ -507,7 +512,7 @@ def write(fh, V: np.ndarray, F: np.ndarray, *, binary: bool = True, attributes=N
             fh.write(np.ascontiguousarray(V, dtype="<f8"))
         else:
             fh.write(_records(vcols, len(V)))
-        if not fcols and np.little_endian:
+        if not fcols and np.little_endian and len(F) >= KERNELS_FROM:
             from ..kernels.records import triangle_records
 
             fh.write(triangle_records(F))

@@ -23,10 +23,10 @@ import numpy as np
 
 from ..errors import MeshFormatError
 from ..validation import first_non_finite
-from ._common import RawMesh, decode_text, fan_triangulate, polygon_note, strip_bom
+from ._common import KERNELS_FROM, RawMesh, decode_text, fan_triangulate, polygon_note, strip_bom
 from ._text import COORD, Lines, float_tokens, write_rows
 
-__all__ = ["read", "write", "merge_equal_points", "group_sorted"]
+__all__ = ["read", "write", "merge_equal_points", "group_sorted", "binary_records"]
 
 _RECORD = np.dtype([("normal", "<f4", (3,)), ("corners", "<f4", (3, 3)), ("attribute", "<u2")])
 _HEADER = b"binary STL written by meshsmooth".ljust(80, b" ")
@@ -77,7 +77,7 @@ def merge_equal_points(P: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarra
 
     One pass of a hash table over the bit patterns of the rows
     (:func:`meshsmooth.kernels.welding.weld_rows`); :func:`group_sorted` is the same grouping
-    by a lexicographic sort.
+    by a lexicographic sort, used below :data:`~meshsmooth.io._common.KERNELS_FROM` rows.
 
     Parameters
     ----------
@@ -108,7 +108,10 @@ def merge_equal_points(P: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarra
     P = np.ascontiguousarray(P) + P.dtype.type(0.0)  # -0.0 becomes 0.0
     if len(P) == 0:
         return np.zeros((0, 3)), np.zeros(0, np.int64), np.zeros(0, np.int64)
-    inverse, first = weld_rows(P.view(np.uint32))
+    if len(P) < KERNELS_FROM:
+        inverse, first = group_sorted(P)
+    else:
+        inverse, first = weld_rows(P.view(np.uint32))
     return P[first].astype(np.float64), inverse, first
 
 
@@ -311,6 +314,15 @@ def _unit_normals(V: np.ndarray, F: np.ndarray) -> np.ndarray:
     return normals
 
 
+def binary_records(V: np.ndarray, V32: np.ndarray, F: np.ndarray) -> np.ndarray:
+    """The facet records of a binary STL filled field by field with numpy: the reference of
+    :func:`meshsmooth.kernels.records.stl_records`, and the writer of small files."""
+    rec = np.zeros(len(F), dtype=_RECORD)
+    rec["normal"] = _unit_normals(V, F)
+    rec["corners"] = V32[F]
+    return rec
+
+
 def write(fh, V: np.ndarray, F: np.ndarray, *, binary: bool = True) -> list[str]:
     """Write the faces as a binary (float32) or ASCII (``%.17g``) STL; returns warnings.
 
@@ -318,10 +330,8 @@ def write(fh, V: np.ndarray, F: np.ndarray, *, binary: bool = True) -> list[str]
     the unit face normals (:func:`meshsmooth.kernels.facets.unit_normal`) and the float32
     copy of the vertices gathered by the faces.
     """
-    from ..kernels.facets import unit_face_normals
-    from ..kernels.records import stl_records
-
     notes = []
+    large = len(F) >= KERNELS_FROM
     used = np.zeros(len(V), dtype=bool)
     used[F.ravel()] = True
     unused = len(V) - int(np.count_nonzero(used))
@@ -336,10 +346,21 @@ def write(fh, V: np.ndarray, F: np.ndarray, *, binary: bool = True) -> list[str]
                 "(use binary=False for an exact ASCII STL)"
             )
         fh.write(_HEADER + np.uint32(len(F)).astype("<u4").tobytes())
-        fh.write(stl_records(V, V32, F))
+        if large:
+            from ..kernels.records import stl_records
+
+            fh.write(stl_records(V, V32, F))
+        else:
+            fh.write(binary_records(V, V32, F))
         return notes
     fh.write(b"solid meshsmooth\n")
-    rows = np.concatenate([unit_face_normals(V, F), V[F].reshape(len(F), 9)], axis=1)
+    if large:
+        from ..kernels.facets import unit_face_normals
+
+        normals = unit_face_normals(V, F)
+    else:
+        normals = _unit_normals(V, F)
+    rows = np.concatenate([normals, V[F].reshape(len(F), 9)], axis=1)
     vertex = f"      vertex {COORD} {COORD} {COORD}\n"
     write_rows(
         fh,
