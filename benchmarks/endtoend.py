@@ -293,8 +293,11 @@ def io(size: str, repeats: int) -> dict:
                             goal))
     return {"title": "Loading and saving", "rows": rows, "targets": targets, "notes": [
         "meshsmooth's load validates the file (finite coordinates, indices in range, no "
-        "repeated corner) and, for STL, merges the bit-equal corners of the triangle soup; "
-        "trimesh is called with `process=False` (no merging, no validation)."]}
+        "repeated corner) and, for STL, merges the bit-equal corners of the triangle soup "
+        "(3.3M corners into 556k vertices, one pass of a hash table); trimesh is called with "
+        "`process=False` (no merging, no validation) and Open3D merges nothing either.",
+        "Binary PLY and STL records are read and written by the byte-moving kernels of "
+        "`meshsmooth.kernels.records`; OBJ numbers are parsed by `numpy.loadtxt`."]}
 
 
 # -- the command line ------------------------------------------------------------------------
