@@ -295,7 +295,7 @@ def io(size: str, repeats: int) -> dict:
         "meshsmooth's load validates the file (finite coordinates, indices in range, no "
         "repeated corner) and, for STL, merges the bit-equal corners of the triangle soup "
         "(3.3M corners into 556k vertices, one pass of a hash table); trimesh is called with "
-        "`process=False` (no merging, no validation) and Open3D merges nothing either.",
+        "`process=False` (no merging, no validation).",
         "Binary PLY and STL records are read and written by the byte-moving kernels of "
         "`meshsmooth.kernels.records`; OBJ numbers are parsed by `numpy.loadtxt`."]}
 
