@@ -85,6 +85,21 @@ def _neighbour_sum(indices, a, b, Y):
 
 
 @serial_kernel(inline="always")
+def _row_sum(indptr, indices, r, Y):
+    """Sum of ``Y`` over the neighbours of row ``r`` (unsigned: no wrap-around check on the
+    loads), as three scalars: :func:`_neighbour_sum` of the row's CSR range."""
+    return _neighbour_sum(indices, indptr[r], indptr[r + np.uint64(1)], Y)
+
+
+@serial_kernel(inline="always")
+def _store_row(out, r, x0, x1, x2):
+    """``out[r] = (x0, x1, x2)``."""
+    out[r, 0] = x0
+    out[r, 1] = x1
+    out[r, 2] = x2
+
+
+@serial_kernel(inline="always")
 def _finish_row(out, r, Y, base, use_base, lam, s0, s1, s2, ws):
     """``out[r] = base[r] + lam * (s / ws - Y[r])`` (``lam * (...)`` without base); the
     displacement is zero where ``ws`` is not positive (a zero row of ``L``)."""
@@ -118,12 +133,10 @@ def _finish_row(out, r, Y, base, use_base, lam, s0, s1, s2, ws):
 # about 1.4x faster than a plain ``prange`` over the rows (556k vertices, two cores).
 @serial_kernel
 def _uniform_rows(start, stop, indptr, indices, inverse_degree, Y, lam, base, use_base, out):
-    one = np.uint64(1)
-    for i in range(start, stop):
-        r = np.uint64(i)
+    for r in range(np.uint64(start), np.uint64(stop)):
         w = inverse_degree[r]
         if use_base and w > 0:
-            s0, s1, s2 = _neighbour_sum(indices, indptr[r], indptr[r + one], Y)
+            s0, s1, s2 = _row_sum(indptr, indices, r, Y)
             out[r, 0] = base[r, 0] + lam * (s0 * w - Y[r, 0])
             out[r, 1] = base[r, 1] + lam * (s1 * w - Y[r, 1])
             out[r, 2] = base[r, 2] + lam * (s2 * w - Y[r, 2])
@@ -132,7 +145,7 @@ def _uniform_rows(start, stop, indptr, indices, inverse_degree, Y, lam, base, us
             out[r, 1] = base[r, 1]
             out[r, 2] = base[r, 2]
         elif w > 0:
-            s0, s1, s2 = _neighbour_sum(indices, indptr[r], indptr[r + one], Y)
+            s0, s1, s2 = _row_sum(indptr, indices, r, Y)
             out[r, 0] = lam * (s0 * w - Y[r, 0])
             out[r, 1] = lam * (s1 * w - Y[r, 1])
             out[r, 2] = lam * (s2 * w - Y[r, 2])
@@ -144,15 +157,13 @@ def _uniform_rows(start, stop, indptr, indices, inverse_degree, Y, lam, base, us
 
 @serial_kernel
 def _uniform_step_rows(start, stop, indptr, indices, inverse_degree, Y, lam, out):
-    one = np.uint64(1)
-    for i in range(start, stop):
-        r = np.uint64(i)
+    for r in range(np.uint64(start), np.uint64(stop)):
         w = inverse_degree[r]
         y0 = Y[r, 0]
         y1 = Y[r, 1]
         y2 = Y[r, 2]
         if w > 0:
-            s0, s1, s2 = _neighbour_sum(indices, indptr[r], indptr[r + one], Y)
+            s0, s1, s2 = _row_sum(indptr, indices, r, Y)
             y0 += lam * (s0 * w - y0)
             y1 += lam * (s1 * w - y1)
             y2 += lam * (s2 * w - y2)

@@ -28,7 +28,7 @@ from __future__ import annotations
 import numpy as np
 from numba import prange
 
-from .averaging import _neighbour_sum
+from .averaging import _row_sum
 from .connectivity import CompactTopology, _renumbered
 from .jit import BLOCK, kernel, launch, serial_kernel
 
@@ -100,15 +100,13 @@ def _start_rows(start, stop, indptr, indices, inverse_degree, X, o0, o1, o2, c0,
                 X1, acc):
     """``x_1 = y + (W y - y) / 2`` with ``y = x - o``; ``acc = c0 y + c1 x_1`` (``+ o`` when
     ``last``); rows without a stencil: ``x_1 = y``, ``acc = x``."""
-    one = np.uint64(1)
-    for i in range(start, stop):
-        r = np.uint64(i)
+    for r in range(np.uint64(start), np.uint64(stop)):
         w = inverse_degree[r]
         y0 = X[r, 0] - o0
         y1 = X[r, 1] - o1
         y2 = X[r, 2] - o2
         if w > 0:
-            s0, s1, s2 = _neighbour_sum(indices, indptr[r], indptr[r + one], X)
+            s0, s1, s2 = _row_sum(indptr, indices, r, X)
             # the mean of the neighbours of y is the mean of x minus o
             z0 = y0 + 0.5 * ((s0 * w - o0) - y0)
             z1 = y1 + 0.5 * ((s1 * w - o1) - y1)
@@ -129,12 +127,10 @@ def _recurrence_rows(start, stop, indptr, indices, inverse_degree, X1, X0, s0, s
                      last, o0, o1, o2, acc):
     """``X0 <- x_j = x_{j-1} - (X0 - s) + W x_{j-1}`` and ``acc += cj x_j`` (``+ o`` when
     ``last``); rows without a stencil: ``X0 <- x_{j-1}``, ``acc`` unchanged."""
-    one = np.uint64(1)
-    for i in range(start, stop):
-        r = np.uint64(i)
+    for r in range(np.uint64(start), np.uint64(stop)):
         w = inverse_degree[r]
         if w > 0:
-            m0, m1, m2 = _neighbour_sum(indices, indptr[r], indptr[r + one], X1)
+            m0, m1, m2 = _row_sum(indptr, indices, r, X1)
             z0 = (X1[r, 0] - (X0[r, 0] - s0)) + m0 * w
             z1 = (X1[r, 1] - (X0[r, 1] - s1)) + m1 * w
             z2 = (X1[r, 2] - (X0[r, 2] - s2)) + m2 * w

@@ -17,8 +17,10 @@ The loops run in the mesh's own numbering (no renumbering) over CSR pairs of
   ``N(T)`` (``Topology.face_rings``), with the weights of Sun et al. 2007
   (``w = max(0, n_T . n_S - T)^2``, :data:`SUN`) or of the bilateral normal filter of Zheng
   et al. 2011 (``w = A_S exp(-|c_T - c_S|^2 / 2 sigma_c^2) exp(-|n_T - n_S|^2 / 2
-  sigma_s^2)``, :data:`BILATERAL`). Where the weighted sum vanishes, the face keeps its own
-  normal. The references are the numpy filters of :mod:`meshsmooth.methods.sun07` and
+  sigma_s^2)``, :data:`BILATERAL`) or of MeshLab's two-step smoothing (``w = max(0,
+  clamp(n_T . n_S, c, 1) - s)^2``, :data:`CLAMPED`; the reference is
+  :func:`meshsmooth.methods.two_step.two_step_iteration`). Where the weighted sum vanishes,
+  the face keeps its own normal (with :data:`CLAMPED`: gets a zero normal). The references are the numpy filters of :mod:`meshsmooth.methods.sun07` and
   :mod:`meshsmooth.methods.bilateral_normal`.
 
 Every output element is written by one loop iteration and sums run in CSR order, so results
@@ -43,15 +45,19 @@ from numba import prange
 from .jit import kernel, launch
 from .normals import _cross3, _edges
 
-__all__ = ["SUN", "BILATERAL", "vertex_update_step", "ring_filter", "face_geometry"]
+__all__ = ["SUN", "BILATERAL", "CLAMPED", "vertex_update_step", "ring_filter", "face_geometry"]
 
 #: a face with |e1 x e2| <= this * |e1| |e2| gets a zero normal in :func:`face_geometry`
 _DEGENERATE = 1e-14
+
+_NO_ROWS, _NO_AREAS = np.zeros((1, 3)), np.zeros(1)  # centroids and areas, unused
 
 #: weight kind of :func:`ring_filter`: Sun et al.'s thresholded cosine
 SUN = 0
 #: weight kind of :func:`ring_filter`: Zheng et al.'s bilateral weight
 BILATERAL = 1
+#: weight kind of :func:`ring_filter`: MeshLab's clamped threshold (the two-step filter)
+CLAMPED = 2
 
 
 @kernel
@@ -177,6 +183,9 @@ def _ring_filter(ring_indptr, ring, N, C, A, kind, p0, p1, out):
             if kind == 0:
                 w = dot - p0
                 w = w * w if w > 0.0 else 0.0
+            elif kind == 2:
+                w = max(min(max(dot, p1), 1.0) - p0, 0.0)
+                w = w * w
             else:
                 c0 = C[f, 0] - C[g, 0]
                 c1 = C[f, 1] - C[g, 1]
@@ -194,6 +203,10 @@ def _ring_filter(ring_indptr, ring, N, C, A, kind, p0, p1, out):
             out[f, 0] = s0 / norm
             out[f, 1] = s1 / norm
             out[f, 2] = s2 / norm
+        elif kind == 2:
+            out[f, 0] = 0.0
+            out[f, 1] = 0.0
+            out[f, 2] = 0.0
         else:
             out[f, 0] = n0
             out[f, 1] = n1
@@ -201,8 +214,9 @@ def _ring_filter(ring_indptr, ring, N, C, A, kind, p0, p1, out):
 
 
 def ring_filter(normals: np.ndarray, face_rings, *, kind: int, threshold: float = 0.0,
-                centroids: np.ndarray | None = None, areas: np.ndarray | None = None,
-                sigma_c: float = 1.0, sigma_s: float = 1.0) -> np.ndarray:
+                clamp: float = 0.0, centroids: np.ndarray | None = None,
+                areas: np.ndarray | None = None, sigma_c: float = 1.0, sigma_s: float = 1.0,
+                out: np.ndarray | None = None) -> np.ndarray:
     """Weighted, normalized ring means of the face normals (module notes).
 
     Parameters
@@ -211,9 +225,11 @@ def ring_filter(normals: np.ndarray, face_rings, *, kind: int, threshold: float 
         Unit face normals (zero rows for zero-area faces).
     face_rings : tuple of (m + 1,) and (k,) int arrays
         ``N(T)`` of each face, CSR.
-    kind : {SUN, BILATERAL}
+    kind : {SUN, BILATERAL, CLAMPED}
     threshold : float
-        Sun et al.'s ``T`` (kind ``SUN``).
+        Sun et al.'s ``T`` (kind ``SUN``), the cosine threshold ``s`` (kind ``CLAMPED``).
+    clamp : float
+        Lower clamp ``c`` of the cosine (kind ``CLAMPED``).
     centroids : (m, 3) float64 array
         Face centroids (kind ``BILATERAL``).
     areas : (m,) float64 array
@@ -221,21 +237,24 @@ def ring_filter(normals: np.ndarray, face_rings, *, kind: int, threshold: float 
     sigma_c, sigma_s : float
         Absolute widths of the spatial and the normal Gaussian (kind ``BILATERAL``).
 
+    out : (m, 3) float64 array, optional
+        Where to write the result (not ``normals``).
+
     Returns
     -------
     (m, 3) float64 array
     """
     N = np.ascontiguousarray(normals, dtype=np.float64)
     m = len(N)
-    if kind == SUN:
-        C, A, p0, p1 = np.zeros((1, 3)), np.zeros(1), float(threshold), 0.0
+    if kind in (SUN, CLAMPED):
+        C, A, p0, p1 = _NO_ROWS, _NO_AREAS, float(threshold), float(clamp)
     elif kind == BILATERAL:
         C = np.ascontiguousarray(centroids, dtype=np.float64)
         A = np.ascontiguousarray(areas, dtype=np.float64)
         p0, p1 = 0.5 / sigma_c**2, 0.5 / sigma_s**2
     else:
         raise ValueError(f"unknown weight kind {kind!r}")
-    out = np.empty_like(N)
+    out = np.empty_like(N) if out is None else out
     indptr, ring = face_rings
     with launch(m):
         _ring_filter(indptr, ring, N, C, A, int(kind), p0, p1, out)

@@ -35,7 +35,7 @@ from __future__ import annotations
 import numpy as np
 from numba import prange
 
-from .averaging import _distance, _neighbour_sum
+from .averaging import _distance, _row_sum, _store_row
 from .connectivity import CompactTopology
 from .jit import BLOCK, kernel, launch, n_blocks, serial_kernel
 
@@ -53,57 +53,39 @@ __all__ = [
 
 
 # -- HC Laplacian -------------------------------------------------------------------------
-@serial_kernel(inline="always")
-def _store_mean(indices, a, b, X, w, out, r):
-    """``out[r] = w * sum(X[indices[a:b]])``; returns the three values."""
-    s0, s1, s2 = _neighbour_sum(indices, a, b, X)
-    p0 = s0 * w
-    p1 = s1 * w
-    p2 = s2 * w
-    out[r, 0] = p0
-    out[r, 1] = p1
-    out[r, 2] = p2
-    return p0, p1, p2
-
-
 # The HC passes follow the uniform passes of :mod:`~meshsmooth.kernels.averaging`: a parallel
 # loop over blocks of rows, each handed to a serial function with an unsigned row index.
 @serial_kernel
 def _hc_first_rows(start, stop, indptr, indices, inverse_degree, X, O, alpha, p, b):
-    one = np.uint64(1)
-    for i in range(start, stop):
-        r = np.uint64(i)
+    for r in range(np.uint64(start), np.uint64(stop)):
         w = inverse_degree[r]
+        x0 = X[r, 0]
+        x1 = X[r, 1]
+        x2 = X[r, 2]
+        d0 = d1 = d2 = 0.0
         if w > 0:
-            p0, p1, p2 = _store_mean(indices, indptr[r], indptr[r + one], X, w, p, r)
-            b[r, 0] = p0 - (alpha * O[r, 0] + (1.0 - alpha) * X[r, 0])
-            b[r, 1] = p1 - (alpha * O[r, 1] + (1.0 - alpha) * X[r, 1])
-            b[r, 2] = p2 - (alpha * O[r, 2] + (1.0 - alpha) * X[r, 2])
-        else:
-            p[r, 0] = X[r, 0]
-            p[r, 1] = X[r, 1]
-            p[r, 2] = X[r, 2]
-            b[r, 0] = 0.0
-            b[r, 1] = 0.0
-            b[r, 2] = 0.0
+            s0, s1, s2 = _row_sum(indptr, indices, r, X)
+            x0 = s0 * w
+            x1 = s1 * w
+            x2 = s2 * w
+            d0 = x0 - (alpha * O[r, 0] + (1.0 - alpha) * X[r, 0])
+            d1 = x1 - (alpha * O[r, 1] + (1.0 - alpha) * X[r, 1])
+            d2 = x2 - (alpha * O[r, 2] + (1.0 - alpha) * X[r, 2])
+        _store_row(p, r, x0, x1, x2)
+        _store_row(b, r, d0, d1, d2)
 
 
 @serial_kernel
 def _hc_second_rows(start, stop, indptr, indices, inverse_degree, p, b, beta, sign, out):
-    one = np.uint64(1)
-    for i in range(start, stop):
-        r = np.uint64(i)
+    for r in range(np.uint64(start), np.uint64(stop)):
         w = inverse_degree[r]
         if w > 0:
-            s0, s1, s2 = _neighbour_sum(indices, indptr[r], indptr[r + one], b)
+            m0, m1, m2 = _row_sum(indptr, indices, r, b)
             g = sign * (1.0 - beta) * w
-            out[r, 0] = p[r, 0] - beta * b[r, 0] + g * s0
-            out[r, 1] = p[r, 1] - beta * b[r, 1] + g * s1
-            out[r, 2] = p[r, 2] - beta * b[r, 2] + g * s2
+            _store_row(out, r, p[r, 0] - beta * b[r, 0] + g * m0,
+                       p[r, 1] - beta * b[r, 1] + g * m1, p[r, 2] - beta * b[r, 2] + g * m2)
         else:
-            out[r, 0] = p[r, 0]
-            out[r, 1] = p[r, 1]
-            out[r, 2] = p[r, 2]
+            _store_row(out, r, p[r, 0], p[r, 1], p[r, 2])
 
 
 @kernel
@@ -149,19 +131,13 @@ def hc_iteration(X, O, topo: CompactTopology, alpha: float, beta: float, *,
 # -- simple averaging ---------------------------------------------------------------------
 @serial_kernel
 def _simple_rows(start, stop, indptr, indices, inverse_count, X, out):
-    one = np.uint64(1)
-    for i in range(start, stop):
-        r = np.uint64(i)
+    for r in range(np.uint64(start), np.uint64(stop)):
         w = inverse_count[r]
         if w > 0:
-            s0, s1, s2 = _neighbour_sum(indices, indptr[r], indptr[r + one], X)
-            out[r, 0] = (X[r, 0] + s0) * w
-            out[r, 1] = (X[r, 1] + s1) * w
-            out[r, 2] = (X[r, 2] + s2) * w
+            s0, s1, s2 = _row_sum(indptr, indices, r, X)
+            _store_row(out, r, (X[r, 0] + s0) * w, (X[r, 1] + s1) * w, (X[r, 2] + s2) * w)
         else:
-            out[r, 0] = X[r, 0]
-            out[r, 1] = X[r, 1]
-            out[r, 2] = X[r, 2]
+            _store_row(out, r, X[r, 0], X[r, 1], X[r, 2])
 
 
 @kernel
@@ -266,7 +242,13 @@ def _diffusion_rates(indptr, indices, inverse_degree, X, N, floor, Q, rate, bloc
         for r in range(bk * block, min(n, (bk + 1) * block)):
             w = inverse_degree[r]
             if w > 0:
-                q0, q1, q2 = _store_mean(indices, indptr[r], indptr[r + 1], X, w, Q, r)
+                s0, s1, s2 = _row_sum(indptr, indices, np.uint64(r), X)
+                q0 = s0 * w
+                q1 = s1 * w
+                q2 = s2 * w
+                Q[r, 0] = q0
+                Q[r, 1] = q1
+                Q[r, 2] = q2
                 a = abs(N[r, 0] * (X[r, 0] - q0) + N[r, 1] * (X[r, 1] - q1)
                         + N[r, 2] * (X[r, 2] - q2))
                 v = 1.0 / max(floor, a)
