@@ -134,8 +134,14 @@ def test_ten_times_the_largest_stable_step_is_a_clean_error(method, weights):
                        r"amplify).*allow_unstable=True"):
         meshsmooth.smoother(mesh, method, weights=weights, **params)
     sm = meshsmooth.smoother(mesh, method, weights=weights, allow_unstable=True, **params)
-    with pytest.raises(SmoothingError, match=rf"^{method} \({weights}\): diverged at iteration "
-                       r"\d+: .*; stable range: "):
+    if method == "laplacian-scale-dependent":
+        # a step moves a vertex by at most D over its mean edge length: beyond the range the
+        # mesh roughens at the scale sqrt(delta) h and does not blow up (nothing to stop)
+        V = sm.run(mesh.V, 300)
+        assert np.isfinite(V).all() and 1.05 < box_ratio(V, mesh.V) < 10 ** 0.5 * 1.5
+        return
+    with pytest.raises(SmoothingError, match=rf"^{method} \({weights or 'no weights'}\): "
+                       r"diverged at iteration \d+: .*; stable range: "):
         sm.run(mesh.V, 300)
 
 
@@ -209,3 +215,52 @@ def test_cli_unstable_steps_exit_2_and_write_nothing(tmp_path, args):
     (line,) = run.stderr.strip().splitlines()
     assert "diverged at iteration" in line and "stable range:" in line
     assert list(tmp_path.iterdir()) == []
+
+
+# -- the HC Laplacian's stable beta --------------------------------------------------------
+def test_hc_gain_is_the_iteration_on_an_eigenvector():
+    """One HC iteration (scipy reference, original positions at zero) multiplies an
+    eigenvector of the uniform averaging ``W`` by ``hc_transfer`` of its eigenvalue."""
+    from meshsmooth.methods.hc_laplacian import hc_step, hc_transfer
+    from meshsmooth.operators import averaging_laplacian
+
+    mesh = meshsmooth.models.icosphere(1)
+    L = averaging_laplacian(mesh.V, mesh.topology, "uniform")
+    W = L.toarray() + np.eye(mesh.n_vertices)
+    values, vectors = np.linalg.eig(W)
+    for k in (0, int(np.argmin(values.real)), 7, 20):
+        w, v = values[k].real, vectors[:, k].real
+        V = np.column_stack([v, 2 * v, -v])
+        for alpha, beta, meshlab in ((0.1, 0.5, False), (0.3, 0.2, False), (0.0, 0.5, True),
+                                     (0.2, 0.1, True)):
+            got = hc_step(V, np.zeros_like(V), L, alpha, beta, meshlab=meshlab)
+            want = hc_transfer(w, alpha, beta, meshlab=meshlab) * V
+            assert np.abs(got - want).max() <= 1e-12
+
+
+def test_hc_is_stable_exactly_from_beta_one_half():
+    """Sampled on w in [-1, 1] (the eigenvalues of an averaging matrix): the article's gain
+    stays within [-1, 1] iff beta >= 1/2, MeshLab's sign iff beta >= 1/2 or alpha = 0."""
+    from meshsmooth.methods.hc_laplacian import BETA_STABLE, hc_transfer
+
+    w = np.linspace(-1.0, 1.0, 4001)
+    for alpha in np.linspace(0.0, 1.0, 11):
+        for beta in np.linspace(0.0, 1.0, 21):
+            gain = np.abs(hc_transfer(w, alpha, beta)).max()
+            assert (gain <= 1 + 1e-12) == (beta >= BETA_STABLE), (alpha, beta, gain)
+            gain = np.abs(hc_transfer(w, alpha, beta, meshlab=True)).max()
+            assert (gain <= 1 + 1e-12) == (beta >= BETA_STABLE or alpha == 0), (alpha, beta)
+
+
+def test_hc_small_beta_is_refused_and_a_run_names_the_range():
+    mesh = bumpy_grid()
+    with pytest.raises(ParameterError, match=r"^hc-laplacian: beta=0\.0 amplifies .*stable: "
+                       r"beta >= 1/2 \(any beta with variant=meshlab and alpha=0\)"):
+        meshsmooth.smoother(mesh, "hc-laplacian", beta=0.0)
+    meshsmooth.smoother(mesh, "hc-laplacian", alpha=0.0, beta=0.0, variant="meshlab")
+    with pytest.raises(ParameterError, match="amplifies the mean"):
+        meshsmooth.smoother(mesh, "hc-laplacian", alpha=0.1, beta=0.0, variant="meshlab")
+    sm = meshsmooth.smoother(mesh, "hc-laplacian", beta=0.0, allow_unstable=True)
+    with pytest.raises(SmoothingError, match=r"^hc-laplacian \(no weights\): diverged at "
+                       r"iteration \d+: .*; stable range: beta >= 1/2"):
+        sm.run(mesh.V, 300)

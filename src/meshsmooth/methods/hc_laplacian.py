@@ -9,6 +9,9 @@ smoother's mesh) and ``avg`` the uniform average over the neighbours:
 
 which is trimesh's ``filter_humphrey`` iteration (defaults ``alpha = 0.1``, ``beta = 0.5``
 there and here). Fixed vertices keep their positions and push nothing (``b = 0``).
+The iteration is stable for ``beta >= 1/2`` (:func:`hc_transfer`; with MeshLab's sign also
+for any ``beta`` when ``alpha = 0``): other values amplify some frequency and are refused
+unless ``allow_unstable=True``.
 
 MeshLab's ``apply_coord_hc_laplacian_smoothing`` (vcglib ``VertexCoordLaplacianHC``) has no
 parameters: it is ``alpha = 0``, ``beta = 0.5``, and it *adds* the neighbours' mean
@@ -31,7 +34,7 @@ from .base import FIX_BOUNDARY, Param
 from .laplacian import UnweightedExplicitSmoother
 from .style import PlotStyle
 
-__all__ = ["hc_step", "HCLaplacianSmoother"]
+__all__ = ["hc_step", "hc_transfer", "stability_problem", "BETA_STABLE", "HCLaplacianSmoother"]
 
 
 def hc_step(V, O, L, alpha: float, beta: float, *, meshlab: bool = False) -> np.ndarray:
@@ -63,6 +66,42 @@ def _unit_interval(x) -> bool:
     return 0.0 <= x <= 1.0
 
 
+def hc_transfer(w, alpha: float, beta: float, *, meshlab: bool = False):
+    """The gain of one HC iteration on an eigenvector of the averaging matrix ``W`` with
+    eigenvalue ``w`` (in ``[-1, 1]``), the original positions left out.
+
+    With ``p = w q`` and ``b = p - (1 - alpha) q``, the iteration multiplies ``q`` by
+    ``w - beta (w - 1 + alpha) -+ (1 - beta) w (w - 1 + alpha)`` (``-``: the article, ``+``:
+    MeshLab). The article's gain is ``-1 + (2 beta - 1)(2 - alpha)`` at ``w = -1`` and at most
+    1 on ``[-1, 1]`` for ``alpha, beta`` in ``[0, 1]``: it is stable for ``beta >= 1/2``.
+    MeshLab's gain is ``1 - alpha`` at ``w = -1`` and ``1 + alpha (1 - 2 beta)`` at ``w = 1``
+    (its extremes): stable for ``beta >= 1/2`` too, or ``alpha = 0`` (MeshLab's own).
+
+    Examples
+    --------
+    >>> float(hc_transfer(-1.0, 0.1, 0.5)), float(hc_transfer(-1.0, 0.0, 0.0))
+    (-1.0, -3.0)
+    """
+    d = w - 1.0 + alpha
+    sign = 1.0 if meshlab else -1.0
+    return w - beta * d + sign * (1.0 - beta) * w * d
+
+
+#: The stable range of the article's HC iteration (:func:`hc_transfer`).
+BETA_STABLE = 0.5
+
+
+def stability_problem(params: dict) -> str | None:
+    """Why ``alpha``, ``beta`` are unstable (:func:`hc_transfer`), or ``None``."""
+    alpha, beta, meshlab = params["alpha"], params["beta"], params["variant"] == "meshlab"
+    if beta >= BETA_STABLE or (meshlab and alpha == 0):
+        return None
+    w = 1.0 if meshlab else -1.0
+    gain = abs(float(hc_transfer(w, alpha, beta, meshlab=meshlab)))
+    return (f"beta={beta!r} amplifies {'the mean' if meshlab else 'the highest frequencies'} "
+            f"(gain {gain:.4g} > 1 per iteration at the eigenvalue {w:g} of the averaging)")
+
+
 class HCLaplacianSmoother(UnweightedExplicitSmoother):
     """HC Laplacian: a uniform Laplacian step pushed back towards the original and the
     previous positions (module notes)."""
@@ -85,6 +124,8 @@ class HCLaplacianSmoother(UnweightedExplicitSmoother):
     )
 
     style = PlotStyle("D", "\u25c7", "HC Laplacian", "#8c564b")
+    stability_problem = staticmethod(stability_problem)
+    stability_note = "beta >= 1/2 (any beta with variant=meshlab and alpha=0)"
 
     def _setup(self) -> None:
         super()._setup()

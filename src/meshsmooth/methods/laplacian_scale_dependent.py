@@ -16,7 +16,10 @@ by default 1 % of the bounding-box diagonal, which is not scale free and far fro
 a fine mesh: 300 mean edge lengths of motion per step on the Stanford bunny). meshsmooth's
 ``delta`` is relative: ``D = delta * h^2`` with ``h`` the mean edge length of the input, so
 that on a regular mesh one step is a uniform Laplacian step ``x + delta (avg - x)``; the
-default 0.1 stays stable where edges are up to three times shorter than the mean.
+default 0.1 stays stable where edges are up to three times shorter than the mean. With all
+edges of the mean length the step is the Laplacian step with weights ``c_ij``, stable for
+``0 < delta <= 1`` (the declared range; larger values are refused unless
+``allow_unstable=True``).
 PyMeshLab computes in double but passes ``D`` through a float32: ``delta`` reproduces it to
 round-off when ``D`` is rounded to float32 first. Zero-length edges (coincident vertices)
 contribute their zero length and no direction (MeshLab divides by the zero length: NaN).
@@ -35,6 +38,7 @@ import numpy as np
 
 from ..kernels.peer_filters import edge_face_counts, scale_dependent_step
 from ..operators import _LENGTH_FLOOR
+from . import stability
 from .base import FIX_BOUNDARY, Param, positive
 from .laplacian import UnweightedExplicitSmoother
 from .style import PlotStyle
@@ -80,13 +84,15 @@ class ScaleDependentLaplacianSmoother(UnweightedExplicitSmoother):
     length (module notes)."""
 
     name = "laplacian-scale-dependent"
-    summary = ("scale-dependent umbrella (Desbrun et al. 1999): inverse edge-length "
-               "weights, step delta")
+    summary = "scale-dependent umbrella (Desbrun et al. 1999): inverse edge-length weights"
     reference = ("M. Desbrun, M. Meyer, P. Schröder and A. H. Barr, Implicit fairing of "
                  "irregular meshes using diffusion and curvature flow, SIGGRAPH 1999")
     parameters = (
         Param("delta", 0.1, "step in squared mean edge lengths of the input (absolute step "
               "delta * h^2)", check=positive, requirement="> 0",
+              stable=stability.StableRange(0.0, 1.0, condition="where edges are as long as "
+                                           "the mean; k times shorter edges need delta <= "
+                                           "1/k^2"),
               peer="PyMeshLab: delta (absolute, as PureValue(delta * h^2)); "
                    "iterations: stepsmoothnum"),
         FIX_BOUNDARY,

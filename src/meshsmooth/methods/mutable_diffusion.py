@@ -42,6 +42,7 @@ import numpy as np
 from ..geometry import face_cross_products
 from ..kernels.peer_filters import mutable_diffusion_step
 from ..operators import averaging_laplacian
+from . import stability
 from .base import FIX_BOUNDARY, Param, positive
 from .laplacian import UnweightedExplicitSmoother
 from .style import PlotStyle
@@ -101,7 +102,9 @@ class MutableDiffusionSmoother(UnweightedExplicitSmoother):
                  "Laplacian smoothing, J. Mech. Des. 143(9), 2021")
     parameters = (
         Param("lam", 0.5, "diffusion speed; per-vertex speeds lie in [0.2 lam, 1]",
-              check=positive, requirement="> 0", peer="trimesh: lamb"),
+              check=positive, requirement="> 0", peer="trimesh: lamb",
+              stable=stability.StableRange(0.0, 5.0, condition="every speed is then at most "
+                                           "1: a convex combination")),
         replace(VOLUME_CONSTRAINT, default=True),
         Param("rate_floor", RATE_FLOOR, "smallest |n . (x - q)| of the speeds, in bounding-box "
               "diagonals of the input", check=positive, requirement="> 0",
