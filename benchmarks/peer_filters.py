@@ -21,16 +21,19 @@ __all__ = ["filters", "TASKS"]
 
 
 # -- peer adapters: a callable doing k iterations ---------------------------------------------
-def _trimesh_filter(name: str, **params):
-    """Adapter of trimesh's ``smoothing.<name>`` with ``params`` and its prebuilt operator."""
+def _trimesh_filter(name: str, *, prebuilt: bool = True, **params):
+    """Adapter of trimesh's ``smoothing.<name>`` with ``params``: with its operator built once
+    outside the timing (``prebuilt``), or the whole call as a user makes it (trimesh then
+    builds its Laplacian inside)."""
 
     def adapter(V, F, k):
         trimesh, mesh, lap, start = _trimesh_setup(V, F)
         fn = getattr(trimesh.smoothing, name)
+        operator = {"laplacian_operator": lap} if prebuilt else {}
 
         def run():
             mesh.vertices = start
-            fn(mesh, iterations=k, laplacian_operator=lap, **params)
+            fn(mesh, iterations=k, **operator, **params)
 
         return run
 
@@ -38,6 +41,7 @@ def _trimesh_filter(name: str, **params):
 
 
 trimesh_humphrey = _trimesh_filter("filter_humphrey", alpha=0.1, beta=0.5)
+trimesh_humphrey_call = _trimesh_filter("filter_humphrey", prebuilt=False, alpha=0.1, beta=0.5)
 trimesh_mut_dif = _trimesh_filter("filter_mut_dif_laplacian", lamb=0.5, volume_constraint=True)
 trimesh_laplacian_volume = _trimesh_filter("filter_laplacian", lamb=0.5, volume_constraint=True)
 
@@ -80,11 +84,16 @@ def open3d_simple(V, F, k):
     return run
 
 
+#: Label prefix of the rows that time a whole call (setup included) on both sides: the peer's
+#: against ``meshsmooth smooth()``.
+WHOLE_CALL = "whole call: "
+
 #: task -> (meshsmooth method, its parameters, {peer label: (adapter, goal)})
 TASKS = {
     "HC Laplacian iteration": ("hc-laplacian", {}, {
         "trimesh filter_humphrey": (trimesh_humphrey, 10),
-        "PyMeshLab apply_coord_hc_laplacian_smoothing": (pymeshlab_hc, 40)}),
+        "PyMeshLab apply_coord_hc_laplacian_smoothing": (pymeshlab_hc, 40),
+        WHOLE_CALL + "trimesh filter_humphrey": (trimesh_humphrey_call, 10)}),
     "mutable diffusion iteration (volume constraint)": ("mutable-diffusion", {}, {
         "trimesh filter_mut_dif_laplacian": (trimesh_mut_dif, 10)}),
     "Laplacian iteration with volume constraint": ("laplacian", {"volume_constraint": True}, {
@@ -113,28 +122,46 @@ def filters(size: str, repeats: int = 5) -> dict:
     for task, (method, params, peers) in TASKS.items():
         sm = meshsmooth.smoother(mesh, method, fix_boundary=False, **params)
         cases = {ours: ((lambda sm=sm: sm.run(V, k_fast)), k_fast)}
+        whole = WHOLE_CALL + "meshsmooth smooth()"
+        if any(label.startswith(WHOLE_CALL) for label in peers):
+            cases[whole] = ((lambda method=method, params=params: meshsmooth.smooth(
+                V, mesh.F, method=method, iterations=k_fast, fix_boundary=False, **params)),
+                k_fast)
         extra = ()
         if method == "laplacian-scale-dependent":
             extra = (sm.step_size,)
         missing = {}
         for label, (adapter, _) in peers.items():
-            k = k_fast if label.startswith("trimesh") else k_slow
+            k = k_fast if "trimesh" in label else k_slow
             got, lost = _peer_cases({label: adapter}, V, mesh.F, k, *extra, units=k)
             cases.update(got)
             missing.update(lost)
         timings = time_cases(cases, repeats=repeats)
-        rows += _rows(task, mesh, timings, missing, ours)
+        task_rows = _rows(task, mesh, timings, missing, ours)
+        for row in task_rows:  # whole calls against the whole call
+            if row["implementation"].startswith(WHOLE_CALL) and row["median_s"] is not None:
+                row["ratio"] = row["median_s"] / timings[whole]["median_s"]
+        rows += task_rows
         for label, (_, goal) in peers.items():
-            targets.append(_target(f"{method}: >= {goal}x faster than {label}",
-                                   _ratio(timings, label, ours), goal))
+            if label.startswith(WHOLE_CALL):
+                text = (f"{method}, {WHOLE_CALL}smooth() (setup included): >= {goal}x faster "
+                        f"than {label[len(WHOLE_CALL):]} (operator built in the call)")
+                targets.append(_target(text, _ratio(timings, label, whole), goal))
+            else:
+                targets.append(_target(f"{method}: >= {goal}x faster than {label}",
+                                       _ratio(timings, label, ours), goal))
     notes.append(
         f"meshsmooth and trimesh run {k_fast} iterations per timed call, PyMeshLab and Open3D "
         f"{k_slow} (their per-call costs, a copy of the mesh and its normals, are then shared "
         "by fewer iterations: their rows may be slower per iteration by that much). Every "
         "case moves the "
         "boundary (fix_boundary=False in meshsmooth). trimesh gets its uniform operator "
-        "built once, outside the timing; its mutable diffusion recomputes its vertex normals "
-        "every iteration (from the unchanged input), which meshsmooth does once.")
+        "built once, outside the timing, as the smoother's setup is; its mutable diffusion "
+        "recomputes its vertex normals every iteration (from the unchanged input), which "
+        f"meshsmooth does once. The `{WHOLE_CALL}` rows time what a user waits for, "
+        f"{k_fast} iterations in one call with the setup included on both sides (trimesh "
+        "builds its Laplacian, meshsmooth its connectivity and renumbering), per iteration; "
+        "their target compares the two whole calls.")
     return {"title": "Filters of the peer libraries", "rows": rows, "targets": targets,
             "notes": notes}
 

@@ -251,11 +251,12 @@ def normal_mean(size: str, repeats: int = 5) -> dict:
 
 
 def _against_peer(size, title, task, peer, adapter, goal, make_cases, note, *,
-                  repeats: int = 5) -> dict:
+                  repeats: int = 5, also_against: tuple = ()) -> dict:
     """A section of one meshsmooth method against one peer on the main mesh.
 
     ``make_cases(mesh, V)`` returns the meshsmooth cases (the first one is compared with the
-    peer), ``adapter(V, F)`` the peer's callable doing one iteration.
+    peer, and so are those named in ``also_against``), ``adapter(V, F)`` the peer's callable
+    doing one iteration.
     """
     target = f"{task}: >= {goal}x faster than {peer}"
     if not methods_available():
@@ -269,8 +270,12 @@ def _against_peer(size, title, task, peer, adapter, goal, make_cases, note, *,
     peer_cases, missing = _peer_cases({peer: adapter}, V, mesh.F, units=1)
     cases.update(peer_cases)
     timings = time_cases(cases, repeats=repeats)
+    targets = [_target(target, _ratio(timings, peer, ours), goal)]
+    for label in also_against:
+        targets.append(_target(f"{task}, {label}: >= {goal}x faster than {peer}",
+                               _ratio(timings, peer, label), goal))
     return {"title": title, "rows": _rows(task, mesh, timings, missing, ours),
-            "targets": [_target(target, _ratio(timings, peer, ours), goal)], "notes": [note]}
+            "targets": targets, "notes": [note]}
 
 
 def windowed_sinc(size: str, repeats: int = 5) -> dict:
@@ -298,7 +303,7 @@ def two_step(size: str, repeats: int = 5) -> dict:
 
     def cases(mesh, V):
         out = {}
-        for ring in ("full", "meshlab"):
+        for ring in ("meshlab", "full"):
             sm = meshsmooth.smoother(mesh, "two-step", ring=ring, fix_boundary=False)
             out[f"meshsmooth Smoother.step (ring={ring})"] = (lambda sm=sm: sm.step(V), 1)
         return out
@@ -307,6 +312,8 @@ def two_step(size: str, repeats: int = 5) -> dict:
         size, "Two-step smoothing (20 normal steps, 20 fit steps, 60 degrees)",
         "two-step iteration", "PyMeshLab apply_coord_two_steps_smoothing (1 step)",
         peers.pymeshlab_two_step, 40, cases,
+        "ring=meshlab gives PyMeshLab's results (the same job: the ratios are against it); "
         "ring=full (meshsmooth's default) averages each face's normal over all faces sharing "
-        "a vertex with it, about twice the faces PyMeshLab's loop visits (ring=meshlab, its "
-        "results); boundary vertices move in all rows, as in PyMeshLab.", repeats=repeats)
+        "a vertex with it, about twice the faces PyMeshLab's loop visits, and has its own "
+        "target line; boundary vertices move in all rows, as in PyMeshLab.", repeats=repeats,
+        also_against=("meshsmooth Smoother.step (ring=full)",))

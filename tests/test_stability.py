@@ -264,3 +264,17 @@ def test_hc_small_beta_is_refused_and_a_run_names_the_range():
     with pytest.raises(SmoothingError, match=r"^hc-laplacian \(no weights\): diverged at "
                        r"iteration \d+: .*; stable range: beta >= 1/2"):
         sm.run(mesh.V, 300)
+
+
+def test_box_of_many_blocks_is_numpys():
+    """The bounding box runs in parallel blocks: equal to numpy's min/max, and a non-finite
+    value in any block (here the last, partial one) is seen."""
+    from meshsmooth.methods.stability import box
+
+    X = np.random.default_rng(3).normal(size=(200_003, 3))
+    lo, hi, finite = box(X)
+    assert finite and np.array_equal(lo, X.min(axis=0)) and np.array_equal(hi, X.max(axis=0))
+    for bad in (np.nan, np.inf, -np.inf):
+        Y = X.copy()
+        Y[-2, 1] = bad
+        assert not box(Y)[2]

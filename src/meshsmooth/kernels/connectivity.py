@@ -34,7 +34,8 @@ from numba import prange
 
 from .jit import BLOCK, kernel, launch, n_blocks
 
-__all__ = ["CompactTopology", "REORDERINGS", "gather_rows", "sort_blocks_by_degree"]
+__all__ = ["CompactTopology", "REORDERINGS", "gather_rows", "next_corners",
+           "sort_blocks_by_degree"]
 
 REORDERINGS = (None, "rcm", "rcm-degree")
 
@@ -158,6 +159,17 @@ def sort_blocks_by_degree(order: np.ndarray, degree: np.ndarray, block: int = BL
         if np.bincount(d).max() < irregular * len(d):
             order[start:start + block] = order[start:start + block][np.argsort(d, kind="stable")]
     return order
+
+
+def next_corners(vertex_faces, faces) -> np.ndarray:
+    """(3m, 2) uint32: for each entry ``t`` of the CSR pair ``vertex_faces`` (the faces at
+    each vertex ``r``), the vertices at the two corners of face ``vf[t]`` that follow ``r``
+    (``c + 1``, ``c + 2`` where ``r`` is corner ``c``) of ``faces`` (m, 3)."""
+    indptr, vf = vertex_faces
+    corners = np.empty((len(vf), 2), dtype=np.uint32)
+    with launch(len(indptr) - 1):
+        _next_corners(indptr, vf, faces, corners)
+    return corners
 
 
 def _pointer_dtype(nnz: int):
@@ -301,11 +313,8 @@ class CompactTopology:
         The per-vertex kernels read these pairs as one sequential stream instead of looking
         the face up and finding the vertex's corner in it.
         """
-        indptr, vf = self.vertex_faces
-        corners = np.empty((len(vf), 2), dtype=np.uint32)
-        with launch(self.n_vertices):
-            _next_corners(indptr, vf, self.faces, corners)
-        return indptr, corners
+        indptr, _ = self.vertex_faces
+        return indptr, next_corners(self.vertex_faces, self.faces)
 
     # -- positions -----------------------------------------------------------------------
     def to_internal(self, V: np.ndarray) -> np.ndarray:

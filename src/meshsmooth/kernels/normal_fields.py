@@ -9,7 +9,9 @@ The loops run in the mesh's own numbering (no renumbering) over CSR pairs of
       x_i <- x_i + 1/|F_i| sum_{T in F_i} m_T (m_T . (c_T - x_i)),
 
   ``F_i`` the faces around ``i`` (``Topology.vertex_faces``) and ``c_T`` the centroid of
-  ``T`` (a pass over the faces computes ``m_T . c_T``, then a pass over the vertices sums);
+  ``T``, in one pass over the vertices that reads the two other corners of each face
+  (:func:`vertex_fit`, also the fit of the two-step filter of
+  :mod:`meshsmooth.kernels.two_step`);
   the reference is ``VertexUpdate.reference_step`` of
   :mod:`meshsmooth.methods.vertex_update`;
 * :func:`face_geometry` — unit normals, areas and centroids of the faces in one pass;
@@ -42,10 +44,12 @@ import math
 import numpy as np
 from numba import prange
 
-from .jit import kernel, launch
+from .connectivity import next_corners
+from .jit import BLOCK, kernel, launch, serial_kernel
 from .normals import _cross3, _edges
 
-__all__ = ["SUN", "BILATERAL", "CLAMPED", "vertex_update_step", "ring_filter", "face_geometry"]
+__all__ = ["SUN", "BILATERAL", "CLAMPED", "vertex_update_step", "vertex_fit", "ring_filter",
+           "face_geometry"]
 
 #: a face with |e1 x e2| <= this * |e1| |e2| gets a zero normal in :func:`face_geometry`
 _DEGENERATE = 1e-14
@@ -60,37 +64,31 @@ BILATERAL = 1
 CLAMPED = 2
 
 
-@kernel
-def _plane_offsets(faces, X, M, D):
-    """``D_T = m_T . c_T``, the offset of the plane through the centroid of each face."""
-    for f in prange(len(faces)):
-        i = faces[f, 0]
-        j = faces[f, 1]
-        k = faces[f, 2]
-        D[f] = (M[f, 0] * ((X[i, 0] + X[j, 0] + X[k, 0]) / 3.0)
-                + M[f, 1] * ((X[i, 1] + X[j, 1] + X[k, 1]) / 3.0)
-                + M[f, 2] * ((X[i, 2] + X[j, 2] + X[k, 2]) / 3.0))
-
-
-@kernel
-def _vertex_update(vf_indptr, vf_faces, movable, X, M, D, out):
-    """``x_r += 1/|F_r| sum_T m_T (D_T - m_T . x_r)`` for the movable vertices."""
-    for r in prange(len(vf_indptr) - 1):
+@serial_kernel
+def _fit_rows(start, stop, vf_indptr, vf_faces, corners, movable, X, M, out):
+    """Rows ``start:stop`` of :func:`_vertex_fit`."""
+    third = 1.0 / 3.0
+    for r in range(np.uint64(start), np.uint64(stop)):
         x0 = X[r, 0]
         x1 = X[r, 1]
         x2 = X[r, 2]
         a = vf_indptr[r]
-        b = vf_indptr[r + 1]
+        b = vf_indptr[r + np.uint64(1)]
         if movable[r] and b > a:
             s0 = 0.0
             s1 = 0.0
             s2 = 0.0
             for t in range(a, b):
                 f = vf_faces[t]
+                j = corners[t, 0]
+                k = corners[t, 1]
                 m0 = M[f, 0]
                 m1 = M[f, 1]
                 m2 = M[f, 2]
-                d = D[f] - (m0 * x0 + m1 * x1 + m2 * x2)
+                # m . (c_T - x_r), with c_T - x_r = (x_j + x_k - 2 x_r) / 3
+                d = third * (m0 * (X[j, 0] + X[k, 0] - 2.0 * x0)
+                             + m1 * (X[j, 1] + X[k, 1] - 2.0 * x1)
+                             + m2 * (X[j, 2] + X[k, 2] - 2.0 * x2))
                 s0 += m0 * d
                 s1 += m1 * d
                 s2 += m2 * d
@@ -101,6 +99,30 @@ def _vertex_update(vf_indptr, vf_faces, movable, X, M, D, out):
         out[r, 0] = x0
         out[r, 1] = x1
         out[r, 2] = x2
+
+
+@kernel
+def _vertex_fit(vf_indptr, vf_faces, corners, movable, X, M, out):
+    """``x_r += 1/|F_r| sum_T m_T (m_T . (c_T - x_r))`` for the movable vertices, by blocks
+    of rows (``corners[t]``: the two other corners of the face ``vf_faces[t]``)."""
+    n = len(vf_indptr) - 1
+    for k in prange((n + BLOCK - 1) // BLOCK):
+        _fit_rows(k * BLOCK, min(n, (k + 1) * BLOCK), vf_indptr, vf_faces, corners, movable,
+                  X, M, out)
+
+
+def vertex_fit(X, targets, vertex_faces, corners, movable, *, out) -> np.ndarray:
+    """One vertex update (module notes) into ``out`` (n, 3), distinct from ``X``.
+
+    ``vertex_faces`` is the CSR pair of the faces at each vertex and ``corners`` (3m, 2) the
+    two other corners of each of those faces, in the same order
+    (:func:`~meshsmooth.kernels.connectivity.next_corners`); every row sums its faces in
+    that order.
+    """
+    indptr, vf = vertex_faces
+    with launch(len(X)):
+        _vertex_fit(indptr, vf, corners, movable, X, targets, out)
+    return out
 
 
 def vertex_update_step(X: np.ndarray, targets: np.ndarray, vertex_faces, faces: np.ndarray,
@@ -125,13 +147,8 @@ def vertex_update_step(X: np.ndarray, targets: np.ndarray, vertex_faces, faces: 
     """
     X = np.ascontiguousarray(X, dtype=np.float64)
     M = np.ascontiguousarray(targets, dtype=np.float64)
-    out = np.empty_like(X)
-    D = np.empty(len(M))
-    indptr, vf = vertex_faces
-    with launch(len(X)):
-        _plane_offsets(faces, X, M, D)
-        _vertex_update(indptr, vf, movable, X, M, D, out)
-    return out
+    corners = next_corners(vertex_faces, faces)
+    return vertex_fit(X, M, vertex_faces, corners, movable, out=np.empty_like(X))
 
 
 @kernel

@@ -12,8 +12,7 @@ One iteration, on the internal numbering of a
    ``T`` at the current positions: the mean of the projections of ``p`` onto the planes
    through the barycentres with the filtered normals. This is the vertex update of the
    two-stage denoisers with the targets ``n(T)`` (:func:`meshsmooth.kernels.normal_fields.
-   vertex_update_step`): a pass over the faces stores the plane offsets ``n(T) . b(T)``,
-   a pass over the vertices sums.
+   vertex_fit`).
 
 The reference is :func:`meshsmooth.methods.two_step.two_step_iteration`. Rings list their
 faces by increasing original index and the fit sums a vertex's faces in that order too, so
@@ -32,7 +31,7 @@ from numba import prange
 
 from .connectivity import CompactTopology, _renumbered
 from .jit import kernel, launch
-from .normal_fields import CLAMPED, _plane_offsets, _vertex_update, ring_filter
+from .normal_fields import CLAMPED, ring_filter, vertex_fit
 from .normals import _cross_at, store_unit
 
 __all__ = ["TwoStepKernels", "CLAMP"]
@@ -73,9 +72,9 @@ class TwoStepKernels:
         the one of the two written last (``X`` itself when ``fit_steps == 0``).
         """
         topo = self.topo
-        vf_indptr, vf_faces = topo.vertex_faces
+        _, corners = topo.vertex_corners
         m = topo.n_faces  # per call, not per pass: a smoother may serve several threads
-        N, M, D = np.empty((m, 3)), np.empty((m, 3)), np.empty(m)
+        N, M = np.empty((m, 3)), np.empty((m, 3))
         indptr, ring = self.ring
         with launch(topo.n_faces):
             _unit_normals(topo.faces, X, N)
@@ -84,9 +83,7 @@ class TwoStepKernels:
                             out=M)
                 N, M = M, N
         P, Q = X, out
-        with launch(topo.n_vertices):
-            for _ in range(fit_steps):
-                _plane_offsets(topo.faces, P, N, D)
-                _vertex_update(vf_indptr, vf_faces, topo.movable, P, N, D, Q)
-                P, Q = Q, P
+        for _ in range(fit_steps):
+            vertex_fit(P, N, topo.vertex_faces, corners, topo.movable, out=Q)
+            P, Q = Q, P
         return P

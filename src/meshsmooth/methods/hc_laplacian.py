@@ -34,7 +34,8 @@ from .base import FIX_BOUNDARY, Param
 from .laplacian import UnweightedExplicitSmoother
 from .style import PlotStyle
 
-__all__ = ["hc_step", "hc_transfer", "stability_problem", "BETA_STABLE", "HCLaplacianSmoother"]
+__all__ = ["hc_step", "hc_transfer", "stability_problem", "BETA_STABLE",
+           "HCLaplacianSmoother"]
 
 
 def hc_step(V, O, L, alpha: float, beta: float, *, meshlab: bool = False) -> np.ndarray:

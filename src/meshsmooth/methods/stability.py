@@ -38,7 +38,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..kernels.jit import serial_kernel
+from numba import prange
+
+from ..kernels.jit import kernel, launch, serial_kernel
 
 __all__ = ["StableRange", "GROWTH_LIMIT", "COLLAPSED", "check_parameters", "stable_ranges",
            "DivergenceGuard", "box"]
@@ -122,22 +124,36 @@ def check_parameters(cls, params: dict, *, allow_unstable: bool = False) -> None
 
 
 @serial_kernel
-def _box(X):
-    """Per-axis minima and maxima of ``X`` (n, 3), and whether every value is finite.
+def _box_rows(X, start, stop, out, b):
+    """Per-axis minima and maxima of ``X[start:stop]`` into ``out[b, :6]``, and in
+    ``out[b, 6]`` a sum that is 0 exactly when all those values are finite.
 
     Branch-free, on scalars held in registers: ``x * 0`` is 0 for a finite ``x`` and NaN
-    for an infinite or NaN one, so their sum is 0 exactly when all values are finite.
+    for an infinite or NaN one.
     """
     lo0 = lo1 = lo2 = np.inf
     hi0 = hi1 = hi2 = -np.inf
     zero = 0.0
-    for i in range(X.shape[0]):
+    for i in range(start, stop):
         x, y, z = X[i, 0], X[i, 1], X[i, 2]
         lo0, hi0 = min(lo0, x), max(hi0, x)
         lo1, hi1 = min(lo1, y), max(hi1, y)
         lo2, hi2 = min(lo2, z), max(hi2, z)
         zero += x * 0.0 + y * 0.0 + z * 0.0
-    return np.array([lo0, lo1, lo2]), np.array([hi0, hi1, hi2]), zero == 0.0
+    out[b, 0], out[b, 1], out[b, 2] = lo0, lo1, lo2
+    out[b, 3], out[b, 4], out[b, 5] = hi0, hi1, hi2
+    out[b, 6] = zero
+
+
+@kernel
+def _box_blocks(X, block, out):
+    n = X.shape[0]
+    for b in prange(out.shape[0]):
+        _box_rows(X, b * block, min(n, (b + 1) * block), out, b)
+
+
+#: Rows per block of the parallel bounding box (min and max do not depend on the order).
+_BOX_BLOCK = 1 << 16
 
 
 def box(X: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
@@ -145,7 +161,11 @@ def box(X: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
     X = np.asarray(X, dtype=np.float64)
     if len(X) == 0:
         return np.zeros(3), np.zeros(3), True
-    return _box(X)
+    parts = np.empty((-(-len(X) // _BOX_BLOCK), 7))
+    with launch(len(X)):
+        _box_blocks(X, _BOX_BLOCK, parts)
+    # a NaN coordinate makes its block's sum NaN; min/max of the blocks skip nothing else
+    return parts[:, :3].min(axis=0), parts[:, 3:6].max(axis=0), bool((parts[:, 6] == 0).all())
 
 
 def _diagonal(lo, hi) -> float:
