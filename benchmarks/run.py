@@ -63,8 +63,12 @@ def _metrics_section(size: str, repeats: int) -> dict | None:
     except ImportError:
         return None
     rows = bench.run(size, repeats=repeats)
-    return {"title": "Error metrics (E_v, E_n)", "rows": rows, "targets": [], "notes": [
-        "From `benchmarks/bench_metrics.py`."]}
+    curve_rows, targets = bench.run_curve_point(size, repeats=repeats)
+    return {"title": "Error metrics (E_v, E_n)", "rows": rows + curve_rows, "targets": targets,
+            "notes": ["From `benchmarks/bench_metrics.py`. A curve point is E_v and E_n after "
+                      "one Taubin iteration, its queries started from the previous iteration's "
+                      "answers and certified by the clearances of the reference (else answered "
+                      "by the tree): the values are the tree's to rounding."]}
 
 
 def run(size: str = "full", output: str | Path = "BENCHMARKS.md", *, repeats: int = 5,

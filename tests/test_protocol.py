@@ -161,3 +161,18 @@ def test_a_curve_covers_the_default_run_of_a_method_that_has_one():
     assert len(l0.E_v) - 1 >= 40
     lap = run_curve(ref, noisy, "laplacian")
     assert len(lap.E_v) - 1 == max(10, int(np.ceil(5 * lap.tau)))
+
+
+def test_run_curve_keeps_the_meshes_shown_at_tau_and_5tau():
+    from meshsmooth import Reference, add_noise, models
+    from meshsmooth.study.protocol import run_curve, shown_iterations, states_at
+
+    mesh = models.icosphere(3)
+    noisy = add_noise(mesh, sigma=0.3, seed=2)
+    kept: dict = {}
+    r = run_curve(Reference(mesh), noisy, "taubin", max_iterations=60, states=kept)
+    shown = shown_iterations(r)
+    assert set(kept) == set(shown)
+    rerun = states_at(noisy, "taubin", shown)
+    for t in shown:  # the same positions, bit for bit, as a second run from the noisy mesh
+        assert np.array_equal(kept[t], rerun[t])

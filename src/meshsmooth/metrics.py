@@ -22,10 +22,14 @@ from .geometry import unit_face_normals
 from .mesh import as_mesh
 from .topology import Topology
 
-__all__ = ["Reference", "error_metrics", "TIES"]
+__all__ = ["Reference", "Tracker", "error_metrics", "TIES", "CLEARANCE_CAP"]
 
 #: Rules for choosing among triangles of M equally close to the centroid of T' (E_n).
 TIES = ("best", "first")
+
+#: Clearances (:mod:`meshsmooth.kernels.proximity`) are looked for up to this many mean edge
+#: lengths of the reference.
+CLEARANCE_CAP = 1.0
 
 # a barycentric coordinate of the closest point below this puts it on an edge or a vertex
 _ON_FEATURE = 1e-10
@@ -131,6 +135,7 @@ class Reference:
             raise MeshValidationError("reference mesh: its area overflows; coordinates too large")
         self._tree = igl.AABB()
         self._tree.init(self._V, self._F)
+        self._local = None  # rings and clearances, built on the first warm-started query
 
     def __getstate__(self):
         return {"mesh": self.mesh, "ties": self.ties}
@@ -143,17 +148,65 @@ class Reference:
         return f"Reference({self.mesh!r})"
 
     # -- queries -------------------------------------------------------------------------
-    def _squared_distances(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def tracker(self) -> "Tracker":
+        """A :class:`Tracker`: E_v and E_n of a sequence of test meshes, each query started
+        from the answer for the previous mesh (same values, faster when they move little)."""
+        return Tracker(self)
+
+    def _squared_distances(self, points: np.ndarray, guess=None):
         """Squared distance to M and index (into the indexed faces) of the closest face."""
-        return self._query(points)[:2]
+        return self._query(points, guess)[:2]
 
-    def _query(self, points: np.ndarray):
-        d2, face, closest = self._tree.squared_distance(self._V, self._F, points)
-        return np.maximum(d2, 0.0), face, closest
+    def _local_index(self, level: int):
+        """Packed faces, rings and clearances of one level of the local search (1: the rings
+        N(T), 2: the rings of the rings), built on first use."""
+        from .kernels import proximity
 
-    def _closest_faces(self, centroids: np.ndarray, n_test: np.ndarray) -> np.ndarray:
-        """Face of M closest to each centroid; ties resolved by :attr:`ties`, shape (m',)."""
-        _, face, closest = self._query(centroids)
+        if self._local is None:
+            edges = self._V[self._F] - self._V[np.roll(self._F, 1, axis=1)]
+            self._local = {"packed": proximity.pack_faces(self._V, self._F, self._normals),
+                           "h": float(np.linalg.norm(edges, axis=2).mean())}
+        if level not in self._local:
+            rings = (self._topology.face_rings if level == 1 else
+                     proximity.wider_rings(self._topology.face_rings, len(self._F)))
+            cap = CLEARANCE_CAP * level * self._local["h"]
+            self._local[level] = rings, proximity.clearances(self._V, self._F, rings, cap=cap)
+        return (self._local["packed"],) + self._local[level]
+
+    def _query(self, points: np.ndarray, guess=None):
+        """Squared distances (k,), closest faces (k,) and closest points (k, 3) of M.
+
+        With ``guess`` (a face near each point, or -1), every answer the local search of
+        :mod:`meshsmooth.kernels.proximity` certifies is taken from it (over the rings
+        N(T), then over the rings of the rings for the rest), the remaining ones from the
+        tree: the result is the tree's, to rounding, either way.
+        """
+        if guess is None or len(guess) != len(points):
+            d2, face, closest = self._tree.squared_distance(self._V, self._F, points)
+            return np.maximum(d2, 0.0), face.astype(np.int64, copy=False), closest
+        from .kernels.proximity import warm_closest_points
+
+        d2, face, closest, ok = warm_closest_points(points, guess, *self._local_index(1))
+        rest = np.flatnonzero(~ok)
+        if len(rest):
+            d2r, fr, cr, okr = warm_closest_points(points[rest], face[rest],
+                                                   *self._local_index(2))
+            d2[rest], face[rest], closest[rest] = d2r, fr, cr
+            rest = rest[~okr]
+        if len(rest):
+            d2r, fr, cr = self._tree.squared_distance(self._V, self._F, points[rest])
+            d2[rest], face[rest], closest[rest] = np.maximum(d2r, 0.0), fr, cr
+        return d2, face, closest
+
+    def _closest_faces(self, centroids: np.ndarray, n_test: np.ndarray, guess=None,
+                       found=None) -> np.ndarray:
+        """Face of M closest to each centroid; ties resolved by :attr:`ties`, shape (m',).
+
+        ``found``, if given, is a dict that receives the closest faces before tie
+        resolution (``"faces"``), the guesses of the next query."""
+        _, face, closest = self._query(centroids, guess)
+        if found is not None:
+            found["faces"] = face
         if self.ties == "first":
             return face
         # the closest point lies on an edge or a vertex of its face when a barycentric
@@ -183,7 +236,9 @@ class Reference:
         out[tied] = cand[order[first_of_owner]]
         return out
 
-    def _evaluate(self, test, *, vertices: bool, normals: bool) -> dict:
+    def _evaluate(self, test, *, vertices: bool, normals: bool, guesses=None) -> dict:
+        """The per-vertex and per-face terms of E_v and E_n; ``guesses`` (a dict, keys
+        ``"vertices"`` and ``"centroids"``) seeds the queries and receives their answers."""
         V, F = _test_arrays(test)
         n_test, double_area, centroids = _face_geometry(V, F)
         total = 0.5 * float(double_area.sum())
@@ -194,10 +249,13 @@ class Reference:
                 f"test mesh has zero total area ({len(F)} faces): E_v and E_n are undefined"
             )
         out = {"area": total, "double_area": double_area}
+        g = {} if guesses is None else guesses
         if vertices:
-            out["d2"] = self._squared_distances(V)[0]
+            out["d2"], g["vertices"] = self._squared_distances(V, g.get("vertices"))
         if normals:
-            face = self._closest_faces(centroids, n_test)
+            found = {}
+            face = self._closest_faces(centroids, n_test, g.get("centroids"), found)
+            g["centroids"] = found["faces"]
             diff = self._normals[face] - n_test
             dev2 = np.einsum("ij,ij->i", diff, diff)
             dev2[double_area == 0.0] = 0.0  # no normal, and zero weight in E_n
@@ -291,6 +349,49 @@ class Reference:
         """
         ev = self._evaluate(test, vertices=False, normals=True)
         return np.sqrt(ev["dev2"])
+
+
+class Tracker:
+    """E_v and E_n of a sequence of test meshes against one :class:`Reference`, fast when
+    each mesh is close to the previous one (the iterates of a smoothing run).
+
+    Every closest-point query starts from the face of M found for the same vertex or face
+    centroid in the previous mesh, and keeps the answer of the local search only where
+    the clearances of the reference certify it (:mod:`meshsmooth.kernels.proximity`); the
+    tree answers the rest. The values are those of :meth:`Reference.metrics`, to rounding.
+    The first mesh, and a mesh whose vertex or face count differs from the previous one,
+    is measured with the tree alone.
+
+    Parameters
+    ----------
+    reference : Reference
+
+    Examples
+    --------
+    >>> from meshsmooth import models
+    >>> sphere = models.icosphere(2)
+    >>> track = Reference(sphere).tracker()
+    >>> [round(track.metrics(sphere.with_vertices(s * sphere.V))["E_v"], 12)
+    ...  for s in (1.02, 1.01)]
+    [0.02, 0.01]
+    """
+
+    def __init__(self, reference: Reference):
+        self.reference = reference
+        self._guesses: dict = {}
+        self._shape = None
+
+    def metrics(self, test) -> dict[str, float]:
+        """``{"E_v": float, "E_n": float}`` of the next test mesh (see
+        :meth:`Reference.metrics`)."""
+        mesh = as_mesh(test, "test mesh")
+        shape = (mesh.n_vertices, mesh.n_faces)
+        if shape != self._shape:
+            self._guesses, self._shape = {}, shape
+        guesses = dict(self._guesses)
+        ev = self.reference._evaluate(mesh, vertices=True, normals=True, guesses=guesses)
+        self._guesses = guesses
+        return {"E_v": self.reference._E_v(ev), "E_n": self.reference._E_n(ev)}
 
 
 # -- per-face kernels: numba loops, each with the plain numpy version it must agree with ----

@@ -23,12 +23,17 @@ class Comparison:
     results : list of CurveResult
     description : dict
         Where the meshes came from (paths or model names, noise settings, seed, version).
+    states : list of dict
+        Beside each result (when kept by the run), its meshes at the iterations of
+        :func:`~meshsmooth.study.protocol.shown_iterations`, ``{t: (n, 3) array}``; not
+        part of the saved results.
     """
 
     reference: object
     noisy: object
     results: list
     description: dict = field(default_factory=dict)
+    states: list = field(default_factory=list, repr=False)
 
     def result(self, method: str, weights: str | None = None) -> CurveResult:
         """The result of one method (and weighting, for methods that have several)."""
@@ -105,20 +110,22 @@ def compare(reference, noisy, *, variants=None, max_iterations: int = DEFAULT_MA
             or max_iterations < 1:
         raise ParameterError(f"max_iterations must be a whole number >= 1, got {max_iterations!r}")
     ref = Reference(reference)
-    out = []
+    out, kept = [], []
     for variant in (variants or default_variants()):
         method, weights, params = (tuple(variant) + ({},))[:3]
         label = variant_label(method, weights, params)
         bar = _progress_bar(label, max_iterations) if progress else None
+        states: dict = {}
         try:
             r = run_curve(ref, noisy, method, weights=weights, params=params,
                           max_iterations=max_iterations, label=label,
-                          progress=bar.update_to if bar else None)
+                          progress=bar.update_to if bar else None, states=states)
         finally:
             if bar:
                 bar.close()
         out.append(r)
-    return Comparison(reference, noisy, out, dict(description or {}))
+        kept.append(states)
+    return Comparison(reference, noisy, out, dict(description or {}), states=kept)
 
 
 def _progress_bar(label: str, total: int):

@@ -37,6 +37,8 @@ __all__ = [
     "variant_label",
     "run_curve",
     "states_at",
+    "shown_iterations",
+    "KEEP_STATES_BYTES",
 ]
 
 #: A curve is always run for at least this many iterations.
@@ -52,6 +54,10 @@ PLATEAU_RTOL = 1e-3
 
 #: Iterations whose decrements :func:`tail_estimate` fits.
 TAIL_WINDOW = 20
+
+#: A run asked for its states (``run_curve(states=...)``) keeps its iterates while they take
+#: at most this many bytes, so that the meshes at τ and 5τ need no second run.
+KEEP_STATES_BYTES = 256 * 2**20
 
 
 def tail_estimate(values, window: int = TAIL_WINDOW) -> float:
@@ -231,9 +237,16 @@ class CurveResult:
         )
 
 
+def shown_iterations(result: CurveResult) -> tuple[int, int]:
+    """The iterations whose meshes stand for τ and 5τ: round(τ) and round(5τ), clipped to
+    the last iteration of the curve (as the values of :class:`CurveResult` are)."""
+    return tuple(min(iteration_at(k, result.tau), result.iterations) for k in (1, 5))
+
+
 def run_curve(reference, noisy, method: str, *, weights=None, params=None,
               max_iterations: int = 300, min_iterations: int = MIN_ITERATIONS,
-              extend_to: int | None = None, label: str = "", progress=None) -> CurveResult:
+              extend_to: int | None = None, label: str = "", progress=None,
+              states: dict | None = None) -> CurveResult:
     """Smooth ``noisy`` iteration by iteration and record E_v and E_n after each iteration.
 
     Iteration stops at the first t with t >= max(5τ, ``min_iterations``), τ computed from the
@@ -268,10 +281,21 @@ def run_curve(reference, noisy, method: str, *, weights=None, params=None,
     label : str
     progress : callable, optional
         Called as ``progress(t)`` after each iteration.
+    states : dict, optional
+        Receives ``{t: (n, 3) array}`` for the iterations of :func:`shown_iterations`, when
+        the iterates fit in :data:`KEEP_STATES_BYTES` (left empty otherwise: rerun with
+        :func:`states_at`).
 
     Returns
     -------
     CurveResult
+
+    Notes
+    -----
+    The errors after each iteration are measured with a
+    :class:`~meshsmooth.metrics.Tracker` of ``reference``: each closest-point query starts
+    from the previous iteration's answer, with the same values as
+    :meth:`~meshsmooth.metrics.Reference.metrics`.
     """
     from ..errors import MeshValidationError
     from ..methods import smoother as make_smoother
@@ -280,7 +304,8 @@ def run_curve(reference, noisy, method: str, *, weights=None, params=None,
     params = dict(params or {})
     sm = make_smoother(noisy, method, weights=weights, **params)
     min_iterations = max(min_iterations, sm.default_iterations or 0)
-    first = reference.metrics(noisy)
+    track = reference.tracker()
+    first = track.metrics(noisy)
     E_v, E_n = [first["E_v"]], [first["E_n"]]
     V = noisy.V
     limit = max(max_iterations, extend_to or 0)
@@ -290,6 +315,7 @@ def run_curve(reference, noisy, method: str, *, weights=None, params=None,
     factor = sm.auto_stop_factor
     schedule = sm.default_iterations if factor is None else None
     monitor, auto = DiscrepancyMonitor(noisy, factor or 1.0, fixed=sm.fixed), None
+    kept = [noisy.V] if states is not None else None  # kept[t] is the mesh after t steps
     while t < limit:
         start, start_cpu = time.perf_counter(), time.process_time()
         try:
@@ -300,7 +326,7 @@ def run_curve(reference, noisy, method: str, *, weights=None, params=None,
         wall.append(time.perf_counter() - start)
         cpu.append(time.process_time() - start_cpu)
         try:
-            m = reference.metrics(noisy.with_vertices(W))
+            m = track.metrics(noisy.with_vertices(W))
         except MeshValidationError:
             ended = _ending(W, noisy.F)
             if ended is None:
@@ -309,6 +335,10 @@ def run_curve(reference, noisy, method: str, *, weights=None, params=None,
         if steady is None and np.linalg.norm(W - V, axis=1).mean() < still:
             steady = t + 1
         V, t = W, t + 1
+        if kept is not None:
+            kept.append(W)
+            if len(kept) * W.nbytes > KEEP_STATES_BYTES:
+                kept = None
         E_v.append(m["E_v"])
         E_n.append(m["E_n"])
         if auto is None and schedule is not None:
@@ -324,13 +354,16 @@ def run_curve(reference, noisy, method: str, *, weights=None, params=None,
             break
         if t >= max_iterations and (_on_plateau(E_v) and _on_plateau(E_n)):
             break
-    return CurveResult.from_curves(
+    result = CurveResult.from_curves(
         sm.name, sm.weights, sm.params, E_v, E_n,
         float(np.median(wall)) if wall else 0.0, label=label,
         max_iterations=limit if t >= limit else None,
         ended=ended, cpu_seconds_per_iteration=float(np.median(cpu)) if cpu else 0.0,
         steady_state=steady, auto=auto,
     )
+    if kept is not None:
+        states.update({k: kept[k] for k in shown_iterations(result)})
+    return result
 
 
 def _ending(V: np.ndarray, F: np.ndarray) -> str | None:

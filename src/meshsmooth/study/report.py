@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from .compare import Comparison, best_weightings, improvement_score
-from .protocol import iteration_at, states_at
+from .protocol import shown_iterations, states_at
 
 __all__ = ["default_up_axis", "figure_results", "write_figures", "comparison_sections", "TABLE_COLUMNS"]
 
@@ -39,14 +39,18 @@ def shown_results(comparison: Comparison) -> list:
 
 
 def figure_results(comparison: Comparison) -> list[dict]:
-    """Vertex positions at τ and 5τ of the shown methods (rerun from the noisy mesh)."""
+    """Vertex positions at τ and 5τ of the shown methods: those the runs kept
+    (:attr:`Comparison.states`), or rerun from the noisy mesh."""
     out = []
+    kept = {id(r): s for r, s in zip(comparison.results, comparison.states)}
     for r in shown_results(comparison):
         # results are read where the curve has them: 5τ beyond the last iteration (a run
         # stopped by max_iterations) is clipped to it, as in CurveResult
-        t1, t5 = (min(iteration_at(k, r.tau), r.iterations) for k in (1, 5))
-        states = states_at(comparison.noisy, r.method, [t1, t5], weights=r.weights,
-                           params=r.params)
+        t1, t5 = shown_iterations(r)
+        states = kept.get(id(r), {})
+        if not {t1, t5} <= set(states):
+            states = states_at(comparison.noisy, r.method, [t1, t5], weights=r.weights,
+                               params=r.params)
         # a curve that ended early shows its last mesh, and says so, in place of 5τ
         label = r.label + (f" ({r.ended} after t={r.ended_at})" if r.ended else "")
         out.append({"result": r, "label": label, "t_tau": t1, "t_5tau": t5,

@@ -1,0 +1,407 @@
+"""Exact closest-point queries on a fixed triangle mesh, started from a guess and certified.
+
+While a mesh is smoothed, its vertices and face centroids move little from one iteration to
+the next, so the triangle of the reference M closest to a query point is, most of the time,
+the one that was closest at the previous iteration or a neighbour of it. A query started from
+such a guess T evaluates the point-triangle distance to every face of the ring N(T) (the
+faces sharing a vertex with T, T included) and takes the smallest, d*. The answer is
+*certified* exact with the *clearance* r(T) of T, a lower bound on the distance from T to
+every face outside N(T), computed once per reference: for a point p at distance d_T from T
+and any face S outside N(T),
+
+    dist(p, S) >= dist(T, S) - d_T >= r(T) - d_T,
+
+so d* is the distance from p to M whenever d* <= r(T) - d_T. When it is not, the query
+walks to the closest face of the ring, if another one is closer, and tries again there; a
+query that cannot be certified within a few steps is left to the caller's spatial tree.
+
+Clearances are exact triangle-triangle distances (the smallest of the vertex-triangle,
+edge-edge and edge-crossing distances, zero for intersecting faces) to the faces found in
+a uniform grid within a cap, the cap itself standing in beyond it; they are lowered by a
+relative margin against rounding, which only makes certification more cautious.
+
+The queries are tested against libigl's tree (the answer they must reproduce) and a
+brute-force search; the clearances against :func:`clearances_numpy`, which checks every
+pair of faces, and the triangle distances against dense sampling of both faces.
+
+References
+----------
+C. Ericson, *Real-Time Collision Detection*, Morgan Kaufmann 2005, Sec. 5.1.5 (closest point
+on a triangle) and 5.1.9 (closest points of two segments).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import prange
+
+from .jit import kernel, launch, serial_kernel
+
+__all__ = ["clearances", "pack_faces", "wider_rings", "warm_closest_points",
+           "clearances_numpy", "WALK_STEPS", "MARGIN"]
+
+#: Ring centres a query tries before it is left to the tree.
+WALK_STEPS = 4
+
+#: Relative margin taken off every clearance (and a point's distances) against rounding.
+MARGIN = 1e-9
+
+
+# -- point-triangle and segment-segment distances ------------------------------------------
+@serial_kernel(inline="always")
+def _closest(px, py, pz, ax, ay, az, bx, by, bz, cx, cy, cz):  # pragma: no cover - compiled
+    """Closest point of triangle abc to p (Ericson, Sec. 5.1.5)."""
+    abx, aby, abz = bx - ax, by - ay, bz - az
+    acx, acy, acz = cx - ax, cy - ay, cz - az
+    apx, apy, apz = px - ax, py - ay, pz - az
+    d1 = abx * apx + aby * apy + abz * apz
+    d2 = acx * apx + acy * apy + acz * apz
+    if d1 <= 0.0 and d2 <= 0.0:
+        return ax, ay, az
+    bpx, bpy, bpz = px - bx, py - by, pz - bz
+    d3 = abx * bpx + aby * bpy + abz * bpz
+    d4 = acx * bpx + acy * bpy + acz * bpz
+    if d3 >= 0.0 and d4 <= d3:
+        return bx, by, bz
+    vc = d1 * d4 - d3 * d2
+    if vc <= 0.0 and d1 >= 0.0 and d3 <= 0.0:
+        v = d1 / (d1 - d3)
+        return ax + v * abx, ay + v * aby, az + v * abz
+    cpx, cpy, cpz = px - cx, py - cy, pz - cz
+    d5 = abx * cpx + aby * cpy + abz * cpz
+    d6 = acx * cpx + acy * cpy + acz * cpz
+    if d6 >= 0.0 and d5 <= d6:
+        return cx, cy, cz
+    vb = d5 * d2 - d1 * d6
+    if vb <= 0.0 and d2 >= 0.0 and d6 <= 0.0:
+        w = d2 / (d2 - d6)
+        return ax + w * acx, ay + w * acy, az + w * acz
+    va = d3 * d6 - d5 * d4
+    if va <= 0.0 and d4 - d3 >= 0.0 and d5 - d6 >= 0.0:
+        w = (d4 - d3) / ((d4 - d3) + (d5 - d6))
+        return bx + w * (cx - bx), by + w * (cy - by), bz + w * (cz - bz)
+    denom = 1.0 / (va + vb + vc)
+    v, w = vb * denom, vc * denom
+    return ax + abx * v + acx * w, ay + aby * v + acy * w, az + abz * v + acz * w
+
+
+@serial_kernel(inline="always")
+def _closest_on_triangle(px, py, pz, V, a, b, c):  # pragma: no cover - compiled
+    """Closest point of triangle (V[a], V[b], V[c]) to p."""
+    return _closest(px, py, pz, V[a, 0], V[a, 1], V[a, 2], V[b, 0], V[b, 1], V[b, 2],
+                    V[c, 0], V[c, 1], V[c, 2])
+
+
+@serial_kernel(inline="always")
+def _closest_on_packed(px, py, pz, tri, S):  # pragma: no cover - compiled
+    """Closest point of face S of ``tri`` ((m, 12): corners a, b, c and unit normal) to p."""
+    return _closest(px, py, pz, tri[S, 0], tri[S, 1], tri[S, 2], tri[S, 3], tri[S, 4],
+                    tri[S, 5], tri[S, 6], tri[S, 7], tri[S, 8])
+
+
+@serial_kernel(inline="always")
+def _point_triangle_d2(px, py, pz, V, a, b, c):  # pragma: no cover - compiled
+    qx, qy, qz = _closest_on_triangle(px, py, pz, V, a, b, c)
+    return (px - qx) ** 2 + (py - qy) ** 2 + (pz - qz) ** 2
+
+
+@serial_kernel(inline="always")
+def _packed_d2(px, py, pz, tri, S):  # pragma: no cover - compiled
+    qx, qy, qz = _closest_on_packed(px, py, pz, tri, S)
+    return (px - qx) ** 2 + (py - qy) ** 2 + (pz - qz) ** 2
+
+
+@serial_kernel
+def _segment_segment_d2(V, p, q, r, s):  # pragma: no cover - compiled
+    """Squared distance of segments V[p]V[q] and V[r]V[s] (Ericson, Sec. 5.1.9)."""
+    d1x, d1y, d1z = V[q, 0] - V[p, 0], V[q, 1] - V[p, 1], V[q, 2] - V[p, 2]
+    d2x, d2y, d2z = V[s, 0] - V[r, 0], V[s, 1] - V[r, 1], V[s, 2] - V[r, 2]
+    rx, ry, rz = V[p, 0] - V[r, 0], V[p, 1] - V[r, 1], V[p, 2] - V[r, 2]
+    a = d1x * d1x + d1y * d1y + d1z * d1z
+    e = d2x * d2x + d2y * d2y + d2z * d2z
+    f = d2x * rx + d2y * ry + d2z * rz
+    c = d1x * rx + d1y * ry + d1z * rz
+    b = d1x * d2x + d1y * d2y + d1z * d2z
+    if a <= 0.0 and e <= 0.0:
+        sc, tc = 0.0, 0.0
+    elif a <= 0.0:
+        sc, tc = 0.0, min(max(f / e, 0.0), 1.0)
+    elif e <= 0.0:
+        sc, tc = min(max(-c / a, 0.0), 1.0), 0.0
+    else:
+        denom = a * e - b * b
+        sc = min(max((b * f - c * e) / denom, 0.0), 1.0) if denom > 0.0 else 0.0
+        tc = (b * sc + f) / e
+        if tc < 0.0:
+            tc, sc = 0.0, min(max(-c / a, 0.0), 1.0)
+        elif tc > 1.0:
+            tc, sc = 1.0, min(max((b - c) / a, 0.0), 1.0)
+    x = rx + sc * d1x - tc * d2x
+    y = ry + sc * d1y - tc * d2y
+    z = rz + sc * d1z - tc * d2z
+    return x * x + y * y + z * z
+
+
+@serial_kernel
+def _edge_crossing_d2(V, p, q, a, b, c):  # pragma: no cover - compiled
+    """Squared distance from triangle abc to the point where segment pq meets its plane
+    (inf when pq does not meet it): zero when pq crosses the triangle."""
+    ux, uy, uz = V[b, 0] - V[a, 0], V[b, 1] - V[a, 1], V[b, 2] - V[a, 2]
+    wx, wy, wz = V[c, 0] - V[a, 0], V[c, 1] - V[a, 1], V[c, 2] - V[a, 2]
+    nx, ny, nz = uy * wz - uz * wy, uz * wx - ux * wz, ux * wy - uy * wx
+    s0 = nx * (V[p, 0] - V[a, 0]) + ny * (V[p, 1] - V[a, 1]) + nz * (V[p, 2] - V[a, 2])
+    s1 = nx * (V[q, 0] - V[a, 0]) + ny * (V[q, 1] - V[a, 1]) + nz * (V[q, 2] - V[a, 2])
+    if s0 * s1 > 0.0 or s0 == s1:
+        return np.inf
+    t = s0 / (s0 - s1)
+    x = V[p, 0] + t * (V[q, 0] - V[p, 0])
+    y = V[p, 1] + t * (V[q, 1] - V[p, 1])
+    z = V[p, 2] + t * (V[q, 2] - V[p, 2])
+    return _point_triangle_d2(x, y, z, V, a, b, c)
+
+
+@serial_kernel
+def _triangle_triangle_d2(V, F, f, g):  # pragma: no cover - compiled
+    """Squared distance between faces f and g: the smallest vertex-triangle, edge-edge and
+    edge-crossing distance (every one a distance between points of the two faces)."""
+    best = np.inf
+    for k in range(3):
+        for side in range(2):
+            s, o = (f, g) if side == 0 else (g, f)
+            i = F[s, k]
+            d = _point_triangle_d2(V[i, 0], V[i, 1], V[i, 2], V, F[o, 0], F[o, 1], F[o, 2])
+            best = min(best, d)
+            d = _edge_crossing_d2(V, F[s, k], F[s, (k + 1) % 3], F[o, 0], F[o, 1], F[o, 2])
+            best = min(best, d)
+        for j in range(3):
+            d = _segment_segment_d2(V, F[f, k], F[f, (k + 1) % 3], F[g, j], F[g, (j + 1) % 3])
+            best = min(best, d)
+    return best
+
+
+# -- clearances ----------------------------------------------------------------------------
+@serial_kernel(inline="always")
+def _cells(lo_x, hi_x, origin, cell, n):  # pragma: no cover - compiled
+    """First and last cell index along one axis of the interval [lo_x, hi_x]."""
+    return (min(max(int((lo_x - origin) / cell), 0), n - 1),
+            min(max(int((hi_x - origin) / cell), 0), n - 1))
+
+
+@serial_kernel
+def _grid(lo, cell, dims, boxes_lo, boxes_hi):  # pragma: no cover - compiled
+    """The faces overlapping each cell of a uniform grid, as a CSR pair."""
+    m = boxes_lo.shape[0]
+    ny, nz = dims[1], dims[2]
+    counts = np.zeros(dims[0] * ny * nz + 1, dtype=np.int64)
+    indptr = counts
+    faces = np.empty(0, dtype=np.int64)
+    for phase in range(2):  # count, then fill
+        if phase == 1:
+            indptr = np.cumsum(counts)
+            fill = indptr[:-1].copy()
+            faces = np.empty(indptr[-1], dtype=np.int64)
+        for f in range(m):
+            i0, i1 = _cells(boxes_lo[f, 0], boxes_hi[f, 0], lo[0], cell, dims[0])
+            j0, j1 = _cells(boxes_lo[f, 1], boxes_hi[f, 1], lo[1], cell, ny)
+            k0, k1 = _cells(boxes_lo[f, 2], boxes_hi[f, 2], lo[2], cell, nz)
+            for i in range(i0, i1 + 1):
+                for j in range(j0, j1 + 1):
+                    for k in range(k0, k1 + 1):
+                        c = (i * ny + j) * nz + k
+                        if phase == 0:
+                            counts[c + 1] += 1
+                        else:
+                            faces[fill[c]] = f
+                            fill[c] += 1
+    return indptr, faces
+
+
+@kernel
+def _clearances(V, F, ring_ptr, ring, boxes_lo, boxes_hi, lo, cell, dims, cell_ptr,
+                cell_faces, cap):  # pragma: no cover - compiled; see clearances_numpy
+    m = F.shape[0]
+    nx, ny, nz = dims[0], dims[1], dims[2]
+    out = np.empty(m)
+    for f in prange(m):
+        best2 = cap * cap
+        i0, i1 = _cells(boxes_lo[f, 0] - cap, boxes_hi[f, 0] + cap, lo[0], cell, nx)
+        j0, j1 = _cells(boxes_lo[f, 1] - cap, boxes_hi[f, 1] + cap, lo[1], cell, ny)
+        k0, k1 = _cells(boxes_lo[f, 2] - cap, boxes_hi[f, 2] + cap, lo[2], cell, nz)
+        for i in range(i0, i1 + 1):
+            for j in range(j0, j1 + 1):
+                for k in range(k0, k1 + 1):
+                    c = (i * ny + j) * nz + k
+                    for e in range(cell_ptr[c], cell_ptr[c + 1]):
+                        g = cell_faces[e]
+                        # the gap between the boxes bounds the distance from below
+                        gap2 = 0.0
+                        for x in range(3):
+                            gx = max(boxes_lo[g, x] - boxes_hi[f, x],
+                                     boxes_lo[f, x] - boxes_hi[g, x], 0.0)
+                            gap2 += gx * gx
+                        if gap2 >= best2:
+                            continue
+                        inside = False
+                        for r in range(ring_ptr[f], ring_ptr[f + 1]):
+                            if ring[r] == g:
+                                inside = True
+                                break
+                        if inside:
+                            continue
+                        best2 = min(best2, _triangle_triangle_d2(V, F, np.int64(f), g))
+        out[f] = np.sqrt(best2)
+    return out
+
+
+def clearances(V: np.ndarray, F: np.ndarray, rings: tuple[np.ndarray, np.ndarray], *,
+               cap: float) -> np.ndarray:
+    """A lower bound on the distance from each face to every face outside its ring.
+
+    Parameters
+    ----------
+    V : (n, 3) float64 array
+    F : (m, 3) int64 array
+        Faces of positive area.
+    rings : (indptr (m + 1,), faces) int64 arrays
+        The ring N(T) of every face (faces sharing a vertex with it, itself included), as
+        :attr:`meshsmooth.topology.Topology.face_rings`.
+    cap : float
+        Largest clearance reported (> 0): faces farther than ``cap`` are not looked for.
+
+    Returns
+    -------
+    (m,) float64 array
+        ``min(cap, min_{S not in N(T)} dist(T, S)) * (1 - MARGIN)``, zero for a face that
+        meets a face outside its ring.
+    """
+    V = np.ascontiguousarray(V, dtype=np.float64)
+    F = np.ascontiguousarray(F, dtype=np.int64)
+    tri = V[F]
+    boxes_lo, boxes_hi = tri.min(axis=1), tri.max(axis=1)
+    lo, hi = V.min(axis=0), V.max(axis=0)
+    # cells of side cap, coarsened so that there are at most about 4 per face
+    cell = float(cap)
+    while np.prod(np.floor((hi - lo) / cell) + 1) > 4 * len(F) + 64:
+        cell *= 1.5
+    dims = (np.floor((hi - lo) / cell) + 1).astype(np.int64)
+    cell_ptr, cell_faces = _grid(lo, cell, dims, boxes_lo, boxes_hi)
+    with launch(len(F)):
+        out = _clearances(V, F, rings[0], rings[1], boxes_lo, boxes_hi, lo, cell, dims,
+                          cell_ptr, cell_faces, float(cap))
+    return out * (1.0 - MARGIN)
+
+
+# -- queries -------------------------------------------------------------------------------
+@kernel
+def _warm_query(points, guess, tri, ring_ptr, ring, clearance, d2_out, face_out, closest_out,
+                certified):  # pragma: no cover - compiled; see the module notes
+    k = points.shape[0]
+    for q in prange(k):
+        certified[q] = False
+        T = guess[q]
+        face_out[q] = T
+        if T < 0:
+            continue
+        px, py, pz = points[q, 0], points[q, 1], points[q, 2]
+        for _ in range(WALK_STEPS):
+            # T first: its distance makes the plane test below reject most of the ring
+            dT = _packed_d2(px, py, pz, tri, T)
+            best, best_face = dT, T
+            for r in range(ring_ptr[T], ring_ptr[T + 1]):
+                S = ring[r]
+                if S == T:
+                    continue
+                # the plane of S is no farther than S itself
+                h = (tri[S, 9] * (px - tri[S, 0]) + tri[S, 10] * (py - tri[S, 1])
+                     + tri[S, 11] * (pz - tri[S, 2]))
+                if h * h >= best:
+                    continue
+                d = _packed_d2(px, py, pz, tri, S)
+                if d < best:
+                    best, best_face = d, S
+            bound = clearance[T] - np.sqrt(dT) * (1.0 + MARGIN)
+            if bound > 0.0 and best * (1.0 + MARGIN) <= bound * bound:
+                qx, qy, qz = _closest_on_packed(px, py, pz, tri, best_face)
+                d2_out[q] = best
+                face_out[q] = best_face
+                closest_out[q, 0], closest_out[q, 1], closest_out[q, 2] = qx, qy, qz
+                certified[q] = True
+                break
+            if best_face == T:
+                break
+            T = best_face
+        if not certified[q]:
+            face_out[q] = T  # the last ring centre: the guess for a wider search
+
+
+def wider_rings(rings: tuple[np.ndarray, np.ndarray], m: int):
+    """The rings of the rings: row T lists every face of N(S) for every S in N(T), by
+    increasing index (the faces within two vertex steps of T), as a CSR pair of int64."""
+    import scipy.sparse as sp
+
+    indptr, faces = rings
+    R = sp.csr_matrix((np.ones(len(faces), dtype=np.int8), faces, indptr), shape=(m, m))
+    R2 = (R @ R).tocsr()
+    R2.sort_indices()
+    return R2.indptr.astype(np.int64), R2.indices.astype(np.int64)
+
+
+def pack_faces(V: np.ndarray, F: np.ndarray, normals: np.ndarray) -> np.ndarray:
+    """Corners and unit normal of every face in one row, (m, 12) float64: the layout the
+    queries read (one face, one stretch of memory)."""
+    return np.ascontiguousarray(np.concatenate([V[F].reshape(len(F), 9), normals], axis=1))
+
+
+def warm_closest_points(points, guess, packed, rings, clearance):
+    """Closest points of M to ``points``, started from guessed faces, where certified.
+
+    Parameters
+    ----------
+    points : (k, 3) float64 array
+    guess : (k,) int64 array
+        A face of M near each point (e.g. the closest one at the previous iteration); -1
+        for none.
+    packed : (m, 12) float64 array
+        The faces of the reference M (of positive area), from :func:`pack_faces`.
+    rings : (indptr, faces) int64 arrays
+        The ring N(T) of every face.
+    clearance : (m,) float64 array
+        From :func:`clearances`.
+
+    Returns
+    -------
+    d2 : (k,) float64 array
+        Squared distance to M (where certified).
+    face : (k,) int64 array
+        A closest face where certified; elsewhere the face the search ended at (a better
+        guess for a search over wider rings), or -1 for no guess.
+    closest : (k, 3) float64 array
+        The closest point of M (where certified).
+    certified : (k,) bool array
+        Where the answer is exact; the other entries are undefined.
+    """
+    # writable copies: a read-only input (Mesh.V) would compile a second specialization
+    points = np.array(points, dtype=np.float64, order="C")
+    guess = np.array(guess, dtype=np.int64)
+    k = len(points)
+    d2, face = np.empty(k), np.empty(k, dtype=np.int64)
+    closest, certified = np.empty((k, 3)), np.empty(k, dtype=np.bool_)
+    with launch(k):
+        _warm_query(points, guess, packed, rings[0], rings[1], clearance, d2, face, closest,
+                    certified)
+    return d2, face, closest, certified
+
+
+# -- brute-force reference -----------------------------------------------------------------
+def clearances_numpy(V: np.ndarray, F: np.ndarray, rings, *, cap: float) -> np.ndarray:
+    """:func:`clearances` by checking every pair of faces (O(m^2) pair tests, no grid)."""
+    out = np.empty(len(F))
+    indptr, ring = rings
+    for f in range(len(F)):
+        inside = set(ring[indptr[f]:indptr[f + 1]].tolist())
+        best = cap
+        for g in range(len(F)):
+            if g not in inside:
+                best = min(best, float(np.sqrt(_triangle_triangle_d2(V, F, f, g))))
+        out[f] = best
+    return out * (1.0 - MARGIN)

@@ -1,0 +1,206 @@
+"""Warm-started, certified closest-point queries (meshsmooth.kernels.proximity) and the
+Tracker of E_v/E_n built on them: they must reproduce libigl's tree (and a brute-force
+search) to rounding, whatever the guesses."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from conftest import grid_mesh
+from meshsmooth import Mesh, Reference, add_noise, models, smoother
+from meshsmooth.kernels import proximity
+from test_metrics import brute_force_closest, closest_point_on_triangle
+
+
+def _pair(T1, T2):
+    V = np.array(list(T1) + list(T2), dtype=float)
+    return V, np.array([[0, 1, 2], [3, 4, 5]], dtype=np.int64)
+
+
+def _tri_distance(V, F, f=0, g=1) -> float:
+    return float(np.sqrt(proximity._triangle_triangle_d2(V, F, f, g)))
+
+
+def _sampled_distance(V, F, f, g, samples=25) -> float:
+    """An upper bound on the distance between faces f and g by dense sampling of both."""
+    u, v = np.meshgrid(np.linspace(0, 1, samples), np.linspace(0, 1, samples))
+    keep = u + v <= 1 + 1e-12
+    bary = np.stack([1 - u[keep] - v[keep], u[keep], v[keep]], axis=1)
+    best = np.inf
+    for s, o in ((f, g), (g, f)):
+        a, b, c = V[F[o]]
+        for p in bary @ V[F[s]]:
+            q, _ = closest_point_on_triangle(p, a, b, c)
+            best = min(best, float(np.linalg.norm(p - q)))
+    return best
+
+
+# -- triangle-triangle distances -------------------------------------------------------------
+def test_triangle_distance_analytic_cases():
+    T = [(0, 0, 0), (1, 0, 0), (0, 1, 0)]
+    # parallel copy lifted by 0.3: distance 0.3
+    V, F = _pair(T, [(x, y, 0.3) for x, y, _ in T])
+    assert _tri_distance(V, F) == pytest.approx(0.3, abs=1e-15)
+    # a triangle piercing the first one: distance 0
+    V, F = _pair(T, [(0.2, 0.2, -1), (0.3, 0.2, 1), (0.2, 0.3, 1)])
+    assert _tri_distance(V, F) < 1e-15
+    # skew edges: the x axis segment and a segment along y at height 0.5 above x = 0.5
+    V, F = _pair([(0, 0, 0), (1, 0, 0), (0.5, -1, -3)],
+                 [(0.5, -1, 0.5), (0.5, 1, 0.5), (0.5, 0, 4)])
+    assert _tri_distance(V, F) == pytest.approx(0.5, abs=1e-15)
+    # a vertex straight above the interior
+    V, F = _pair(T, [(0.25, 0.25, 0.7), (5, 5, 9), (-5, 5, 9)])
+    assert _tri_distance(V, F) == pytest.approx(0.7, abs=1e-15)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_triangle_distance_against_dense_sampling(seed):
+    rng = np.random.default_rng(seed)
+    V = rng.normal(size=(6, 3))
+    F = np.array([[0, 1, 2], [3, 4, 5]], dtype=np.int64)
+    exact, sampled = _tri_distance(V, F), _sampled_distance(V, F, 0, 1)
+    assert exact <= sampled + 1e-12  # a distance between points of the faces is an upper bound
+    spacing = np.linalg.norm(V[F] - V[F][:, [1, 2, 0]], axis=2).max() / 24
+    assert sampled - exact <= spacing
+
+
+# -- clearances ------------------------------------------------------------------------------
+def _jittered_sphere(seed=0):
+    m = models.icosphere(2)
+    rng = np.random.default_rng(seed)
+    return Mesh(m.V * (1 + 0.05 * rng.standard_normal((len(m.V), 1))), m.F)
+
+
+@pytest.mark.parametrize("cap", [0.05, 0.3, 10.0])
+def test_clearances_match_all_pairs(cap):
+    mesh = _jittered_sphere()
+    rings = mesh.topology.face_rings
+    V, F = mesh.V.astype(float), mesh.F.astype(np.int64)
+    fast = proximity.clearances(V, F, rings, cap=cap)
+    slow = proximity.clearances_numpy(V, F, rings, cap=cap)
+    np.testing.assert_allclose(fast, slow, rtol=1e-15, atol=0)
+    assert fast.max() <= cap
+    # the wider rings have larger clearances
+    rings2 = proximity.wider_rings(rings, len(F))
+    assert (proximity.clearances(V, F, rings2, cap=cap) >= fast).all()
+
+
+def test_wider_rings_are_the_faces_within_two_vertex_steps():
+    mesh = _jittered_sphere()
+    indptr, faces = proximity.wider_rings(mesh.topology.face_rings, mesh.n_faces)
+    ip1, f1 = mesh.topology.face_rings
+    for T in (0, 17, 300):
+        expect = set()
+        for S in f1[ip1[T]:ip1[T + 1]]:
+            expect |= set(f1[ip1[S]:ip1[S + 1]].tolist())
+        assert faces[indptr[T]:indptr[T + 1]].tolist() == sorted(expect)
+
+
+def test_clearance_is_zero_where_the_surface_meets_itself():
+    sheet = grid_mesh(6, 6)
+    V = np.vstack([sheet.V, [[0.42, 0.42, -1.0], [0.5, 0.42, 1.0], [0.42, 0.5, 1.0]]])
+    F = np.vstack([sheet.F, [[len(sheet.V), len(sheet.V) + 1, len(sheet.V) + 2]]])
+    mesh = Mesh(V, F)
+    c = proximity.clearances(mesh.V.astype(float), mesh.F.astype(np.int64),
+                             mesh.topology.face_rings, cap=1.0)
+    assert c[-1] < 1e-15
+    pierced = brute_force_closest(np.array([[0.44, 0.44, 0.0]]), mesh.V, mesh.F[:-1])[1][0]
+    assert (c[pierced] < 1e-15).all()
+
+
+# -- queries ---------------------------------------------------------------------------------
+def _tree_answer(ref, points):
+    return ref._query(np.asarray(points, float))
+
+
+def _assert_same_as_tree(ref, points, guess):
+    d2, face, closest = ref._query(np.asarray(points, float), np.asarray(guess))
+    d2t, facet, closestt = _tree_answer(ref, points)
+    scale = float(np.ptp(ref._V, axis=0).max())
+    np.testing.assert_allclose(np.sqrt(d2), np.sqrt(d2t), rtol=0, atol=1e-12 * scale)
+    np.testing.assert_allclose(closest, closestt, rtol=0, atol=1e-9 * scale)
+    # the face may differ only where several are equally close
+    other = np.flatnonzero(face != facet)
+    if len(other):
+        _, tied, _ = brute_force_closest(np.asarray(points, float)[other], ref._V, ref._F)
+        assert all(f in t for f, t in zip(face[other], tied))
+
+
+def test_queries_with_any_guess_equal_the_tree():
+    mesh = _jittered_sphere(1)
+    ref = Reference(mesh)
+    rng = np.random.default_rng(3)
+    points = rng.normal(size=(400, 3)) * rng.uniform(0.2, 2.0, size=(400, 1))
+    for guess in (rng.integers(0, mesh.n_faces, 400), np.full(400, -1),
+                  _tree_answer(ref, points)[1]):
+        _assert_same_as_tree(ref, points, guess)
+
+
+def test_guessed_queries_agree_with_brute_force():
+    mesh = _jittered_sphere(2)
+    ref = Reference(mesh)
+    rng = np.random.default_rng(4)
+    points = mesh.V[rng.integers(0, mesh.n_vertices, 60)] + 0.05 * rng.normal(size=(60, 3))
+    d2, _, _ = ref._query(points, rng.integers(0, mesh.n_faces, 60))
+    dist, _, _ = brute_force_closest(points, mesh.V, mesh.F)
+    np.testing.assert_allclose(np.sqrt(d2), dist, rtol=0, atol=1e-14)
+
+
+def test_thin_shell_is_answered_exactly():
+    # two sheets 0.02 apart: points between them have closest faces on either sheet, whose
+    # rings do not contain each other
+    a, b = grid_mesh(8, 8), grid_mesh(8, 8)
+    V = np.vstack([a.V, b.V + [0.0, 0.0, 0.02]])
+    F = np.vstack([a.F, b.F[:, ::-1] + len(a.V)])
+    ref = Reference(Mesh(V, F))
+    rng = np.random.default_rng(5)
+    points = np.column_stack([rng.uniform(0.05, 0.95, (300, 2)), rng.uniform(-0.01, 0.03, 300)])
+    start = _tree_answer(ref, points + [0.0, 0.0, 0.015])[1]  # often the wrong sheet
+    _assert_same_as_tree(ref, points, start)
+
+
+def _sequence(mesh, method, steps, seed=0):
+    noisy = add_noise(mesh, sigma=0.3, seed=seed)
+    sm = smoother(noisy, method)
+    out, V = [noisy.V], noisy.V
+    for _ in range(steps):
+        V = sm.step(V)
+        out.append(V)
+    return noisy, out
+
+
+def _assert_tracker_matches(mesh, method, steps):
+    ref = Reference(mesh)
+    noisy, states = _sequence(mesh, method, steps)
+    track = ref.tracker()
+    for V in states:
+        test = noisy.with_vertices(V)
+        got, want = track.metrics(test), ref.metrics(test)
+        assert got["E_v"] == pytest.approx(want["E_v"], rel=1e-12, abs=0)
+        assert got["E_n"] == pytest.approx(want["E_n"], rel=1e-12, abs=0)
+        _assert_same_as_tree(ref, V, track._guesses["vertices"])
+    return ref, noisy, states
+
+
+@pytest.mark.parametrize("method", ["taubin", "bilateral-normal"])
+def test_tracker_follows_a_smoothing_run_exactly_on_the_cad_part(method):
+    _assert_tracker_matches(models.get("cad-part"), method, 12)
+
+
+@pytest.mark.parametrize("name", ["fandisk.obj", "stanford-bunny.obj"])
+def test_tracker_follows_a_smoothing_run_exactly_on_real_meshes(shared_mesh, name):
+    ref, noisy, states = _assert_tracker_matches(shared_mesh(name), "taubin", 4)
+    # and the local search answers most queries of a moving mesh (the point of it)
+    prev = ref._query(states[-2])[1]
+    *_, ok = proximity.warm_closest_points(states[-1], prev, *ref._local_index(1))
+    assert ok.mean() > 0.8
+
+
+def test_tracker_starts_over_on_another_mesh():
+    ref = Reference(models.icosphere(2))
+    track = ref.tracker()
+    track.metrics(models.icosphere(2))
+    other = models.icosphere(3)  # another vertex count: the guesses do not apply
+    assert track.metrics(other) == pytest.approx(ref.metrics(other), rel=1e-12)
+    assert len(track._guesses["vertices"]) == other.n_vertices
