@@ -25,12 +25,17 @@ class Comparison:
     results : list of CurveResult
     description : dict
         Where the meshes came from (paths or model names, noise settings, seed, version).
+    states : list of dict
+        Beside each result (when kept by the run), its meshes at the iterations of
+        :func:`~meshsmooth.study.protocol.shown_iterations`, ``{t: (n, 3) array}``; not
+        part of the saved results.
     """
 
     reference: object
     noisy: object
     results: list
     description: dict = field(default_factory=dict)
+    states: list = field(default_factory=list, repr=False)
 
     def result(self, method: str, weights: str | None = None) -> CurveResult:
         """The result of one method (and weighting, for methods that have several)."""
@@ -109,7 +114,7 @@ def compare(reference, noisy, *, variants=None, max_iterations: int = DEFAULT_MA
         raise ParameterError(f"max_iterations must be a whole number >= 1, got {max_iterations!r}")
     ref = Reference(reference)
     variants = list(variants or default_variants())
-    out = []
+    out, kept = [], []
     bar = Progress(len(variants), desc="compare", unit="method",
                    lines_on_terminal=True) if progress else None
     try:
@@ -117,16 +122,18 @@ def compare(reference, noisy, *, variants=None, max_iterations: int = DEFAULT_MA
             method, weights, params = (tuple(variant) + ({},))[:3]
             label = variant_label(method, weights, params)
             start = time.perf_counter()
+            states: dict = {}
             r = run_curve(ref, noisy, method, weights=weights, params=params,
                           max_iterations=max_iterations, label=label,
                           progress=(lambda t, label=label: bar.working(f"{label}: t={t}"))
-                          if bar else None)
+                          if bar else None, states=states)
             if bar:
                 bar.finished(label, f"{r.iterations} iterations, tau = {r.tau:g}, "
                                     f"{time.perf_counter() - start:.1f} s"
                                     + ("" if r.minimum_reached else ", minimum not reached"))
             out.append(r)
+            kept.append(states)
     finally:
         if bar:
             bar.close()
-    return Comparison(reference, noisy, out, dict(description or {}))
+    return Comparison(reference, noisy, out, dict(description or {}), states=kept)
