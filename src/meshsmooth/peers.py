@@ -116,9 +116,10 @@ def _arrays(obj, k: str):
     if k == "trimesh":
         return np.asarray(obj.vertices), np.asarray(obj.faces)
     if k in ("open3d", "duck"):
-        return np.asarray(obj.vertices), np.asarray(obj.triangles)
+        # copies: Open3D's buffers belong to the C++ mesh, not to these arrays
+        return np.array(obj.vertices), np.array(obj.triangles)
     if k == "open3d.t":
-        return obj.vertex.positions.numpy(), obj.triangle.indices.numpy()
+        return np.array(obj.vertex.positions.numpy()), np.array(obj.triangle.indices.numpy())
     if k == "pyvista":
         return np.asarray(obj.points), _triangles_of_cell_array(np.asarray(obj.faces))
     return np.asarray(obj.points), _meshio_triangles(obj)
