@@ -13,14 +13,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-# Open3D is imported before the other native peers (VTK, PyMeshLab, libigl): imported last,
-# in a full run its tensor mesh constructor failed ("basic_string::_M_create") and the heap was
-# found corrupted afterwards (the cause is not yet known).
-try:
-    import open3d  # noqa: F401
-except (ImportError, OSError):  # absent, or its wheel's system library (libusb) missing
-    pass
-
 SHARED_ENV = "MESHSMOOTH_SHARED_MESHES"
 
 
