@@ -37,12 +37,17 @@ COLUMNS = ["benchmark", "size", "case", "n_vertices", "n_faces", "runs", "median
            "ratio_to_bare"]
 
 
+def _shared_bunny() -> meshsmooth.Mesh:
+    """The Stanford bunny of ``$MESHSMOOTH_SHARED_MESHES`` (the full-size benchmarks' base)."""
+    folder = os.environ.get("MESHSMOOTH_SHARED_MESHES")
+    if not folder:
+        raise SystemExit("set MESHSMOOTH_SHARED_MESHES to the folder of the shared meshes")
+    return meshsmooth.load(Path(folder) / "stanford-bunny.obj")
+
+
 def _meshes(size: str):
     if size == "full":
-        folder = os.environ.get("MESHSMOOTH_SHARED_MESHES")
-        if not folder:
-            raise SystemExit("set MESHSMOOTH_SHARED_MESHES to the folder of the shared meshes")
-        base = meshsmooth.load(Path(folder) / "stanford-bunny.obj")
+        base = _shared_bunny()
         levels = 2
     elif size == "tiny":
         base = meshsmooth.models.get("blob")
@@ -131,10 +136,7 @@ def run(size: str = "full", *, repeats: int = 5) -> list[dict]:
 def _curve_meshes(size: str):
     """(name, reference) pairs of :func:`run_curve_point`."""
     if size == "full":
-        folder = os.environ.get("MESHSMOOTH_SHARED_MESHES")
-        if not folder:
-            raise SystemExit("set MESHSMOOTH_SHARED_MESHES to the folder of the shared meshes")
-        bunny = meshsmooth.load(Path(folder) / "stanford-bunny.obj")
+        bunny = _shared_bunny()
         return [("bunny", bunny), ("bunny, subdivided once",
                                    meshsmooth.Mesh(*_midpoint_subdivide(bunny.V, bunny.F)))]
     if size == "tiny":
