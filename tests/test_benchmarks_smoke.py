@@ -1,8 +1,15 @@
 """The benchmark runner at its tiny size: it runs every section and writes the report with
-the expected rows (no time is asserted)."""
+the expected rows (no time is asserted).
+
+The runner is started as ``python -m benchmarks.run``, as a user starts it, in a process of
+its own: the peers it times (Open3D, PyMeshLab, VTK, trimesh) then load their native
+libraries and run their file readers and filters in a heap that no other test shares.
+"""
 
 from __future__ import annotations
 
+import os
+import subprocess
 import sys
 from pathlib import Path
 
@@ -19,8 +26,12 @@ from benchmarks import run as bench_run  # noqa: E402
 @pytest.fixture(scope="module")
 def report(tmp_path_factory):
     path = tmp_path_factory.mktemp("bench") / "BENCHMARKS.md"
-    written = bench_run.run("tiny", path, repeats=5)
-    assert written == path
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
+        [str(ROOT), str(ROOT / "src"), os.environ.get("PYTHONPATH", "")]))
+    run = subprocess.run([sys.executable, "-m", "benchmarks.run", "--size", "tiny",
+                          "--repeats", "5", "--output", str(path)], cwd=ROOT, env=env,
+                         capture_output=True, text=True, timeout=1200)
+    assert run.returncode == 0, run.stderr[-2000:]
     return path.read_text(encoding="utf-8")
 
 
