@@ -28,16 +28,17 @@ def methods_available() -> bool:
 
 
 def _rows(task, mesh, timings: dict, missing: dict, ours: str) -> list[dict]:
-    base = timings[ours]["median_s"]
+    base = timings[ours]["median_s"] if ours in timings else None  # None: ours diverged
     rows = []
     for label, t in timings.items():
+        ratio = 1.0 if label == ours else (t["median_s"] / base if base else None)
         rows.append({"task": task, "implementation": label, "n_vertices": mesh.n_vertices,
-                     "n_faces": mesh.n_faces, **t,
-                     "ratio": t["median_s"] / base if label != ours else 1.0, "note": ""})
+                     "n_faces": mesh.n_faces, **t, "ratio": ratio, "note": ""})
     for label, why in missing.items():
         rows.append({"task": task, "implementation": label, "n_vertices": mesh.n_vertices,
                      "n_faces": mesh.n_faces, "median_s": None, "min_s": None, "runs": 0,
-                     "ratio": None, "note": f"missing: {why}"})
+                     "ratio": None,
+                     "note": why if " diverged at " in why else f"missing: {why}"})
     return rows
 
 

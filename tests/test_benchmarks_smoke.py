@@ -147,3 +147,29 @@ def test_denoisers_have_an_iteration_row_a_default_run_row_and_a_target(report):
         assert n in run  # the default run's iteration count is in its row
         assert any(r[0] == f"{method}: default run on the blob (built-in) in under {goal} s"
                    for r in rows)
+
+
+def test_a_diverging_case_is_reported_not_timed():
+    """A run stopped by the divergence check leaves the timing and gets a row saying so;
+    the ratios of the others are left blank when it was meshsmooth's own case."""
+    from benchmarks.endtoend import _drop_diverging
+    from benchmarks.smoothing import _rows
+    from meshsmooth.methods.base import SmoothingError
+
+    def diverging():
+        raise SmoothingError("taubin (cotangent): diverged at iteration 43: box grew; stable "
+                             "range: f(2) >= -1")
+
+    cases, missing = {"ours": (diverging, 1), "peer": (lambda: None, 1)}, {"gone": "no peer"}
+    _drop_diverging(cases, missing)
+    assert list(cases) == ["peer"]
+    assert missing["ours"] == "taubin (cotangent): diverged at iteration 43: box grew"
+
+    class Mesh:
+        n_vertices, n_faces = 3, 1
+
+    rows = _rows("one-shot", Mesh, {"peer": {"median_s": 2.0, "min_s": 1.0, "runs": 5}},
+                 missing, "ours")
+    notes = {r["implementation"]: r["note"] for r in rows}
+    assert notes == {"peer": "", "ours": missing["ours"], "gone": "missing: no peer"}
+    assert all(r["ratio"] is None for r in rows)
