@@ -56,16 +56,16 @@ def main(argv=None) -> int:
     args, extra = parser.parse_known_args(argv)
     extra = extra or ["-q"]
     t0 = time.perf_counter()
-    failed = []
+    todo, failed = targets(), []
     with ThreadPoolExecutor(max_workers=max(1, args.jobs)) as pool:
-        for target, code, output, seconds in pool.map(lambda t: run_one(t, extra), targets()):
+        for target, code, output, seconds in pool.map(lambda t: run_one(t, extra), todo):
             ok = code in PASSED
             print(f"{'ok  ' if ok else 'FAIL'} {target} ({seconds:.0f} s): {summary_line(output)}",
                   flush=True)
             if not ok:
                 failed.append(target)
                 print(output, flush=True)
-    print(f"{len(targets()) - len(failed)} of {len(targets())} test processes passed in "
+    print(f"{len(todo) - len(failed)} of {len(todo)} test processes passed in "
           f"{time.perf_counter() - t0:.0f} s" + (f"; failed: {' '.join(failed)}" if failed else ""))
     return 1 if failed else 0
 

@@ -26,8 +26,8 @@ from benchmarks import run as bench_run  # noqa: E402
 @pytest.fixture(scope="module")
 def report(tmp_path_factory):
     path = tmp_path_factory.mktemp("bench") / "BENCHMARKS.md"
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
-        [str(ROOT), str(ROOT / "src"), os.environ.get("PYTHONPATH", "")]))
+    path_dirs = [str(ROOT), str(ROOT / "src"), os.environ.get("PYTHONPATH")]
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(d for d in path_dirs if d))
     run = subprocess.run([sys.executable, "-m", "benchmarks.run", "--size", "tiny",
                           "--repeats", "5", "--output", str(path)], cwd=ROOT, env=env,
                          capture_output=True, text=True, timeout=1200)
