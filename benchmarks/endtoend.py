@@ -243,20 +243,9 @@ def cotangent_iterations(size: str, repeats: int) -> tuple[list, list]:
     return rows, targets
 
 
-def _drop_diverging(cases: dict, missing: dict) -> None:
-    """Move the cases whose run stops with a divergence error from ``cases`` to ``missing``
-    (with the error's first clause), after one trial run of each."""
+def one_shot(size: str, repeats: int, *, iterations=(1, 10, 100)) -> dict:
     from meshsmooth.methods.base import SmoothingError
 
-    for label in list(cases):
-        try:
-            cases[label][0]()
-        except SmoothingError as exc:
-            missing[label] = str(exc).split(";")[0]  # "... diverged at iteration i: ..."
-            del cases[label]
-
-
-def one_shot(size: str, repeats: int, *, iterations=(1, 10, 100)) -> dict:
     mesh = subdivided(size, levels(size)["main"])
     V, F = _arrays(mesh)
     rows, targets = [], []
@@ -279,14 +268,15 @@ def one_shot(size: str, repeats: int, *, iterations=(1, 10, 100)) -> dict:
             if w == "cotangent":
                 cases["meshsmooth smooth(taubin, cotangent, freeze_weights=True)"] = \
                     (_smooth_frozen(V, F, k), 1)
-                _drop_diverging(cases, missing)  # obtuse triangles: negative weights
             for label, make in adapters.items():
                 try:
                     cases[label] = (make(V, F, k), 1)
                 except peers.PeerMissing as exc:
                     missing[label] = str(exc)
-            t = time_cases(cases, repeats=repeats)
-            rows += _rows(f"one-shot, {k} iteration(s)", mesh, t, missing, ours)
+            diverged = {}  # cotangent weights: obtuse triangles make them negative
+            t = time_cases(cases, repeats=repeats, failed=diverged, expected=(SmoothingError,))
+            rows += _rows(f"one-shot, {k} iteration(s)", mesh, t, missing, ours,
+                          diverged=diverged)
             if k == 10 and w == "uniform":
                 for label, goal in ((f"trimesh ({method}, operator built inside)", 10),
                                     (f"PyMeshLab ({method})", 40),

@@ -27,18 +27,22 @@ def methods_available() -> bool:
     return True
 
 
-def _rows(task, mesh, timings: dict, missing: dict, ours: str) -> list[dict]:
-    base = timings[ours]["median_s"] if ours in timings else None  # None: ours diverged
+def _rows(task, mesh, timings: dict, missing: dict, ours: str, *,
+          diverged: dict | None = None) -> list[dict]:
+    """Report rows of one task: the timed cases (ratios to ``ours`` when it was timed), then
+    the ``missing`` peers and the ``diverged`` cases (label -> reason), untimed."""
+    base = timings[ours]["median_s"] if ours in timings else None
     rows = []
     for label, t in timings.items():
         ratio = 1.0 if label == ours else (t["median_s"] / base if base else None)
         rows.append({"task": task, "implementation": label, "n_vertices": mesh.n_vertices,
                      "n_faces": mesh.n_faces, **t, "ratio": ratio, "note": ""})
-    for label, why in missing.items():
+    untimed = {label: f"missing: {why}" for label, why in missing.items()}
+    untimed.update({label: why.split(";")[0] for label, why in (diverged or {}).items()})
+    for label, note in untimed.items():
         rows.append({"task": task, "implementation": label, "n_vertices": mesh.n_vertices,
                      "n_faces": mesh.n_faces, "median_s": None, "min_s": None, "runs": 0,
-                     "ratio": None,
-                     "note": why if " diverged at " in why else f"missing: {why}"})
+                     "ratio": None, "note": note})
     return rows
 
 

@@ -17,7 +17,8 @@ import numpy as np
 __all__ = ["time_cases", "copy_bandwidth", "machine", "load_average"]
 
 
-def time_cases(cases: dict, *, repeats: int = 5) -> dict:
+def time_cases(cases: dict, *, repeats: int = 5, failed: dict | None = None,
+               expected: tuple = ()) -> dict:
     """Time callables side by side.
 
     Parameters
@@ -27,6 +28,11 @@ def time_cases(cases: dict, *, repeats: int = 5) -> dict:
         units of work (iterations); times are divided by ``units``.
     repeats : int
         Timed runs of each case (at least 5), after one warm-up run.
+    failed : dict, optional
+        Receives label -> message of the cases whose warm-up run raised one of the
+        ``expected`` exception types; those cases are left out of the timing.
+    expected : tuple of exception types
+        Errors that end a case rather than the whole benchmark (a divergence check, say).
 
     Returns
     -------
@@ -34,10 +40,17 @@ def time_cases(cases: dict, *, repeats: int = 5) -> dict:
         label -> {"median_s", "min_s", "runs"} (seconds per unit of work).
     """
     repeats = max(5, int(repeats))
-    for fn, _ in cases.values():
-        fn()
-    samples = {label: [] for label in cases}
-    labels = list(cases)
+    labels = []
+    for label, (fn, _) in cases.items():
+        try:
+            fn()
+        except expected as exc:
+            if failed is None:
+                raise
+            failed[label] = str(exc)
+            continue
+        labels.append(label)
+    samples = {label: [] for label in labels}
     for r in range(repeats):
         for label in labels if r % 2 == 0 else labels[::-1]:
             fn, units = cases[label]

@@ -150,26 +150,36 @@ def test_denoisers_have_an_iteration_row_a_default_run_row_and_a_target(report):
 
 
 def test_a_diverging_case_is_reported_not_timed():
-    """A run stopped by the divergence check leaves the timing and gets a row saying so;
-    the ratios of the others are left blank when it was meshsmooth's own case."""
-    from benchmarks.endtoend import _drop_diverging
+    """A case whose warm-up run stops with an expected error leaves the timing (it runs no
+    more) and gets a row with the error's first clause; the peers' ratios are left blank
+    when it was meshsmooth's own case; other errors still end the benchmark."""
     from benchmarks.smoothing import _rows
+    from benchmarks.timing import time_cases
     from meshsmooth.methods.base import SmoothingError
 
+    calls = {"ours": 0, "peer": 0}
+
     def diverging():
+        calls["ours"] += 1
         raise SmoothingError("taubin (cotangent): diverged at iteration 43: box grew; stable "
                              "range: f(2) >= -1")
 
-    cases, missing = {"ours": (diverging, 1), "peer": (lambda: None, 1)}, {"gone": "no peer"}
-    _drop_diverging(cases, missing)
-    assert list(cases) == ["peer"]
-    assert missing["ours"] == "taubin (cotangent): diverged at iteration 43: box grew"
+    def peer():
+        calls["peer"] += 1
+
+    cases = {"ours": (diverging, 1), "peer": (peer, 1)}
+    diverged = {}
+    t = time_cases(cases, repeats=5, failed=diverged, expected=(SmoothingError,))
+    assert list(t) == ["peer"] and t["peer"]["runs"] == 5
+    assert calls == {"ours": 1, "peer": 6}  # one warm-up each, no trial run
+    with pytest.raises(SmoothingError):
+        time_cases(cases, repeats=5)
 
     class Mesh:
         n_vertices, n_faces = 3, 1
 
-    rows = _rows("one-shot", Mesh, {"peer": {"median_s": 2.0, "min_s": 1.0, "runs": 5}},
-                 missing, "ours")
+    rows = _rows("one-shot", Mesh, t, {"gone": "no peer"}, "ours", diverged=diverged)
     notes = {r["implementation"]: r["note"] for r in rows}
-    assert notes == {"peer": "", "ours": missing["ours"], "gone": "missing: no peer"}
+    assert notes == {"peer": "", "gone": "missing: no peer",
+                     "ours": "taubin (cotangent): diverged at iteration 43: box grew"}
     assert all(r["ratio"] is None for r in rows)
