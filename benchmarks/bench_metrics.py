@@ -15,39 +15,31 @@ subdivided once (139k): :func:`run_curve_point`.
 
 Usage::
 
-    MESHSMOOTH_SHARED_MESHES=path/to/meshes python benchmarks/bench_metrics.py [tiny|full]
+    MESHSMOOTH_SHARED_MESHES=path/to/meshes python -m benchmarks.bench_metrics [tiny|full]
 
 ``run(size)`` returns the result rows (dicts) for a benchmark runner.
 """
 
 from __future__ import annotations
 
-import os
 import statistics
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
 import meshsmooth
 from meshsmooth.models import _midpoint_subdivide
 
+from .meshes import shared_bunny
+
 COLUMNS = ["benchmark", "size", "case", "n_vertices", "n_faces", "runs", "median_s", "min_s",
            "ratio_to_bare"]
 
 
-def _shared_bunny() -> meshsmooth.Mesh:
-    """The Stanford bunny of ``$MESHSMOOTH_SHARED_MESHES`` (the full-size benchmarks' base)."""
-    folder = os.environ.get("MESHSMOOTH_SHARED_MESHES")
-    if not folder:
-        raise SystemExit("set MESHSMOOTH_SHARED_MESHES to the folder of the shared meshes")
-    return meshsmooth.load(Path(folder) / "stanford-bunny.obj")
-
-
 def _meshes(size: str):
     if size == "full":
-        base = _shared_bunny()
+        base = shared_bunny()
         levels = 2
     elif size == "tiny":
         base = meshsmooth.models.get("blob")
@@ -136,7 +128,7 @@ def run(size: str = "full", *, repeats: int = 5) -> list[dict]:
 def _curve_meshes(size: str):
     """(name, reference) pairs of :func:`run_curve_point`."""
     if size == "full":
-        bunny = _shared_bunny()
+        bunny = shared_bunny()
         return [("bunny", bunny), ("bunny, subdivided once",
                                    meshsmooth.Mesh(*_midpoint_subdivide(bunny.V, bunny.F)))]
     if size == "tiny":

@@ -36,18 +36,24 @@ def levels(size: str) -> dict:
 
 
 @lru_cache(maxsize=None)
-def base_mesh(size: str) -> tuple[str, Mesh]:
-    """(name, mesh) of the mesh the benchmark subdivides."""
-    levels(size)
-    if size == "tiny":
-        return "blob (built-in)", models.get("blob")
+def shared_bunny() -> Mesh:
+    """The Stanford bunny of ``$MESHSMOOTH_SHARED_MESHES`` as stored (unreferenced vertices
+    included)."""
     folder = os.environ.get("MESHSMOOTH_SHARED_MESHES")
     if not folder:
         raise SystemExit(
             "the full benchmark subdivides the shared Stanford bunny: set "
             "MESHSMOOTH_SHARED_MESHES to the folder of the shared meshes (or use --size tiny)"
         )
-    mesh = load(Path(folder) / "stanford-bunny.obj")
+    return load(Path(folder) / "stanford-bunny.obj")
+
+
+def base_mesh(size: str) -> tuple[str, Mesh]:
+    """(name, mesh) of the mesh the benchmark subdivides."""
+    levels(size)
+    if size == "tiny":
+        return "blob (built-in)", models.get("blob")
+    mesh = shared_bunny()
     used = mesh.topology.referenced_vertices
     new_index = np.cumsum(used) - 1
     return "Stanford bunny", Mesh(mesh.V[used], new_index[mesh.F])
