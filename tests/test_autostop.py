@@ -111,11 +111,12 @@ def test_auto_stop_is_close_to_tau_on_the_shared_fandisk_pair(shared_mesh, metho
 
 def test_a_method_with_an_article_schedule_stops_at_its_default_run():
     noisy = ms.add_noise(ms.models.icosphere(2), sigma=0.3, seed=2)
-    sm = ms.smoother(noisy, "l0")
+    sm = ms.smoother(noisy, "l0", lam=0.2)            # lam given: only the count is chosen
     out = sm.run(noisy.V, "auto")
     assert (sm.auto_stop.criterion, sm.auto_stop.iterations) == ("schedule",
                                                                   type(sm).default_iterations)
     np.testing.assert_array_equal(out, ms.smoother(noisy, "l0").run(noisy.V, sm.auto_stop.iterations))
+    assert sm.auto_stop.parameters == {} and sm.auto_stop.selection is None
 
 
 @pytest.mark.parametrize("method", ["laplacian", "taubin", "sun07"])
@@ -126,7 +127,12 @@ def test_the_curves_of_compare_mark_the_iteration_run_auto_chooses(method):
     clean = ms.models.get("cad-part")
     noisy = ms.add_noise(clean, sigma=0.3, seed=1)
     curve = run_curve(Reference(clean), noisy, method)
-    sm = ms.smoother(noisy, method)
+    # the curve is run with the default parameters: so is the automatic stop, the main
+    # parameter given (not searched)
+    cls = ms.methods.registry.get(method)
+    spec = cls.auto_parameter
+    given = {} if spec is None else {spec.name: cls.resolve_params({})[spec.name]}
+    sm = ms.smoother(noisy, method, **given)
     sm.run(noisy.V, "auto")
     assert (curve.auto_iterations, curve.auto_criterion) == (sm.auto_stop.iterations,
                                                              sm.auto_stop.criterion)
@@ -196,3 +202,29 @@ def test_a_first_step_far_beyond_the_noise_is_not_taken():
     assert first > 1.3 * sm.auto_stop.target
     assert (sm.auto_stop.iterations, sm.auto_stop.criterion) == (0, "discrepancy")
     np.testing.assert_array_equal(out, noisy.V)
+
+
+def test_a_first_step_that_crosses_the_target_is_taken_in_part():
+    # fine noise in random directions on the CAD part: one HC step moves the mesh 1.1-1.2
+    # times the target, and its E_n(1) is about the noisy input's; the stop takes the
+    # fraction target / D(1) of the step, which lands D on the target
+    from meshsmooth.metrics import Reference
+
+    clean = ms.models.get("cad-part")
+    noisy = ms.add_noise(clean, sigma=0.1, direction="random", seed=1)
+    sm = ms.smoother(noisy, "hc-laplacian")
+    out = sm.run(noisy.V, "auto")
+    auto = sm.auto_stop
+    monitor = DiscrepancyMonitor(noisy, sm.auto_stop_factor, fixed=sm.fixed)
+    X1 = ms.smoother(noisy, "hc-laplacian").run(noisy.V, 1)
+    first = monitor.displacement(X1)
+    assert auto.target <= first <= 1.3 * auto.target
+    assert (auto.iterations, auto.criterion) == (1, "partial")
+    assert auto.fraction == pytest.approx(auto.target / first, rel=1e-12)
+    np.testing.assert_allclose(out, noisy.V + auto.fraction * (X1 - noisy.V),
+                               atol=1e-12 * noisy.bbox_diagonal)
+    assert monitor.displacement(out) == pytest.approx(auto.target, rel=1e-9)
+    reference = Reference(clean)
+    assert reference.E_n(noisy.with_vertices(out)) < reference.E_n(noisy)
+    # the normal filters fit their vertices to filtered normals: never in part
+    assert not ms.methods.registry.get("two-step").auto_partial_step

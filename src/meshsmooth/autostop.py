@@ -44,7 +44,7 @@ Comparison of Mesh Smoothing Methods", Sec. 5 (automatic stopping as future work
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -95,13 +95,30 @@ class AutoStop:
         ``"discrepancy"`` (the target was reached) or ``"plateau"`` (the displacement levelled
         off first) or ``"cap"`` (neither within :data:`MAX_AUTO_ITERATIONS`), or
         ``"schedule"`` (a method whose article prescribes its run, such as ``l0``'s β
-        schedule: the default run).
+        schedule: the default run), or ``"partial"`` (the first iteration alone crossed the
+        target: the result is ``x(0) + fraction (x(1) - x(0))``, where D meets it).
     noise : float
         Estimated noise level sigma_hat, in mean edge lengths of the input.
     displacement : float
         D at the chosen iteration, in mean edge lengths.
     target : float
         ``c * sigma_hat``, in mean edge lengths.
+    parameters : dict
+        The method parameters chosen among candidates (:mod:`meshsmooth.autoparam`), name to
+        value; empty when none was searched (a method without a declared main parameter, or
+        one given explicitly).
+    selection : str or None
+        The criterion that chose them (``"whiteness"``), None when none was searched.
+    score : float or None
+        That criterion's value for the chosen candidate (``rho``, the residual's neighbour
+        correlation: 0 for white noise).
+    bound : float or None
+        The largest ``rho`` taken for white noise on this mesh
+        (:func:`meshsmooth.autoparam.white_bound`).
+    candidates : tuple of dict
+        Every candidate tried: ``{"value", "iterations", "criterion", "score"}``.
+    fraction : float
+        The share of the last iteration taken: ``target / D(1)`` for ``"partial"``, else 1.
     """
 
     iterations: int
@@ -109,6 +126,12 @@ class AutoStop:
     noise: float
     displacement: float
     target: float
+    parameters: dict = field(default_factory=dict)
+    selection: str | None = None
+    score: float | None = None
+    bound: float | None = None
+    candidates: tuple = ()
+    fraction: float = 1.0
 
     @property
     def value(self) -> float:
@@ -116,14 +139,32 @@ class AutoStop:
         return self.displacement / self.target if self.target > 0 else float("inf")
 
     def to_dict(self) -> dict:
-        return {"iterations": self.iterations, "criterion": self.criterion,
-                "noise": self.noise, "displacement": self.displacement,
-                "target": self.target, "value": self.value}
+        out = {"iterations": self.iterations, "criterion": self.criterion,
+               "noise": self.noise, "displacement": self.displacement,
+               "target": self.target, "value": self.value, "fraction": self.fraction}
+        if self.selection is not None:
+            out.update(parameters=dict(self.parameters), selection=self.selection,
+                       score=self.score, bound=self.bound,
+                       candidates=[dict(c) for c in self.candidates])
+        return out
 
     def __str__(self) -> str:
-        return (f"{self.iterations} iterations ({self.criterion}: displacement "
+        count = (f"{self.iterations} iterations" if self.fraction == 1.0 else
+                 f"{self.fraction:.3g} of {self.iterations} iteration")
+        text = (f"{count} ({self.criterion}: displacement "
                 f"{self.displacement:.4g} of target {self.target:.4g} mean edge lengths, "
                 f"estimated noise {self.noise:.4g})")
+        if self.selection is not None:
+            chosen = ", ".join(f"{k}={_number(v)}" for k, v in self.parameters.items())
+            tried = ", ".join(f"{_number(c['value'])}: {c['score']:+.3f}"
+                              for c in self.candidates)
+            text += (f"; {chosen} chosen by {self.selection} (residual correlation "
+                     f"{self.score:+.3f}, white up to {self.bound:.3f}; candidates {tried})")
+        return text
+
+
+def _number(v) -> str:
+    return f"{v:g}" if isinstance(v, float) else str(v)
 
 
 def _vertex_frame(V: np.ndarray, F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -181,8 +222,8 @@ def estimate_noise(mesh, *, normals=None) -> float:
     return float(_MAD_TO_SIGMA * mad / np.sqrt(np.median(1.0 + 1.0 / degree[inner])))
 
 
-def decide(D, target: float, *, plateau: float = PLATEAU,
-           window: int = PLATEAU_WINDOW) -> tuple[int, str] | None:
+def decide(D, target: float, *, plateau: float = PLATEAU, window: int = PLATEAU_WINDOW,
+           partial: bool = False) -> tuple[int, str] | None:
     """The automatic stop on a discrepancy curve, if it is reached within it.
 
     Parameters
@@ -191,6 +232,10 @@ def decide(D, target: float, *, plateau: float = PLATEAU,
         D(0) = 0, D(1), ..., D(T) in mean edge lengths (:meth:`DiscrepancyMonitor.displacement`).
     target : float
         ``c * sigma_hat``.
+    partial : bool
+        Whether a first iteration that crosses the target (by at most
+        :data:`FIRST_STEP_OVERSHOOT`) is taken in part (``"partial"``: the fraction
+        ``target / D(1)`` of it, :attr:`Smoother.auto_partial_step`).
     plateau : float
         The curve has levelled off at ``t`` when it grew by less than ``plateau`` times its
         first increment per iteration over the last ``window`` iterations.
@@ -200,11 +245,12 @@ def decide(D, target: float, *, plateau: float = PLATEAU,
     Returns
     -------
     (int, str) or None
-        The iteration and the criterion (``"discrepancy"`` or ``"plateau"``) at the first
-        ``t`` where one is met, the discrepancy's stop moved back to ``t - 1`` when D was
-        closer to the target there, and to 0 (no iteration) when the first iteration alone
-        overshoots the target by more than :data:`FIRST_STEP_OVERSHOOT`; None when neither
-        is met by ``T``.
+        The iteration and the criterion (``"discrepancy"``, ``"plateau"`` or ``"partial"``)
+        at the first ``t`` where one is met, the discrepancy's stop moved back to ``t - 1``
+        when D was closer to the target there, and to 0 (no iteration) when the first
+        iteration alone overshoots the target by more than :data:`FIRST_STEP_OVERSHOOT`;
+        with ``partial``, a first iteration that reaches the target without overshooting it
+        so far is ``(1, "partial")``; None when neither is met by ``T``.
 
     Examples
     --------
@@ -216,18 +262,23 @@ def decide(D, target: float, *, plateau: float = PLATEAU,
     (4, 'plateau')
     >>> decide([0.0, 0.4, 0.5], 0.3)      # the smallest step removes more than the noise
     (0, 'discrepancy')
+    >>> decide([0.0, 0.33, 0.5], 0.3, partial=True)   # 0.3 / 0.33 of the first iteration
+    (1, 'partial')
     """
     for t in range(1, len(D)):
-        found = _decide_at(D, t, target, plateau, window)
+        found = _decide_at(D, t, target, plateau, window, partial)
         if found is not None:
             return found
     return None
 
 
-def _decide_at(D, t: int, target: float, plateau: float, window: int):
+def _decide_at(D, t: int, target: float, plateau: float, window: int,
+               partial: bool = False):
     """:func:`decide` at iteration ``t`` alone (``D`` known up to ``t`` at least)."""
     if t == 1 and D[1] > FIRST_STEP_OVERSHOOT * target:
         return 0, "discrepancy"
+    if t == 1 and partial and D[1] >= target > 0:
+        return 1, "partial"
     if D[t] >= target:
         return (t - 1, "discrepancy") if abs(D[t - 1] - target) < abs(D[t] - target) else \
             (t, "discrepancy")
@@ -249,10 +300,14 @@ class DiscrepancyMonitor:
         Vertices that do not move (left out of D).
     plateau : float
         The plateau test's fraction (:func:`decide`).
+    partial : bool
+        Take a first iteration that crosses the target in part (:func:`decide`).
     """
 
-    def __init__(self, mesh, factor: float, *, fixed=None, plateau: float = PLATEAU):
+    def __init__(self, mesh, factor: float, *, fixed=None, plateau: float = PLATEAU,
+                 partial: bool = False):
         self.plateau = plateau
+        self.partial = partial
         V, F = mesh.V, mesh.F
         normals, w = _vertex_frame(V, F)
         self.scale = mesh.mean_edge_length
@@ -293,7 +348,7 @@ class DiscrepancyMonitor:
         be the iteration before, is then :attr:`stop`)."""
         self._history.append(self.displacement(V))
         self.stop = _decide_at(self._history, len(self._history) - 1, self.target,
-                               self.plateau, PLATEAU_WINDOW)
+                               self.plateau, PLATEAU_WINDOW, self.partial)
         return None if self.stop is None else self.stop[1]
 
     def near(self) -> bool:
@@ -307,8 +362,19 @@ class DiscrepancyMonitor:
         """The stop (:attr:`stop`, or the last recorded iteration with ``criterion``)."""
         t, criterion = self.stop if self.stop is not None else (len(self._history) - 1,
                                                                 criterion or "cap")
+        if criterion == "partial":  # D is homogeneous: the fraction s of a step moves s D
+            return AutoStop(iterations=t, criterion=criterion, noise=self.noise,
+                            displacement=self.target, target=self.target,
+                            fraction=self.target / self._history[t])
         return AutoStop(iterations=t, criterion=criterion, noise=self.noise,
                         displacement=self._history[t], target=self.target)
+
+    @property
+    def fraction(self) -> float:
+        """The share of the last iteration the stop takes (1 unless ``"partial"``)."""
+        if self.stop is not None and self.stop[1] == "partial":
+            return self.target / self._history[self.stop[0]]
+        return 1.0
 
 
 class NormalChange:

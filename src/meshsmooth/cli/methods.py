@@ -34,4 +34,8 @@ def run(args) -> int:
             print(f"  {setting:<{width + 1}}  {p['doc']}{stable}")
         if entry.get("stability"):
             print(f"  stable: {entry['stability']}")
+        if entry.get("auto_parameter"):
+            spec = entry["auto_parameter"]
+            print(f"  --iterations auto chooses {spec['name']} among "
+                  f"{', '.join(f'{v:g}' for v in spec['candidates'])} (unless given)")
     return 0

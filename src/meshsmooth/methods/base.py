@@ -275,6 +275,11 @@ class Smoother:
     #: levelled off when it grows by less than this fraction of its first increment per
     #: iteration
     auto_plateau: ClassVar[float] = 0.01
+    #: whether a first iteration that alone crosses the automatic stop's target is taken in
+    #: part, ``x(0) + s (x(1) - x(0))`` with ``s = target / D(1)`` (methods that move the
+    #: vertices themselves: for a linear filter, the same filter with a step s times
+    #: smaller); False for the normal filters, whose vertices are fitted to filtered normals
+    auto_partial_step: ClassVar[bool] = True
     #: the family the method is tabulated in (the automatic stop's goal table, AUTOSTOP.md):
     #: ``"vertex filters"`` (averaging, diffusion and low-pass filters of the positions),
     #: ``"normal filters"`` (the face normals filtered, then the vertices fitted to them),
@@ -283,6 +288,10 @@ class Smoother:
     family: ClassVar[str] = "vertex filters"
     #: the length of the method's default run where its article prescribes one (None)
     default_iterations: ClassVar[int | None] = None
+    #: the main parameter the automatic run chooses among candidates
+    #: (:class:`~meshsmooth.autoparam.AutoParameter`: a name of :attr:`parameters` and a grid),
+    #: unless it is given; None: only the count is chosen
+    auto_parameter: ClassVar[Any] = None
     #: what the last :meth:`run_auto` chose (None before)
     auto_stop = None
     #: whether the method takes ``feature_angle=`` (:mod:`~meshsmooth.methods.selection`)
@@ -293,6 +302,8 @@ class Smoother:
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)
         cls.parameters = _merged_parameters(cls)
+        if cls.__dict__.get("auto_parameter") is not None:
+            _check_auto_parameter(cls)
         if "name" in cls.__dict__ and cls.name:
             _define(cls)
 
@@ -301,6 +312,9 @@ class Smoother:
         self.mesh = as_mesh(mesh)
         self.weights = self.check_weights(weights)
         self.params = self.resolve_params(params)
+        #: the parameters given explicitly (never searched by :meth:`run_auto`)
+        self.given = frozenset(params)
+        self.allow_unstable = bool(allow_unstable)
         stability.check_parameters(type(self), self.params, allow_unstable=allow_unstable)
         if feature_angle is not None and not self.takes_feature_angle:
             raise ParameterError(f"{self.name}: feature_angle is for the explicit filters "
@@ -488,13 +502,15 @@ class Smoother:
         return self._end(X)
 
     def run_auto(self, V=None, *, max_iterations: int | None = None) -> np.ndarray:
-        """Positions after an automatically chosen number of iterations.
+        """Positions after an automatically chosen number of iterations (and main parameter).
 
         The count is chosen from the start positions alone by the discrepancy principle of
         :mod:`meshsmooth.autostop`: the run stops when the RMS normal displacement from the
         start reaches :attr:`auto_stop_factor` times the estimated noise level (or levels
-        off first). What was chosen is stored as :attr:`auto_stop`
-        (:class:`~meshsmooth.autostop.AutoStop`).
+        off first). A method that declares :attr:`auto_parameter` runs so once per
+        candidate of that parameter, unless it was given explicitly, and keeps the candidate
+        whose residual is the most white (:func:`meshsmooth.autoparam.search`). What was
+        chosen is stored as :attr:`auto_stop` (:class:`~meshsmooth.autostop.AutoStop`).
 
         Parameters
         ----------
@@ -507,6 +523,17 @@ class Smoother:
         -------
         (n, 3) float64 array
         """
+        spec = self.auto_parameter
+        if spec is None or spec.name in self.given:
+            return self._run_auto_count(V, max_iterations)
+        from ..autoparam import search
+
+        start = self.mesh if V is None else self.mesh.with_vertices(self.check_positions(V))
+        X, self.auto_stop = search(self, start, max_iterations=max_iterations)
+        return X
+
+    def _run_auto_count(self, V, max_iterations: int | None) -> np.ndarray:
+        """:meth:`run_auto` with the parameters as they are: only the count is chosen."""
         from ..autostop import MAX_AUTO_ITERATIONS, AutoStop, DiscrepancyMonitor
 
         cap = check_iterations(MAX_AUTO_ITERATIONS if max_iterations is None
@@ -521,7 +548,8 @@ class Smoother:
                                       target=monitor.target)
             return X
         monitor = DiscrepancyMonitor(start, self.auto_stop_factor, fixed=self.fixed,
-                                     plateau=self.auto_plateau)
+                                     plateau=self.auto_plateau,
+                                     partial=self.auto_partial_step)
         self._plan(None)  # a count not known in advance
         X = self._begin(start.V)
         if self._topo is not None and self.has_kernel():
@@ -539,7 +567,9 @@ class Smoother:
                 break
         self.auto_stop = monitor.result(criterion)
         n = self.auto_stop.iterations
-        if criterion is not None and n < t:  # the stop fell back one iteration
+        if criterion == "partial":  # x(0) + s (x(1) - x(0)): D meets the target
+            X = previous + self.auto_stop.fraction * (X - previous)
+        elif criterion is not None and n < t:  # the stop fell back one iteration
             if kept == n:
                 X = previous
             else:
@@ -613,6 +643,21 @@ def _merged_parameters(cls) -> tuple:
             seen.add(p.name)
             out.append(p)
     return tuple(out)
+
+
+def _check_auto_parameter(cls) -> None:
+    """A declared :attr:`Smoother.auto_parameter` names a parameter of the class, and each
+    candidate is a valid value of it."""
+    spec = cls.auto_parameter
+    known = {p.name: p for p in cls.parameters}
+    if getattr(spec, "name", None) not in known:
+        raise TypeError(f"{cls.__qualname__}.auto_parameter {spec!r} does not name one of "
+                        f"its parameters ({', '.join(known)})")
+    for value in spec.grid:
+        try:
+            known[spec.name].convert(value, cls.name or cls.__qualname__)
+        except ParameterError as exc:
+            raise TypeError(f"{cls.__qualname__}.auto_parameter: {exc}") from None
 
 
 def _define(cls) -> None:

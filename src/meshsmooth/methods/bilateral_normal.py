@@ -46,6 +46,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
+from ..autoparam import AutoParameter
 from .base import Param, positive
 from .mcf import factor, fast_factor
 from .style import PlotStyle
@@ -141,6 +142,8 @@ class BilateralNormalSmoother(TwoStageSmoother):
                  "mesh denoising\", IEEE TVCG 17(10), 2011")
     style = PlotStyle("v", "\u25bd", "bilateral normal filter", "#e377c2")
     default_iterations = 20
+    #: iterations="auto" chooses the range width among these (docs/choices.md)
+    auto_parameter = AutoParameter("sigma_s", (0.2, 0.35, 0.5, 0.7))
     parameters = (
         Param("variant", "local", "local: weighted ring mean; global: one sparse solve of the "
               "regularized system per iteration", kind="choice", choices=("local", "global")),

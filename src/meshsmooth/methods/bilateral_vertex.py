@@ -37,6 +37,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..geometry import face_cross_products
+from ..autoparam import AutoParameter
 from .base import Param, Smoother, positive
 from .style import PlotStyle
 
@@ -132,6 +133,8 @@ class BilateralVertexSmoother(Smoother):
     style = PlotStyle("*", "\u2606", "bilateral vertex filter", "#7f7f7f")
     #: iterations of a default run
     default_iterations: ClassVar[int] = 5
+    #: iterations="auto" chooses the spatial width among these (docs/choices.md)
+    auto_parameter = AutoParameter("sigma_c", (0.5, 1.0, 1.5))
     parameters = (
         Param("sigma_c", 1.0, "spatial width in mean edge lengths (neighbourhood radius "
               "2 sigma_c)", check=positive, requirement="> 0"),

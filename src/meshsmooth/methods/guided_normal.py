@@ -50,6 +50,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..geometry import face_centroids, unit_face_normals
+from ..autoparam import AutoParameter
 from .base import FIX_BOUNDARY, Param, Smoother, positive
 from .normal_filter import face_ring_matrix
 from .vertex_update import VertexUpdate
@@ -190,6 +191,7 @@ class GuidedNormalSmoother(Smoother):
 
     family = "normal filters"
     auto_plateau = 0.005  # their D levels off while E_n still falls (AUTOSTOP.md)
+    auto_partial_step = False  # a fraction of a fit to filtered normals is no filter
 
     name = "guided-normal"
     auto_stop_factor = 1.2  # the automatic stop's c for the normal-field filters (autostop)
@@ -200,6 +202,8 @@ class GuidedNormalSmoother(Smoother):
     style = PlotStyle("p", "\u2b20", "guided normal filter", "#17becf")
     #: the article's number of normal iterations
     default_iterations = 20
+    #: iterations="auto" chooses the range width among these (docs/choices.md)
+    auto_parameter = AutoParameter("sigma_r", (0.2, 0.35, 0.5, 0.7))
     parameters = (
         Param("sigma_s", 0.5774, "width of the spatial Gaussian, in mean edge lengths of the "
               "input mesh", check=positive, requirement="> 0",

@@ -72,6 +72,7 @@ import scipy.sparse as sp
 from ..geometry import face_areas, unit_face_normals
 from ..numerics.pcg import FactorReuse
 from ..numerics.sparse import SingularSystemError
+from ..autoparam import AutoParameter
 from .base import FIX_BOUNDARY, Param, SmoothingError, Smoother, positive
 from .l0_system import L0System
 from .mcf import fast_factor
@@ -186,6 +187,8 @@ class L0Smoother(Smoother):
     style = PlotStyle("h", "\u2b21", "L0 minimization", "#bcbd22")
     #: the article's schedule with the default parameters (beta0 kappa^k < beta_max)
     default_iterations = 40
+    #: iterations="auto" chooses lambda among these (docs/choices.md)
+    auto_parameter = AutoParameter("lam", (0.1, 0.2, 0.5))
     parameters = (
         Param("lam", 0.2, "L0 weight lambda, in units of h^2 gamma (h the mean edge length, "
               "gamma the mean dihedral angle of the input mesh)", check=positive,

@@ -322,6 +322,7 @@ class NormalMeanSmoother(Smoother):
 
     family = "normal filters"
     auto_plateau = 0.005  # their D levels off while E_n still falls (AUTOSTOP.md)
+    auto_partial_step = False  # a fraction of a fit to filtered normals is no filter
 
     name = "normal-mean"
     summary = "mean filtering of face normals over N(T), then fitting the vertices by CG (paper Sec. 2)"

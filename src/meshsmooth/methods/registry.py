@@ -196,7 +196,9 @@ def describe(name: str | None = None):
     ``weightings`` (supported edge weights), ``default_weights``, ``parameters`` (name, kind,
     default and meaning of each, and ``stable``: its stable range where one is declared),
     ``stability`` (a joint stability condition, or ``""``), ``style`` (marker, symbol, label, colour), ``kernel``
-    (whether it iterates on kernels) and ``module`` (where the class is defined).
+    (whether it iterates on kernels), ``module`` (where the class is defined) and
+    ``auto_parameter`` (the parameter ``iterations="auto"`` chooses and its candidates, or
+    None).
     """
     if name is None:
         return [describe(n) for n in names()]
@@ -213,6 +215,8 @@ def describe(name: str | None = None):
         "style": {"marker": s.marker, "symbol": s.symbol, "label": s.label, "color": s.color},
         "kernel": cls.has_kernel(),
         "module": cls.__module__,
+        "auto_parameter": None if cls.auto_parameter is None else {
+            "name": cls.auto_parameter.name, "candidates": list(cls.auto_parameter.grid)},
     }
 
 

@@ -34,6 +34,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..geometry import face_normals
+from ..autoparam import AutoParameter
 from .base import Param
 from .style import PlotStyle
 from .two_stage import VERTEX_STEPS, TwoStageSmoother, ring_pairs, weighted_ring_mean
@@ -82,6 +83,9 @@ class Sun07Smoother(TwoStageSmoother):
                  "feature-preserving mesh denoising\", IEEE TVCG 13(5), 2007")
     style = PlotStyle("D", "\u25c7", "Sun et al. 2007", "#8c564b")
     default_iterations = 10
+    #: iterations="auto" chooses the threshold T among these, the strictest feature test
+    #: (the largest T) first (docs/choices.md)
+    auto_parameter = AutoParameter("threshold", (0.85, 0.7, 0.5, 0.3))
     parameters = (
         Param("threshold", 0.5, "T: neighbour normals with n_T.n_S <= T get no weight",
               check=_threshold_ok, requirement="in [-1, 1)"),

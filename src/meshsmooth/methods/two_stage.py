@@ -82,6 +82,7 @@ class TwoStageSmoother(Smoother):
 
     family = "normal filters"
     auto_plateau = 0.005  # their D levels off while E_n still falls (AUTOSTOP.md)
+    auto_partial_step = False  # a fraction of a fit to filtered normals is no filter
 
     #: iterations of a default run, from the article (``None``: the article gives none)
 

@@ -41,6 +41,7 @@ import math
 
 import numpy as np
 
+from ..autoparam import AutoParameter
 from .base import FIX_BOUNDARY, Param, Smoother
 from .style import PlotStyle
 
@@ -129,6 +130,7 @@ class TwoStepSmoother(Smoother):
 
     family = "normal filters"
     auto_plateau = 0.005  # their D levels off while E_n still falls (AUTOSTOP.md)
+    auto_partial_step = False  # a fraction of a fit to filtered normals is no filter
 
     name = "two-step"
     summary = ("two-step smoothing: thresholded mean of the face normals, then a fit of the "
@@ -136,6 +138,8 @@ class TwoStepSmoother(Smoother):
     reference = ("A. Belyaev and Y. Ohtake, \"A Comparison of Mesh Smoothing Methods\", "
                  "Israel-Korea Bi-National Conference on Geometric Modeling and Computer "
                  "Graphics, 2003, Sec. 2")
+    #: iterations="auto" chooses the feature threshold among these (docs/choices.md)
+    auto_parameter = AutoParameter("normal_threshold", (30.0, 45.0, 60.0, 90.0))
     parameters = (
         Param("normal_threshold", 60.0, "faces whose normals differ by more than this angle "
               "(degrees) do not average their normals", check=lambda a: 0 <= a <= 180,

@@ -53,7 +53,8 @@ def _stop(row: dict) -> tuple[int | None, str | None]:
     if cls.auto_stop_factor is None:
         n = cls.default_iterations or 0
         return (n, "schedule") if n < len(D) else (None, None)
-    found = decide(D, cls.auto_stop_factor * noise, plateau=cls.auto_plateau)
+    found = decide(D, cls.auto_stop_factor * noise, plateau=cls.auto_plateau,
+                   partial=getattr(cls, "auto_partial_step", False))
     return found if found is not None else (None, None)
 
 
@@ -61,13 +62,16 @@ def auto_stop_ratios(rows) -> list[dict]:
     """One record per task: ``label``, ``method``, ``family``, ``case`` (the pair's name, or
     ``σ=S direction``), ``auto`` (iteration), ``criterion``, ``ratio`` = E_n(auto) / E_n(τ)
     and ``worse`` (E_n(auto) > E_n(0)); ``ratio`` and ``worse`` are None when the stop lies
-    beyond the stored curve."""
+    beyond the stored curve (or is a ``"partial"`` first step the task's run did not
+    record)."""
     out = []
     for r in rows:
         cls = _method(r["method"])
         t, criterion = _stop(r)
         E_n = r.get("curve_E_n") or []
-        if t is not None and t < len(E_n):
+        if criterion == "partial":  # not on the curve: recorded by a run with this rule
+            value = r.get("E_n_at_auto") if r.get("auto_criterion") == "partial" else None
+        elif t is not None and t < len(E_n):
             value = E_n[t]
         elif t is not None and t == r.get("auto_iterations"):
             value = r.get("E_n_at_auto")

@@ -214,14 +214,15 @@ class CurveResult:
                     *, label="", max_iterations=None, ended=None,
                     cpu_seconds_per_iteration=0.0, steady_state=None,
                     auto=None, auto_noise=None, discrepancy=(),
-                    normal_change=()) -> "CurveResult":
+                    normal_change=(), auto_errors=None) -> "CurveResult":
         """Derive τ and the values at τ and 5τ from two curves.
 
         The curves were cut (by ``max_iterations``, or by ``ended``) when their last index
         is ``max_iterations`` or ``ended`` is set; a cut curve still falling at its end has
         not reached its minimum. Values at 5τ beyond the last iteration are clipped to it
         for a curve cut by the limit, and None for one that ``ended``. ``auto`` is the
-        automatic stop's ``(iteration, criterion)``, if it was reached.
+        automatic stop's ``(iteration, criterion)``, if it was reached, and ``auto_errors``
+        its ``(E_v, E_n)`` when they are not on the curves (a ``"partial"`` first step).
         """
         tau = optimal_iterations(E_v, E_n)
         last = len(E_v) - 1
@@ -244,8 +245,10 @@ class CurveResult:
             steady_state=steady_state,
             auto_iterations=None if auto is None else int(auto[0]),
             auto_criterion=None if auto is None else str(auto[1]),
-            E_v_at_auto=None if auto is None else float(E_v[auto[0]]),
-            E_n_at_auto=None if auto is None else float(E_n[auto[0]]),
+            E_v_at_auto=None if auto is None else float(
+                E_v[auto[0]] if auto_errors is None else auto_errors[0]),
+            E_n_at_auto=None if auto is None else float(
+                E_n[auto[0]] if auto_errors is None else auto_errors[1]),
             auto_noise=None if auto_noise is None else float(auto_noise),
             discrepancy=[float(x) for x in discrepancy],
             normal_change=[float(x) for x in normal_change],
@@ -329,8 +332,9 @@ def run_curve(reference, noisy, method: str, *, weights=None, params=None,
     t, ended, steady = 0, None, None
     factor = sm.auto_stop_factor
     schedule = sm.default_iterations if factor is None else None
-    monitor = DiscrepancyMonitor(noisy, factor or 1.0, fixed=sm.fixed, plateau=sm.auto_plateau)
-    auto = None
+    monitor = DiscrepancyMonitor(noisy, factor or 1.0, fixed=sm.fixed, plateau=sm.auto_plateau,
+                                 partial=sm.auto_partial_step)
+    auto, auto_errors = None, None
     D, dN, normals = [0.0], [0.0], NormalChange(noisy)
     kept = [noisy.V] if states is not None else None  # kept[t] is the mesh after t steps
     while t < limit:
@@ -361,6 +365,10 @@ def run_curve(reference, noisy, method: str, *, weights=None, params=None,
         if auto is None and schedule is None:
             if monitor.update(W) is not None:
                 auto = monitor.stop
+                if auto[1] == "partial":  # the stop lies between the noisy mesh and W
+                    part = reference.metrics(noisy.with_vertices(
+                        noisy.V + monitor.fraction * (W - noisy.V)))
+                    auto_errors = (part["E_v"], part["E_n"])
             D.append(monitor.last)
         else:
             D.append(monitor.displacement(W))
@@ -380,7 +388,7 @@ def run_curve(reference, noisy, method: str, *, weights=None, params=None,
         max_iterations=limit if t >= limit else None,
         ended=ended, cpu_seconds_per_iteration=float(np.median(cpu)) if cpu else 0.0,
         steady_state=steady, auto=auto, auto_noise=monitor.noise, discrepancy=D,
-        normal_change=dN,
+        normal_change=dN, auto_errors=auto_errors,
     )
     if kept is not None:
         states.update({k: kept[k] for k in shown_iterations(result)})
