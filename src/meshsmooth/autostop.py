@@ -28,7 +28,13 @@ displaced it (Morozov's discrepancy principle):
    whose first steps say nothing of how far its β schedule has gone, stops at the end of
    its schedule). If ``D`` levels off below the target (a method whose fixed
    point is close to the input), the run stops where ``D`` grows by less than
-   :data:`PLATEAU` times its first increment.
+   :data:`PLATEAU` times its first increment. A first iteration that alone crosses the
+   target (by at most :data:`FIRST_STEP_OVERSHOOT`) is taken in part by the methods that
+   move the vertices themselves (:attr:`Smoother.auto_partial_step`): the result is
+   ``x(0) + s (x(1) - x(0))``, ``s = c sigma_hat / D(1)``, where D meets the target.
+
+The denoisers' main parameter is chosen by :mod:`meshsmooth.autoparam`, each candidate
+with this stop.
 
 The constants were measured against τ over the shared pairs and a test mesh noised at
 σ ∈ {0.1, 0.2, 0.3, 0.5} mean edge lengths, normal and random directions (AUTOSTOP.md, made
