@@ -129,7 +129,8 @@ def run(args) -> int:
                  full_output=True, allow_unstable=args.allow_unstable, **chosen, **params)
     out, auto = out
     save_mesh(out, args.output, args.format)
-    count = args.iterations if auto is None else auto.iterations
+    count = args.iterations if auto is None else (
+        auto.iterations if auto.fraction == 1.0 else f"{auto.fraction:.3g} of {auto.iterations}")
     report = messages_stream(args.output)
     print(f"wrote {output_name(args.output)}: {args.method} x {count} "
           f"({out.n_vertices} vertices, {out.n_faces} faces)", file=report)
