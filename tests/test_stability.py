@@ -11,6 +11,7 @@ without a step size (windowed sinc, two-step) with their defaults.
 from __future__ import annotations
 
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -22,7 +23,8 @@ from test_methods_robustness import CASES, bumpy_grid
 import meshsmooth
 from meshsmooth import Mesh
 from meshsmooth.methods import ParameterError, SmoothingError, registry
-from meshsmooth.methods.stability import GROWTH_LIMIT, DivergenceGuard, StableRange
+from meshsmooth.methods.stability import (CHECK_STRIDE, CHECKED_EVERY_UNTIL, GROWTH_LIMIT,
+                                          DivergenceGuard, StableRange)
 from meshsmooth.methods.taubin import PEAK_GAIN, stability_problem, transfer_extremes
 
 from conftest import grid_mesh
@@ -141,7 +143,7 @@ def test_ten_times_the_largest_stable_step_is_a_clean_error(method, weights):
         assert np.isfinite(V).all() and 1.05 < box_ratio(V, mesh.V) < 10 ** 0.5 * 1.5
         return
     with pytest.raises(SmoothingError, match=rf"^{method} \({weights or 'no weights'}\): "
-                       r"diverged at iteration \d+: .*; stable range: "):
+                       r"diverged (at|by) iteration \d+.*: .*; stable range: "):
         sm.run(mesh.V, 300)
 
 
@@ -213,7 +215,7 @@ def test_cli_unstable_steps_exit_2_and_write_nothing(tmp_path, args):
               *args)
     assert run.returncode == 2
     (line,) = run.stderr.strip().splitlines()
-    assert "diverged at iteration" in line and "stable range:" in line
+    assert re.search(r"diverged (at|by) iteration \d+", line) and "stable range:" in line
     assert list(tmp_path.iterdir()) == []
 
 
@@ -261,9 +263,58 @@ def test_hc_small_beta_is_refused_and_a_run_names_the_range():
     with pytest.raises(ParameterError, match="amplifies the mean"):
         meshsmooth.smoother(mesh, "hc-laplacian", alpha=0.1, beta=0.0, variant="meshlab")
     sm = meshsmooth.smoother(mesh, "hc-laplacian", beta=0.0, allow_unstable=True)
-    with pytest.raises(SmoothingError, match=r"^hc-laplacian \(no weights\): diverged at "
-                       r"iteration \d+: .*; stable range: beta >= 1/2"):
+    with pytest.raises(SmoothingError, match=r"^hc-laplacian \(no weights\): diverged (at|by) "
+                       r"iteration \d+.*: .*; stable range: beta >= 1/2"):
         sm.run(mesh.V, 300)
+
+
+def test_strided_guard_schedule_and_message():
+    """A long run's guard checks iterations 1..4, then every 8th and the run's last; a
+    breach between checks is named "by iteration N" with the last one checked sound."""
+    mesh = bumpy_grid()
+    sm = meshsmooth.smoother(mesh, "laplacian")
+    guard = DivergenceGuard(sm, mesh.V, strided=True)
+    checked = []
+    for t in range(1, 60):
+        if guard.due(last=t == 41):
+            checked.append(t)
+        guard.check(mesh.V, last=t == 41)
+    assert (CHECKED_EVERY_UNTIL, CHECK_STRIDE) == (4, 8)
+    assert checked == [1, 2, 3, 4, 8, 16, 24, 32, 40, 41, 48, 56] and guard.sound == 56
+    guard = DivergenceGuard(sm, mesh.V, strided=True)
+    for _ in range(20):  # sound through 16; 17..20 are not checked
+        guard.check(mesh.V)
+    c = mesh.V.mean(axis=0)
+    X = c + 2.0 * GROWTH_LIMIT * (mesh.V - c)
+    for _ in range(21, 24):
+        guard.check(X)  # not due: passes unseen
+    with pytest.raises(SmoothingError, match=r"diverged by iteration 24 \(checked sound at "
+                       r"iteration 16; a long run is checked every 8 iterations\): the "
+                       r"bounding box diagonal grew to 2000 times"):
+        guard.check(X)
+    # a flow held to a never-growing box is checked every iteration even when strided
+    assert DivergenceGuard(meshsmooth.smoother(mesh, "mcf"), mesh.V, strided=True).strided is False
+
+
+def test_run_checks_its_last_iteration_and_catches_a_late_divergence():
+    """On the kernel path a run checks its final state whatever the stride: an unstable
+    Laplacian (lam = 1.5: the highest frequencies grow by up to 2x an iteration) is caught
+    however many iterations the run takes, and the error names an iteration within the
+    stride of the first breach (found by :meth:`iterate`, which checks every iteration)."""
+    mesh = bumpy_grid()
+    sm = meshsmooth.smoother(mesh, "laplacian", lam=1.5, allow_unstable=True)
+
+    def breach(run) -> int:
+        with pytest.raises(SmoothingError, match=r"diverged (at|by) iteration \d+") as err:
+            run()
+        return int(re.search(r"iteration (\d+)", str(err.value)).group(1))
+
+    first = breach(lambda: list(sm.iterate(mesh.V, 500)))
+    assert first > CHECKED_EVERY_UNTIL  # a breach the stride can miss
+    for n in (first, first + 3, first + CHECK_STRIDE + 5):
+        caught = breach(lambda: sm.run(mesh.V, n))
+        assert first <= caught <= min(n, first + CHECK_STRIDE - 1)
+    assert np.isfinite(sm.run(mesh.V, first - 1)).all()  # sound until then
 
 
 def test_box_of_many_blocks_is_numpys():

@@ -482,7 +482,7 @@ class Smoother:
         n = check_iterations(n)
         self._plan(n)
         X = self._begin(V)
-        states = self._states(X)
+        states = self._states(X, last=n)
         for _ in range(n):
             X = next(states)
         return self._end(X)
@@ -571,11 +571,16 @@ class Smoother:
             raise self._unstable(bad)
         return Y
 
-    def _states(self, X: np.ndarray) -> Iterator[np.ndarray]:
+    def _states(self, X: np.ndarray, *, last: int | None = None) -> Iterator[np.ndarray]:
         """Endless iterations from the :meth:`_begin` positions ``X`` (which they may
-        overwrite); a yielded array may be overwritten by a later iteration."""
-        guard = stability.DivergenceGuard(self, X)
-        if self._topo is None or not self.has_kernel():
+        overwrite); a yielded array may be overwritten by a later iteration.
+
+        ``last``: the count a :meth:`run` will take, whose intermediate states nobody sees;
+        the kernel path then checks divergence on the strided schedule of
+        :mod:`~meshsmooth.methods.stability` (and always at iteration ``last``)."""
+        kernel_path = self._topo is not None and self.has_kernel()
+        guard = stability.DivergenceGuard(self, X, strided=kernel_path and last is not None)
+        if not kernel_path:
             fixed = self.fixed
             while True:
                 Y = np.array(self._step(X.copy()), dtype=np.float64)
@@ -592,7 +597,7 @@ class Smoother:
             X = self._kernel_step(X, b if X is a else a, work)
             if kept is not None:
                 X[rows] = kept
-            yield guard.check(X)
+            yield guard.check(X, last=guard.iteration + 1 == last)
 
     def __repr__(self) -> str:
         args = ", ".join(f"{k}={v!r}" for k, v in self.params.items())

@@ -22,8 +22,14 @@ Two safeguards keep an unstable run from ending in silently wrong coordinates:
   :class:`~meshsmooth.methods.base.SmoothingError` naming the method, the iteration and the
   stable range of its step parameters.
 
-The check costs one pass over the positions per iteration (a compiled min/max), below 1 % of
-the cheapest step.
+The check is one pass over the positions (a compiled min/max), about a third of the cheapest
+kernel step (a uniform Laplacian pass over a 556k-vertex mesh). :meth:`Smoother.run` on the
+kernel path therefore checks every one of the first :data:`CHECKED_EVERY_UNTIL` iterations,
+then every :data:`CHECK_STRIDE`-th, and always the last: a divergence is caught within 8
+iterations (it is named "by iteration N", with the last iteration that was checked sound),
+and the result it returns has passed the check. Every other path (steps, :meth:`iterate`,
+the automatic stop, the numpy reference path) and the flows held to a box that never grows
+check every iteration.
 
 References
 ----------
@@ -42,14 +48,20 @@ from numba import prange
 
 from ..kernels.jit import kernel, launch, serial_kernel
 
-__all__ = ["StableRange", "GROWTH_LIMIT", "COLLAPSED", "check_parameters", "stable_ranges",
-           "DivergenceGuard", "box"]
+__all__ = ["StableRange", "GROWTH_LIMIT", "COLLAPSED", "CHECKED_EVERY_UNTIL", "CHECK_STRIDE",
+           "check_parameters", "stable_ranges", "DivergenceGuard", "box"]
 
 #: Largest ratio of bounding box diagonals (positions / start positions) of a sound run.
 GROWTH_LIMIT = 1e3
 
 #: Ratio of diagonals below which a shrinking flow counts as collapsed to a point.
 COLLAPSED = 1e-3
+
+#: A strided guard checks every iteration up to this one ...
+CHECKED_EVERY_UNTIL = 4
+
+#: ... and then every ``CHECK_STRIDE``-th (and the last of the run).
+CHECK_STRIDE = 8
 
 
 @dataclass(frozen=True)
@@ -182,6 +194,9 @@ class DivergenceGuard:
         For its name, weighting, class (stable ranges, ``box_never_grows``) and mesh.
     X0 : (n, 3) float array
         Start positions (any vertex numbering: only their box is used).
+    strided : bool
+        Check only the iterations of the module notes' schedule (and those passed with
+        ``last=True``); a flow whose box never grows is checked every iteration regardless.
 
     Examples
     --------
@@ -196,17 +211,27 @@ class DivergenceGuard:
     meshsmooth.methods.base.SmoothingError: laplacian (uniform): diverged at iteration 2: ...
     """
 
-    def __init__(self, smoother, X0: np.ndarray):
+    def __init__(self, smoother, X0: np.ndarray, *, strided: bool = False):
         self.smoother = smoother
         self.iteration = 0
+        self.sound = 0  # the last iteration checked sound
         lo, hi, _ = box(X0)
         self.lo, self.hi = lo, hi
         self.diagonal = _diagonal(lo, hi)
         self.monotone = bool(getattr(smoother, "box_never_grows", False))
         self.slack = smoother.mesh.mean_edge_length if self.monotone else 0.0
+        self.strided = strided and not self.monotone
 
-    def check(self, X: np.ndarray) -> np.ndarray:
-        """Count one iteration and check its positions ``X`` (n, 3); returns ``X``.
+    def due(self, *, last: bool = False) -> bool:
+        """Whether the iteration :meth:`check` counts next is checked."""
+        t = self.iteration + 1
+        return (not self.strided or last or t <= CHECKED_EVERY_UNTIL
+                or t % CHECK_STRIDE == 0)
+
+    def check(self, X: np.ndarray, *, last: bool = False) -> np.ndarray:
+        """Count one iteration and check its positions ``X`` (n, 3) when it is due (every
+        iteration unless ``strided``; ``last``: the run's last, always checked); returns
+        ``X``.
 
         Raises
         ------
@@ -215,6 +240,9 @@ class DivergenceGuard:
             that of the start, or (``box_never_grows``) its box left the previous one by
             more than one mean edge length.
         """
+        if not self.due(last=last):
+            self.iteration += 1
+            return X
         self.iteration += 1
         lo, hi, finite = box(X)
         if not finite:
@@ -234,13 +262,18 @@ class DivergenceGuard:
                     "non-negative (degenerate faces: collinear corners or needles?)"
                 )
             self.lo, self.hi = lo, hi
+        self.sound = self.iteration
         return X
 
     def _error(self, what: str):
         from .base import SmoothingError
 
         sm = self.smoother
+        when = f"at iteration {self.iteration}"
+        if self.iteration - self.sound > 1:  # iterations between checks went unchecked
+            when = (f"by iteration {self.iteration} (checked sound at iteration {self.sound}; "
+                    f"a long run is checked every {CHECK_STRIDE} iterations)")
         return SmoothingError(
-            f"{sm.name} ({sm.weights or 'no weights'}): diverged at iteration "
-            f"{self.iteration}: {what}; stable range: {stable_ranges(type(sm))}"
+            f"{sm.name} ({sm.weights or 'no weights'}): diverged {when}: {what}; "
+            f"stable range: {stable_ranges(type(sm))}"
         )
