@@ -47,7 +47,12 @@ def autostop(size: str, repeats: int = 5) -> dict:
     rows, targets = [], []
     worst_step, worst_total = 0.0, 0.0
     for label, method, weights in CASES:
-        sm = meshsmooth.smoother(start, method, weights=weights)
+        # the main parameter given (its default): the stop's own cost, not the parameter
+        # search's (one automatic run per candidate, docs/choices.md)
+        cls = meshsmooth.methods.registry.get(method)
+        spec = cls.auto_parameter
+        given = {} if spec is None else {spec.name: cls.resolve_params({})[spec.name]}
+        sm = meshsmooth.smoother(start, method, weights=weights, **given)
         monitor = DiscrepancyMonitor(start, sm.auto_stop_factor or 1.0, fixed=sm.fixed)
         X = sm.run(V, 1)
 
