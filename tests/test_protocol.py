@@ -59,6 +59,7 @@ class _Scripted:
 
     name, weights, params = "laplacian", None, {}
     auto_stop_factor, auto_plateau, fixed, default_iterations = 1.0, 0.01, None, None
+    auto_partial_step = False
 
     def __init__(self, path):
         self.path, self.t = path, 0
