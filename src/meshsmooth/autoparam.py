@@ -124,14 +124,14 @@ def residual_correlation(mesh, V, *, normals=None, free=None) -> float:
     >>> bool(abs(residual_correlation(mesh, mesh.V - 0.05 * e[:, None] * n, normals=n)) < 0.05)
     True
     """
-    from .autostop import _vertex_frame
+    from .kernels.discrepancy import vertex_frame
 
     V0 = mesh.V
     X = np.asarray(V, dtype=np.float64)
     if X.shape != V0.shape:
         raise ValueError(f"positions must have shape {V0.shape}, got {X.shape}")
     if normals is None:
-        normals = _vertex_frame(V0, mesh.F)[0]
+        normals = vertex_frame(V0, mesh.F)[0]
     r = np.einsum("ij,ij->i", V0 - X, normals)
     A = mesh.topology.vertex_adjacency
     if free is not None:
@@ -221,10 +221,10 @@ def search(smoother, start, *, max_iterations: int | None = None):
     """
     from dataclasses import replace
 
-    from .autostop import _vertex_frame
+    from .kernels.discrepancy import vertex_frame
 
     spec = type(smoother).auto_parameter
-    normals = _vertex_frame(start.V, start.F)[0]
+    normals = vertex_frame(start.V, start.F)[0]
     runs, tried = [], []
     for value in spec.grid:
         params = {**smoother.params, spec.name: value}

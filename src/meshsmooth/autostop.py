@@ -40,6 +40,9 @@ The constants were measured against τ over the shared pairs and a test mesh noi
 σ ∈ {0.1, 0.2, 0.3, 0.5} mean edge lengths, normal and random directions (AUTOSTOP.md, made
 by a sweep of ``examples/sweep-autostop.toml``, and docs/choices.md); :func:`decide` is the
 stopping rule on a recorded D(t), the one :class:`DiscrepancyMonitor` applies as it goes.
+The set-up (normals, areas, noise level, mean edge length) and each D are single passes of
+:mod:`meshsmooth.kernels.discrepancy`, so that the stop costs less than the iterations it
+steers.
 
 References
 ----------
@@ -176,7 +179,8 @@ def _number(v) -> str:
 def _vertex_frame(V: np.ndarray, F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Area-weighted unit vertex normals (n, 3) and vertex areas (n,) (as
     :func:`~meshsmooth.geometry.vertex_normals` and :func:`~meshsmooth.geometry.vertex_areas`)
-    from one evaluation of the face cross products."""
+    from one evaluation of the face cross products: the numpy reference of
+    :func:`meshsmooth.kernels.discrepancy.vertex_frame`, which the stop uses."""
     cross = face_cross_products(V, F)  # 2 A(T) n(T)
     idx, n = F.ravel(), len(V)
     s = np.stack([np.bincount(idx, weights=np.repeat(cross[:, k], 3), minlength=n)
@@ -213,19 +217,28 @@ def estimate_noise(mesh, *, normals=None) -> float:
     >>> bool(0.15 < s < 0.25)
     True
     """
+    from .kernels.discrepancy import normal_residual, vertex_frame
+
     V, F = mesh.V, mesh.F
     topo = mesh.topology
-    A = topo.vertex_adjacency
-    degree = np.diff(A.indptr)
+    rings = topo.vertex_rings
+    degree = np.diff(rings[0])
     inner = (degree > 0) & ~topo.boundary_vertices
     if not inner.any():
         return 0.0
-    neighbour_mean = (A @ V) / np.maximum(degree, 1)[:, None]
     if normals is None:
-        normals = _vertex_frame(V, F)[0]
-    r = np.einsum("ij,ij->i", V - neighbour_mean, normals)[inner]
+        normals = vertex_frame(V, F)[0]
+    r = normal_residual(rings, V, normals)[inner]
     mad = np.median(np.abs(r - np.median(r)))
     return float(_MAD_TO_SIGMA * mad / np.sqrt(np.median(1.0 + 1.0 / degree[inner])))
+
+
+def _normal_residual(mesh, normals) -> np.ndarray:
+    """``(x_i - mean_{j ~ i} x_j) . n_i`` (n,) with scipy: the numpy reference of
+    :func:`meshsmooth.kernels.discrepancy.normal_residual`."""
+    A = mesh.topology.vertex_adjacency
+    neighbour_mean = (A @ mesh.V) / np.maximum(np.diff(A.indptr), 1)[:, None]
+    return np.einsum("ij,ij->i", mesh.V - neighbour_mean, normals)
 
 
 def decide(D, target: float, *, plateau: float = PLATEAU, window: int = PLATEAU_WINDOW,
@@ -314,9 +327,11 @@ class DiscrepancyMonitor:
                  partial: bool = False):
         self.plateau = plateau
         self.partial = partial
+        from .kernels.discrepancy import mean_edge_length, vertex_frame
+
         V, F = mesh.V, mesh.F
-        normals, w = _vertex_frame(V, F)
-        self.scale = mesh.mean_edge_length
+        normals, w = vertex_frame(V, F)
+        self.scale = mean_edge_length(mesh.topology.vertex_rings, V)  # Mesh.mean_edge_length
         self.noise = estimate_noise(mesh, normals=normals) / self.scale
         self.target = factor * self.noise
         if fixed is not None:
@@ -346,8 +361,9 @@ class DiscrepancyMonitor:
 
     def displacement(self, V) -> float:
         """D at positions ``V`` (n, 3), in mean edge lengths."""
-        s = np.einsum("ij,ij->i", V - self._V0, self._n)
-        return float(np.sqrt(s @ s)) / self.scale
+        from .kernels.discrepancy import normal_rms
+
+        return normal_rms(V, self._V0, self._n) / self.scale
 
     def update(self, V) -> str | None:
         """Record D after one more iteration; the criterion met, if any (the stop, which may

@@ -9,6 +9,8 @@ Modules, one topic each:
   inverse-distance and cotangent weights computed on the fly);
 * :mod:`~meshsmooth.kernels.implicit` — the linear system of an implicit mean-curvature-flow
   step on a fixed pattern, and its sparse Cholesky solve;
+* :mod:`~meshsmooth.kernels.discrepancy` — the automatic stop's set-up (vertex normals and
+  areas, umbrella residual, mean edge length) and its discrepancy D(t);
 
 Importing this package does not import numba; the modules do.
 """

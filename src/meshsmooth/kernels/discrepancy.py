@@ -1,0 +1,191 @@
+"""Kernels of the automatic stop (:mod:`meshsmooth.autostop`): its set-up and its D(t).
+
+The stop steers runs of a few iterations, so its fixed cost must stay below theirs. Each
+quantity is one pass over the faces or the vertices:
+
+* :func:`vertex_frame` — area-weighted unit vertex normals and vertex areas of the noisy
+  mesh, one serial scatter of the face cross products over the corners (in face order, as
+  ``np.bincount`` sums); the reference is ``meshsmooth.autostop._vertex_frame``;
+* :func:`normal_residual` — the normal component ``(x_i - mean_{j ~ i} x_j) . n_i`` of the
+  umbrella residual, over the vertex adjacency (CSR, each row summed in its order by the
+  averaging passes' neighbour sum, as the sparse product ``A @ V`` does); the reference is ``meshsmooth.autostop._normal_residual``;
+* :func:`mean_edge_length` — the mean length of the unique edges, each undirected edge taken
+  once from the adjacency row of its smaller vertex (no edge list built); the reference is
+  :attr:`meshsmooth.mesh.Mesh.mean_edge_length`;
+* :func:`normal_rms` — ``sqrt(sum_i ((x_i - x0_i) . m_i)^2)``, the discrepancy D(t) with the
+  weights folded into ``m``; the reference is a numpy ``einsum``.
+
+The reductions over the mesh sum blocks of :data:`~meshsmooth.kernels.jit.BLOCK` vertices,
+then the blocks in order: results do not depend on the number of threads, and agree with
+the numpy references to rounding.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import prange
+
+from .averaging import _neighbour_sum
+from .jit import BLOCK, kernel, launch, n_blocks, serial_kernel
+from .normals import _cross_at
+
+__all__ = ["vertex_frame", "normal_residual", "mean_edge_length", "normal_rms"]
+
+
+@serial_kernel(contract=False)
+def _scatter_frame(F, V, s, double_area):
+    """``s[v] += (p1 - p0) x (p2 - p0)`` over the corners ``v`` of each face, in face order;
+    ``double_area[v]`` the same sum of the cross products' lengths."""
+    for f in range(F.shape[0]):
+        a = F[f, 0]
+        b = F[f, 1]
+        c = F[f, 2]
+        x, y, z = _cross_at(V, a, b, c)
+        d = math.sqrt(x * x + y * y + z * z)
+        for v in (a, b, c):
+            s[v, 0] += x
+            s[v, 1] += y
+            s[v, 2] += z
+            double_area[v] += d
+
+
+@kernel(contract=False)
+def _normalize_rows(s, double_area, normals, areas):
+    for v in prange(s.shape[0]):
+        x = s[v, 0]
+        y = s[v, 1]
+        z = s[v, 2]
+        length = math.sqrt(x * x + y * y + z * z)
+        if length > 0.0:
+            normals[v, 0] = x / length
+            normals[v, 1] = y / length
+            normals[v, 2] = z / length
+        else:
+            normals[v, 0] = 0.0
+            normals[v, 1] = 0.0
+            normals[v, 2] = 0.0
+        areas[v] = 0.5 * double_area[v]
+
+
+def vertex_frame(V: np.ndarray, F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Area-weighted unit vertex normals and vertex areas, from one pass over the faces.
+
+    Parameters
+    ----------
+    V : (n, 3) float array
+    F : (m, 3) int array
+
+    Returns
+    -------
+    normals : (n, 3) float64 array
+        Zero at a vertex whose summed normal vanishes (an unreferenced vertex).
+    areas : (n,) float64 array
+        ``sum_{T ∋ i} A(T)``, the areas of the faces at each vertex (A(P) of eq. (4) of
+        the paper, :func:`meshsmooth.geometry.vertex_areas`).
+    """
+    V = np.ascontiguousarray(V, dtype=np.float64)
+    F = np.ascontiguousarray(F, dtype=np.int64)
+    n = len(V)
+    s = np.zeros((n, 3))
+    double_area = np.zeros(n)
+    normals, areas = np.empty((n, 3)), np.empty(n)
+    with launch(n):
+        _scatter_frame(F, V, s, double_area)
+        _normalize_rows(s, double_area, normals, areas)
+    return normals, areas
+
+
+@kernel(contract=False)
+def _normal_residual(indptr, indices, V, normals, out):
+    for i in prange(len(indptr) - 1):
+        a = indptr[i]
+        b = indptr[i + 1]
+        s0, s1, s2 = _neighbour_sum(indices, a, b, V)
+        d = float(max(b - a, 1))
+        out[i] = ((V[i, 0] - s0 / d) * normals[i, 0] + (V[i, 1] - s1 / d) * normals[i, 1]
+                  + (V[i, 2] - s2 / d) * normals[i, 2])
+
+
+def normal_residual(rings: tuple[np.ndarray, np.ndarray], V: np.ndarray,
+                    normals: np.ndarray) -> np.ndarray:
+    """``(x_i - mean_{j ~ i} x_j) . n_i`` for every vertex (``x_i . n_i`` where ``i`` has no
+    neighbour).
+
+    Parameters
+    ----------
+    rings : (indptr (n + 1,), indices) int arrays
+        The vertex adjacency (:attr:`meshsmooth.topology.Topology.vertex_rings`).
+    V : (n, 3) float array
+    normals : (n, 3) float array
+
+    Returns
+    -------
+    (n,) float64 array
+    """
+    indptr, indices = rings
+    V = np.ascontiguousarray(V, dtype=np.float64)
+    normals = np.ascontiguousarray(normals, dtype=np.float64)
+    out = np.empty(len(V))
+    with launch(len(V)):
+        _normal_residual(indptr, indices, V, normals, out)
+    return out
+
+
+@kernel(contract=False)
+def _edge_length_blocks(indptr, indices, V, block, sums):
+    n = len(indptr) - 1
+    for b in prange(len(sums)):
+        total = 0.0
+        for i in range(b * block, min(n, (b + 1) * block)):
+            for k in range(indptr[i], indptr[i + 1]):
+                j = indices[k]
+                if j > i:
+                    d0 = V[i, 0] - V[j, 0]
+                    d1 = V[i, 1] - V[j, 1]
+                    d2 = V[i, 2] - V[j, 2]
+                    total += math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+        sums[b] = total
+
+
+def mean_edge_length(rings: tuple[np.ndarray, np.ndarray], V: np.ndarray) -> float:
+    """Mean length of the unique edges of the adjacency ``rings`` (NaN without edges, as the
+    mean of an empty array).
+
+    Parameters
+    ----------
+    rings : (indptr (n + 1,), indices) int arrays
+        A symmetric vertex adjacency (:attr:`meshsmooth.topology.Topology.vertex_rings`).
+    V : (n, 3) float array
+    """
+    indptr, indices = rings
+    V = np.ascontiguousarray(V, dtype=np.float64)
+    n = len(indptr) - 1
+    sums = np.empty(n_blocks(n))
+    with launch(n):
+        _edge_length_blocks(indptr, indices, V, BLOCK, sums)
+    k = len(indices) // 2
+    return float(sums.sum() / k) if k else float("nan")
+
+
+@kernel(contract=False)
+def _normal_square_blocks(X, X0, M, block, sums):
+    n = X.shape[0]
+    for b in prange(len(sums)):
+        total = 0.0
+        for i in range(b * block, min(n, (b + 1) * block)):
+            s = ((X[i, 0] - X0[i, 0]) * M[i, 0] + (X[i, 1] - X0[i, 1]) * M[i, 1]
+                 + (X[i, 2] - X0[i, 2]) * M[i, 2])
+            total += s * s
+        sums[b] = total
+
+
+def normal_rms(X: np.ndarray, X0: np.ndarray, M: np.ndarray) -> float:
+    """``sqrt(sum_i ((x_i - x0_i) . m_i)^2)`` for (n, 3) arrays ``X``, ``X0``, ``M``."""
+    X = np.ascontiguousarray(X, dtype=np.float64)
+    n = len(X)
+    sums = np.empty(n_blocks(n))
+    with launch(n):
+        _normal_square_blocks(X, X0, M, BLOCK, sums)
+    return math.sqrt(sums.sum())

@@ -1,0 +1,96 @@
+"""The automatic stop's kernels (meshsmooth.kernels.discrepancy) against their numpy references."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import meshsmooth as ms
+from meshsmooth.autostop import DiscrepancyMonitor, _normal_residual, _vertex_frame
+from meshsmooth.geometry import vertex_areas, vertex_normals
+from meshsmooth.kernels.discrepancy import (mean_edge_length, normal_residual, normal_rms,
+                                            vertex_frame)
+
+from conftest import grid_mesh
+
+RTOL = 1e-12
+
+
+def close(a, b):
+    """Agreement to ``RTOL`` relative to the largest magnitude of the reference."""
+    a, b = np.asarray(a), np.asarray(b)
+    assert a.shape == b.shape
+    scale = max(float(np.max(np.abs(b), initial=0.0)), 1e-300)
+    assert float(np.max(np.abs(a - b), initial=0.0)) <= RTOL * scale
+
+
+def open_mesh_with_unused_vertices():
+    """A noisy curved grid (boundary) with three vertices no face uses, one between others."""
+    grid = ms.add_noise(grid_mesh(23, 17), sigma=0.2, seed=1)
+    V = grid.V.copy()
+    V[:, 2] += 0.1 * np.sin(V[:, 0]) * np.cos(V[:, 1])
+    n = len(V)
+    extra = np.array([[5.0, -3.0, 2.0], [0.1, 0.2, 0.3], [-1.0, 4.0, 0.5]])
+    V = np.vstack([V[:40], extra[:1], V[40:], extra[1:]])
+    F = grid.F.copy()
+    F[F >= 40] += 1                 # vertex 40 is now unused, and the last two
+    mesh = ms.Mesh(V, F)
+    assert mesh.topology.boundary_vertices.any()
+    assert np.count_nonzero(~mesh.topology.referenced_vertices) == 3 == len(V) - n
+    return mesh
+
+
+@pytest.fixture(params=["bunny", "open"])
+def mesh(request, shared_mesh):
+    if request.param == "bunny":
+        m = shared_mesh("stanford-bunny.obj")
+        return ms.Mesh(np.asarray(m.V), np.asarray(m.F))
+    return open_mesh_with_unused_vertices()
+
+
+def test_vertex_frame_equals_the_numpy_reference(mesh):
+    normals, areas = vertex_frame(mesh.V, mesh.F)
+    ref_normals, ref_areas = _vertex_frame(mesh.V, mesh.F)
+    close(normals, ref_normals)
+    close(areas, ref_areas)
+    # and the library's independent definitions (unused vertices: zero normal, zero area)
+    close(areas, vertex_areas(mesh.V, mesh.F))
+    used = mesh.topology.referenced_vertices
+    assert np.allclose(normals[used], vertex_normals(mesh.V, mesh.F)[used], atol=1e-12)
+    assert not normals[~used].any() and not areas[~used].any()
+    assert np.allclose(np.linalg.norm(normals[used], axis=1), 1.0, atol=1e-14)
+
+
+def test_normal_residual_equals_the_sparse_product(mesh):
+    normals = _vertex_frame(mesh.V, mesh.F)[0]
+    close(normal_residual(mesh.topology.vertex_rings, mesh.V, normals),
+          _normal_residual(mesh, normals))
+
+
+def test_mean_edge_length_takes_each_edge_once(mesh):
+    # the reference numbers the unique edges (edge_structure) and averages their lengths
+    fresh = ms.Mesh(mesh.V, mesh.F)
+    value = mean_edge_length(fresh.topology.vertex_rings, fresh.V)
+    assert "_edge_data" not in fresh.topology.__dict__  # no edge list was built for it
+    assert value == pytest.approx(mesh.mean_edge_length, rel=RTOL)
+
+
+def test_mean_edge_length_of_a_unit_square():
+    # 5 edges: 4 sides of length 1 and a diagonal of sqrt(2)
+    V = np.array([[0.0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]])
+    mesh = ms.Mesh(V, np.array([[0, 1, 2], [0, 2, 3]]))
+    assert mean_edge_length(mesh.topology.vertex_rings, V) == pytest.approx(
+        (4 + np.sqrt(2)) / 5, rel=1e-15)
+
+
+def test_normal_rms_equals_the_einsum_and_is_exact_for_a_normal_offset(mesh):
+    rng = np.random.default_rng(5)
+    X = mesh.V + rng.normal(scale=0.01, size=mesh.V.shape)
+    M = rng.normal(size=mesh.V.shape)
+    s = np.einsum("ij,ij->i", X - mesh.V, M)
+    assert normal_rms(X, mesh.V, M) == pytest.approx(np.sqrt(s @ s), rel=RTOL)
+    # D of every referenced vertex moved by c along its normal is c (weights sum to 1)
+    monitor = DiscrepancyMonitor(mesh, 1.0)
+    normals = _vertex_frame(mesh.V, mesh.F)[0]
+    c = 0.37 * mesh.mean_edge_length
+    assert monitor.displacement(mesh.V + c * normals) == pytest.approx(0.37, rel=1e-12)
