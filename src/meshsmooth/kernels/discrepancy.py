@@ -8,7 +8,8 @@ quantity is one pass over the faces or the vertices:
   ``np.bincount`` sums); the reference is ``meshsmooth.autostop._vertex_frame``;
 * :func:`normal_residual` — the normal component ``(x_i - mean_{j ~ i} x_j) . n_i`` of the
   umbrella residual, over the vertex adjacency (CSR, each row summed in its order by the
-  averaging passes' neighbour sum, as the sparse product ``A @ V`` does); the reference is ``meshsmooth.autostop._normal_residual``;
+  averaging passes' neighbour sum, as the sparse product ``A @ V`` does); the reference is
+  ``meshsmooth.autostop._normal_residual``;
 * :func:`mean_edge_length` — the mean length of the unique edges, each undirected edge taken
   once from the adjacency row of its smaller vertex (no edge list built); the reference is
   :attr:`meshsmooth.mesh.Mesh.mean_edge_length`;
