@@ -305,12 +305,12 @@ def comparison_grid_figure(reference, noisy, results, *, elevation: float = 25.0
                     azimuth=azimuth, up=up, distance=distance)
     fig, axes = _panel_grid(2, len(rows) + 1, view, panel_width=panel_width, title_lines=2,
                             dpi=dpi)
-    render_mesh(Vr, Fr, ax=axes[0, 0], view=view, title="reference\n")
-    render_mesh(Vn, Fn, ax=axes[1, 0], view=view, title="noisy\n")
+    render_mesh(Vr, Fr, ax=axes[0, 0], view=view, title="reference\n", raster=True)
+    render_mesh(Vn, Fn, ax=axes[1, 0], view=view, title="noisy\n", raster=True)
     for c, (label, style, V1, V5, F, tau, t1, t5) in enumerate(rows, start=1):
-        render_mesh(V1, F, ax=axes[0, c], view=view,
+        render_mesh(V1, F, ax=axes[0, c], view=view, raster=True,
                     title=_title(style, label, _iterations_text(1, tau, t1)))
-        render_mesh(V5, F, ax=axes[1, c], view=view,
+        render_mesh(V5, F, ax=axes[1, c], view=view, raster=True,
                     title=_title(style, label, _iterations_text(5, tau, t5)))
     return fig
 
@@ -386,7 +386,7 @@ def error_maps_figure(results, *, field: str = "E_v", cmap: str = "viridis", vmi
                             colorbar=True, dpi=dpi)
     for ax, (label, style, V, F, s) in zip(axes.ravel(), panels):
         render_mesh(V, F, ax=ax, view=view, scalars=s, scalars_on="faces", cmap=cmap, vmin=vmin,
-                    vmax=hi, shading=shading, title=_title(style, label))
+                    vmax=hi, shading=shading, title=_title(style, label), raster=True)
     for ax in axes.ravel()[len(panels):]:
         ax.set_axis_off()
     import matplotlib

@@ -388,11 +388,36 @@ def _auto_edge_width(ax, view: View, tri_xy: np.ndarray) -> float:
     return float(np.clip(0.1 * np.median(edge) * points_per_unit, 0.05, 0.3))
 
 
+#: Width (points) of the outline each filled face gets in its own colour, closing the
+#: hairline gaps between neighbouring faces drawn without antialiasing.
+FACE_EDGE_WIDTH = 0.3
+
+
+def _draw_raster(ax, tri_xy: np.ndarray, colors: np.ndarray) -> None:
+    """Faces (k, 3, 2) in screen coordinates, back to front, filled into one image that
+    covers the whole pixels under the axes, as the collection of :func:`render_mesh` would
+    draw them on Agg (pixel centres covered by the face or its outline)."""
+    from ..kernels.raster import fill_triangles
+
+    ax.apply_aspect()
+    box = ax.bbox  # display pixels, origin bottom left
+    x0, y0 = int(np.floor(box.x0)), int(np.floor(box.y0))
+    x1, y1 = int(np.ceil(box.x1)), int(np.ceil(box.y1))
+    d = ax.transData.transform(tri_xy.reshape(-1, 2)).reshape(-1, 3, 2)
+    P = np.stack([d[..., 0] - x0, y1 - d[..., 1]], axis=-1)  # columns, rows from the top
+    rgba = np.floor(np.clip(colors, 0.0, 1.0) * 255.0 + 0.5).astype(np.uint8)  # as Agg's rgba8
+    image = np.zeros((max(y1 - y0, 1), max(x1 - x0, 1), 4), dtype=np.uint8)
+    fill_triangles(P, rgba, image, grow=0.5 * FACE_EDGE_WIDTH * ax.figure.dpi / 72.0)
+    (left, bottom), (right, top) = ax.transData.inverted().transform([[x0, y0], [x1, y1]])
+    ax.imshow(image, extent=(left, right, bottom, top), origin="upper",
+              interpolation="nearest", resample=False)
+
+
 def render_mesh(V, F, *, ax=None, view: View | None = None, scalars=None, scalars_on: str = "auto",
                 cmap="viridis", vmin=None, vmax=None, shading: float = 1.0, ambient: float = 0.3,
                 color=BASE_COLOR, wireframe: bool = False, edge_color=(0.12, 0.12, 0.16),
                 edge_width: float | None = None, cull: bool = True, title: str | None = None,
-                title_size: float = 10.0):
+                title_size: float = 10.0, raster: bool = False):
     """Draw a triangle mesh into matplotlib axes.
 
     Parameters
@@ -419,11 +444,18 @@ def render_mesh(V, F, *, ax=None, view: View | None = None, scalars=None, scalar
     cull : bool
         Drop the faces turned away from the camera (see :func:`visible_faces`).
     title : str, optional
+    raster : bool
+        Fill the faces into one image of the axes' pixels (:mod:`meshsmooth.kernels.raster`)
+        instead of drawing a ``PolyCollection``: the same pixels, to a pixel along the
+        outline of the mesh, for a small part of the drawing time of a large mesh. Takes
+        effect for the filled surface; a wireframe is always drawn as a collection. The
+        image is made for the figure's resolution (``figure.dpi``): save the figure at it.
 
     Returns
     -------
     matplotlib Axes
-        The axes; its last collection is the drawn ``PolyCollection``.
+        The axes; its last collection is the drawn ``PolyCollection`` (its last image the
+        drawn ``AxesImage`` with ``raster``).
     """
     from matplotlib.collections import PolyCollection
 
@@ -458,14 +490,22 @@ def render_mesh(V, F, *, ax=None, view: View | None = None, scalars=None, scalar
                              vmin=vmin if vmin is not None or s is None else float(s.min()),
                              vmax=vmax if vmax is not None or s is None else float(s.max()),
                              shading=shading, color=color)
-        coll = PolyCollection(xy[Fo], facecolors=colors, edgecolors="face", linewidths=0.3,
-                              antialiaseds=False)
-    ax.add_collection(coll)
+        coll = None if raster else PolyCollection(xy[Fo], facecolors=colors, edgecolors="face",
+                                                  linewidths=FACE_EDGE_WIDTH,
+                                                  antialiaseds=False)
     xmin, xmax, ymin, ymax = view.extent
     ax.set_xlim(xmin, xmax)
     ax.set_ylim(ymin, ymax)
     ax.set_aspect("equal")
+    if coll is None:
+        _draw_raster(ax, xy[Fo], colors)
+        ax.set_xlim(xmin, xmax)  # the image's extent is a whole number of pixels
+        ax.set_ylim(ymin, ymax)
+    else:
+        ax.add_collection(coll)
     ax.set_axis_off()
     if title:
-        ax.set_title(title, fontsize=title_size)
+        # y given: the title sits on the axes (nothing of an axis-less panel is above it),
+        # without matplotlib measuring the hidden axes to place it
+        ax.set_title(title, fontsize=title_size, y=1.0)
     return ax
