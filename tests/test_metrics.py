@@ -390,3 +390,18 @@ def test_cli_metrics_bad_input_is_one_line(tmp_path):
     proc = _cli("metrics", "sphere", tmp_path / "missing.obj")
     assert proc.returncode == 2
     assert proc.stderr.count("\n") == 1 and "missing.obj" in proc.stderr
+
+
+def test_tracker_normals_are_those_of_unit_face_normals_bit_for_bit():
+    # run_curve hands them to NormalChange instead of computing them a second time
+    from meshsmooth import add_noise
+    from meshsmooth.geometry import unit_face_normals
+
+    m = models.get("cad-part")
+    track = Reference(m).tracker()
+    for seed in range(3):
+        V = add_noise(m, sigma=0.4, seed=seed).V * (1.0 + seed)
+        V[m.F[5, 1]] = V[m.F[5, 0]]  # a zero-area face: a zero normal in both
+        track.metrics(m.with_vertices(V))
+        assert np.array_equal(track.normals, unit_face_normals(V, m.F)[0])
+        assert not track.normals[5].any()

@@ -330,9 +330,12 @@ class NormalChange:
         self._w = a / total if total > 0 else a
         self._n = n
 
-    def update(self, V) -> float:
-        """dN between the last positions given (the mesh's at first) and ``V`` (n, 3)."""
-        n = unit_face_normals(V, self.F)[0]
+    def update(self, V, normals=None) -> float:
+        """dN between the last positions given (the mesh's at first) and ``V`` (n, 3);
+        ``normals`` (m, 3), the unit face normals at ``V`` if already computed (as
+        :func:`~meshsmooth.geometry.unit_face_normals` gives them, e.g.
+        :attr:`meshsmooth.metrics.Tracker.normals`), spares computing them again."""
+        n = unit_face_normals(V, self.F)[0] if normals is None else normals
         d = n - self._n
         self._n = n
         return float(np.sqrt(self._w @ np.einsum("ij,ij->i", d, d)))

@@ -248,7 +248,7 @@ class Reference:
             raise MeshValidationError(
                 f"test mesh has zero total area ({len(F)} faces): E_v and E_n are undefined"
             )
-        out = {"area": total, "double_area": double_area}
+        out = {"area": total, "double_area": double_area, "normals": n_test}
         g = {} if guesses is None else guesses
         if vertices:
             out["d2"], g["vertices"] = self._squared_distances(V, g.get("vertices"))
@@ -380,6 +380,10 @@ class Tracker:
         self.reference = reference
         self._guesses: dict = {}
         self._shape = None
+        #: Unit face normals (m', 3) of the last test mesh measured (zero for zero-area
+        #: faces; those of :func:`meshsmooth.geometry.unit_face_normals`, bit for bit), or
+        #: None before the first.
+        self.normals = None
 
     def metrics(self, test) -> dict[str, float]:
         """``{"E_v": float, "E_n": float}`` of the next test mesh (see
@@ -390,7 +394,7 @@ class Tracker:
             self._guesses, self._shape = {}, shape
         guesses = dict(self._guesses)
         ev = self.reference._evaluate(mesh, vertices=True, normals=True, guesses=guesses)
-        self._guesses = guesses
+        self._guesses, self.normals = guesses, ev["normals"]
         return {"E_v": self.reference._E_v(ev), "E_n": self.reference._E_n(ev)}
 
 

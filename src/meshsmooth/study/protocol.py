@@ -366,7 +366,7 @@ def run_curve(reference, noisy, method: str, *, weights=None, params=None,
             D.append(monitor.displacement(W))
             if auto is None and schedule is not None and t >= schedule:
                 auto = (t, "schedule")
-        dN.append(normals.update(W))
+        dN.append(normals.update(W, track.normals))  # the normals the metrics computed
         if progress is not None:
             progress(t)
         enough = max(5 * optimal_iterations(E_v, E_n), min_iterations)
