@@ -149,13 +149,34 @@ def cold_start() -> dict:
     return {"title": "Cold start", "rows": rows, "targets": targets, "notes": []}
 
 
+def _timed_cli(*args) -> dict:
+    """One ``meshsmooth`` command in a fresh process: wall time, CPU time of it and its
+    worker processes (user + system, ``RUSAGE_CHILDREN``), exit code, load averages."""
+    import resource
+
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    load = os.getloadavg()
+    t0 = time.perf_counter()
+    done = subprocess.run([sys.executable, "-m", "meshsmooth", *args], env=child_env(),
+                          capture_output=True, text=True, check=False, timeout=7200)
+    seconds = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return {"seconds": seconds, "cpu_s": cpu, "exit_code": done.returncode,
+            "load": " ".join(f"{x:.2f}" for x in load) + " / "
+                    + " ".join(f"{x:.2f}" for x in os.getloadavg())}
+
+
 def reproduce(size: str) -> dict:
-    """``meshsmooth reproduce`` on the built-in models, timed (full size only): the full
-    default run (5 seeds, 3 noise levels) and ``--quick`` (one seed)."""
-    title = "meshsmooth reproduce"
-    goals = [("full", (), "a full default meshsmooth reproduce on the built-in models in "
+    """``meshsmooth reproduce`` and ``compare`` on the built-in models, timed (full size
+    only): the full default reproduce (5 seeds, 3 noise levels), ``--quick`` (one seed) and
+    the default compare, warm (after a first compare has loaded the compiled kernels)."""
+    title = "meshsmooth reproduce and compare"
+    goals = [("reproduce", (), "a full default meshsmooth reproduce on the built-in models in "
               "under 5 minutes", 300.0),
-             ("quick", ("--quick",), "meshsmooth reproduce --quick in under 60 s", 60.0)]
+             ("reproduce", ("--quick",), "meshsmooth reproduce --quick in under 60 s", 60.0),
+             ("compare", (), "meshsmooth compare on the built-in default in under 10 s, warm",
+              10.0)]
     if size != "full":
         return {"title": title, "rows": [], "targets": [
             {"target": text, "measured": "not run at this size", "met": None}
@@ -167,17 +188,18 @@ def reproduce(size: str) -> dict:
             {"target": text, "measured": "n/a (no reproduce command)", "met": None}
             for _, _, text, _ in goals], "notes": []}
     rows, targets = [], []
-    for name, extra, text, limit in goals:
+    for command, extra, text, limit in goals:
         with tempfile.TemporaryDirectory() as tmp:
-            t0 = time.perf_counter()
-            done = subprocess.run([sys.executable, "-m", "meshsmooth", "reproduce", "--out",
-                                   str(Path(tmp) / "out"), "--quiet", *extra], env=child_env(),
-                                  capture_output=True, text=True, check=False, timeout=7200)
-            seconds = time.perf_counter() - t0
-        ok = done.returncode == 0
-        rows.append({"task": f"meshsmooth reproduce {' '.join(extra)}".strip()
+            if command == "compare":  # warm: the kernels loaded once before
+                _timed_cli(command, "--out", str(Path(tmp) / "warm"), "--quiet")
+            run = _timed_cli(command, "--out", str(Path(tmp) / "out"), "--quiet", *extra)
+        ok = run["exit_code"] == 0
+        rows.append({"task": f"meshsmooth {command} {' '.join(extra)}".strip()
                      + " (built-in models, figures)", "implementation": "meshsmooth",
-                     "seconds": seconds, "exit_code": done.returncode})
-        targets.append({"target": text, "measured": f"{seconds:.0f} s" + ("" if ok else
-                        " (failed)"), "met": ok and seconds < limit})
-    return {"title": title, "rows": rows, "targets": targets, "notes": []}
+                     "seconds": run["seconds"], "cpu_s": run["cpu_s"],
+                     "load (start / end)": run["load"], "exit_code": run["exit_code"]})
+        targets.append({"target": text, "measured": f"{run['seconds']:.0f} s" + ("" if ok else
+                        " (failed)"), "met": ok and run["seconds"] < limit})
+    notes = ["`cpu_s` is the CPU time (user + system) of the command and its worker processes; "
+             "on 2 cores the wall time is at least half of it."]
+    return {"title": title, "rows": rows, "targets": targets, "notes": notes}

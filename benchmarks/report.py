@@ -5,7 +5,7 @@ from __future__ import annotations
 __all__ = ["render", "table"]
 
 _SECONDS = ("median_s", "min_s", "first_s", "repeat_s", "added_s", "imports_s", "setup_s",
-            "iterations_s", "seconds")
+            "iterations_s", "seconds", "cpu_s")
 
 
 def _fmt(key: str, value) -> str:
@@ -26,7 +26,8 @@ def _header(key: str) -> str:
              "repeat_s": "repeated", "added_s": "added", "imports_s": "imports",
              "peak_rss_GB": "peak RSS (GB)", "rss_after_numpy_load_GB": "RSS after loading (GB)",
              "getrusage_peak_GB": "getrusage ru_maxrss (GB)",
-             "setup_s": "setup", "iterations_s": "iterations", "seconds": "time"}
+             "setup_s": "setup", "iterations_s": "iterations", "seconds": "time",
+             "cpu_s": "CPU time"}
     return names.get(key, key)
 
 

@@ -31,6 +31,9 @@ def register(sub) -> None:
     p.add_argument("--no-figures", action="store_true", help="write results.json/csv only")
     p.add_argument("--up", choices=["x", "y", "z"], default=None,
                    help="up axis of the renders (default: z for built-in models, y for files)")
+    p.add_argument("--processes", type=int, default=None, metavar="N",
+                   help="local worker processes for the curves and figures (default: one "
+                        "per core; 1: all in this process)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
 
 
@@ -85,8 +88,13 @@ def run(args) -> int:
     from ..study.report import default_up_axis, write_comparison
     from .common import check_iterations_option, check_output_folder, load_mesh, print_table
 
+    from ..errors import MeshsmoothError
+    from ..study.jobs import pool_for
+
     max_it = DEFAULT_MAX_ITERATIONS if args.max_iterations is None else args.max_iterations
     check_iterations_option(max_it)
+    if args.processes is not None and args.processes < 1:
+        raise MeshsmoothError(f"--processes must be at least 1, got {args.processes}")
     check_output_folder(args.out)
     method_params = registry.parse_param_options(args.param)
     variants = with_params(parse_variants(args.methods), method_params)
@@ -108,12 +116,20 @@ def run(args) -> int:
                                 f"seed {args.seed}")
         description["noise"] = {"sigma": args.sigma, "direction": args.direction,
                                 "fraction": args.fraction, "kind": args.kind, "seed": args.seed}
-    comparison = compare(reference, noisy, variants=variants, max_iterations=max_it,
-                         description=description, progress=not args.quiet)
-    if not args.quiet:
-        print("writing figures and report ...", file=sys.stderr)
-    paths = write_comparison(comparison, args.out, figures=not args.no_figures,
-                             up=args.up or default_up_axis(args.reference))
+    pool = pool_for(args.processes, len(variants))
+    try:
+        comparison = compare(reference, noisy, variants=variants, max_iterations=max_it,
+                             description=description, progress=not args.quiet, executor=pool)
+        if not args.quiet:
+            print("writing figures and report ...", file=sys.stderr)
+        paths = write_comparison(comparison, args.out, figures=not args.no_figures,
+                                 up=args.up or default_up_axis(args.reference), executor=pool)
+    except BaseException:
+        if pool is not None:  # an error or Ctrl-C: leave the running curves behind
+            pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    if pool is not None:
+        pool.shutdown()
     rows = [{"method": r.label, "tau": r.tau, "E_v(0)": r.E_v[0], "E_v(tau)": r.E_v_at_tau,
              "E_n(0)": r.E_n[0], "E_n(tau)": r.E_n_at_tau, "E_n(5tau)": r.E_n_at_5tau if r.at_5tau_valid else f"({r.ended} at t={r.ended_at})",
              "s/it": r.seconds_per_iteration} for r in comparison.results]

@@ -4,6 +4,7 @@ at τ and 5τ (the comparison protocol of Sec. 4 of the paper)."""
 from __future__ import annotations
 
 import time
+import uuid
 from dataclasses import dataclass, field
 
 from ..progress import Progress
@@ -76,7 +77,7 @@ def best_taubin(results) -> CurveResult | None:
 
 
 def compare(reference, noisy, *, variants=None, max_iterations: int = DEFAULT_MAX_ITERATIONS,
-            description=None, progress: bool = False) -> Comparison:
+            description=None, progress: bool = False, executor=None) -> Comparison:
     """Run every method variant on ``noisy`` and record its curves against ``reference``.
 
     Parameters
@@ -93,8 +94,14 @@ def compare(reference, noisy, *, variants=None, max_iterations: int = DEFAULT_MA
     description : dict, optional
         Stored with the results.
     progress : bool
-        Report on stderr the methods finished (and the iterations of the one under way),
-        as a bar on a terminal, else one line per method (:mod:`meshsmooth.progress`).
+        Report on stderr the methods finished (and, run here, the iterations of the one
+        under way), as a bar on a terminal, else one line per method
+        (:mod:`meshsmooth.progress`).
+    executor : concurrent.futures executor, optional
+        Run the curves there, one job per variant (e.g. a pool of local processes:
+        :func:`meshsmooth.study.executors.local_executor`); each worker builds the
+        reference's index once. The results are those of a run in this process (every
+        method and the metrics are deterministic); only the timings differ.
 
     Returns
     -------
@@ -112,28 +119,63 @@ def compare(reference, noisy, *, variants=None, max_iterations: int = DEFAULT_MA
     if isinstance(max_iterations, bool) or not float(max_iterations).is_integer() \
             or max_iterations < 1:
         raise ParameterError(f"max_iterations must be a whole number >= 1, got {max_iterations!r}")
-    ref = Reference(reference)
-    variants = list(variants or default_variants())
-    out, kept = [], []
+    variants = [(tuple(v) + ({},))[:3] for v in (variants or default_variants())]
     bar = Progress(len(variants), desc="compare", unit="method",
                    lines_on_terminal=True) if progress else None
+
+    def finished(i, found):
+        if bar:
+            r, _, seconds = found
+            bar.finished(r.label, f"{r.iterations} iterations, tau = {r.tau:g}, {seconds:.1f} s"
+                                  + ("" if r.minimum_reached else ", minimum not reached"))
+
     try:
-        for variant in variants:
-            method, weights, params = (tuple(variant) + ({},))[:3]
-            label = variant_label(method, weights, params)
-            start = time.perf_counter()
-            states: dict = {}
-            r = run_curve(ref, noisy, method, weights=weights, params=params,
-                          max_iterations=max_iterations, label=label,
-                          progress=(lambda t, label=label: bar.working(f"{label}: t={t}"))
-                          if bar else None, states=states)
-            if bar:
-                bar.finished(label, f"{r.iterations} iterations, tau = {r.tau:g}, "
-                                    f"{time.perf_counter() - start:.1f} s"
-                                    + ("" if r.minimum_reached else ", minimum not reached"))
-            out.append(r)
-            kept.append(states)
+        if executor is None:
+            ref = Reference(reference)
+            found = {}
+            for i, (method, weights, params) in enumerate(variants):
+                label = variant_label(method, weights, params)
+                found[i] = _curve(ref, noisy, method, weights, params, max_iterations, label,
+                                  (lambda t, label=label: bar.working(f"{label}: t={t}"))
+                                  if bar else None)
+                finished(i, found[i])
+        else:
+            from .jobs import run_jobs
+
+            token = uuid.uuid4().hex
+            found = run_jobs([(i, _curve_job, (token, reference, noisy, method, weights,
+                                               params, max_iterations,
+                                               variant_label(method, weights, params)), {})
+                              for i, (method, weights, params) in enumerate(variants)],
+                             executor, done=finished)
     finally:
         if bar:
             bar.close()
+    out = [found[i][0] for i in range(len(variants))]
+    kept = [found[i][1] for i in range(len(variants))]
     return Comparison(reference, noisy, out, dict(description or {}), states=kept)
+
+
+def _curve(ref, noisy, method, weights, params, max_iterations, label, progress=None):
+    """One variant's curve, its kept meshes and its wall time."""
+    start = time.perf_counter()
+    states: dict = {}
+    r = run_curve(ref, noisy, method, weights=weights, params=params,
+                  max_iterations=max_iterations, label=label, progress=progress, states=states)
+    return r, states, time.perf_counter() - start
+
+
+#: References of the comparisons a worker process has run curves of, by token (the last few).
+_REFERENCES: dict = {}
+
+
+def _curve_job(token, reference, noisy, method, weights, params, max_iterations, label):
+    """:func:`_curve` in a worker: the reference's index is built once per comparison."""
+    from ..metrics import Reference
+
+    ref = _REFERENCES.get(token)
+    if ref is None:
+        while len(_REFERENCES) >= 2:
+            _REFERENCES.pop(next(iter(_REFERENCES)))
+        ref = _REFERENCES[token] = Reference(reference)
+    return _curve(ref, noisy, method, weights, params, max_iterations, label)

@@ -21,7 +21,7 @@ from concurrent.futures import ProcessPoolExecutor
 
 from ..errors import MeshsmoothError, MissingDependencyError
 
-__all__ = ["local_executor", "dask_executor", "single_threaded_worker", "local_worker_init",
+__all__ = ["local_executor", "ReusablePool", "dask_executor", "single_threaded_worker", "local_worker_init",
            "watch_parent", "PARENT_POLL_SECONDS", "ExecutorLostError", "CONNECT_TIMEOUT",
            "WORKER_TIMEOUT"]
 
@@ -92,6 +92,50 @@ def local_executor(workers: int | None = None) -> ProcessPoolExecutor:
     n = workers or os.cpu_count() or 1
     return ProcessPoolExecutor(max_workers=n, mp_context=multiprocessing.get_context("spawn"),
                                initializer=local_worker_init, initargs=(os.getpid(),))
+
+
+class ReusablePool:
+    """A pool of local worker processes (:func:`local_executor`) that outlives the run it is
+    lent to: a factory of executors for :func:`~meshsmooth.study.sweep.run_sweep` whose
+    ``shutdown`` keeps the workers (already started, their meshes and indices cached) for
+    the next jobs, such as the figures after a sweep. A shutdown that cancels (a broken
+    pool, an interrupt) ends them, and the next call starts a new pool.
+
+    Parameters
+    ----------
+    workers : int, optional
+        Processes (default: one per core).
+    """
+
+    def __init__(self, workers: int | None = None):
+        self.workers = workers
+        self._pool = None
+
+    def __call__(self) -> "ReusablePool":
+        """The executor (this object), with a live pool."""
+        if self._pool is None:
+            self._pool = local_executor(self.workers)
+        return self
+
+    def submit(self, fn, *args, **kwargs):
+        return self()._pool.submit(fn, *args, **kwargs)
+
+    def shutdown(self, wait: bool = True, *, cancel_futures: bool = False) -> None:
+        """Keep the workers, unless ``cancel_futures`` (then end them, as :meth:`close`)."""
+        if cancel_futures:
+            self.close(wait=wait, cancel_futures=True)
+
+    def close(self, wait: bool = True, *, cancel_futures: bool = False) -> None:
+        """End the workers."""
+        pool, self._pool = self._pool, None
+        if pool is not None:
+            pool.shutdown(wait=wait, cancel_futures=cancel_futures)
+
+    def __enter__(self) -> "ReusablePool":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close(cancel_futures=exc[0] is not None)
 
 
 class DaskExecutor:

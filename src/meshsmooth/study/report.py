@@ -7,7 +7,8 @@ from pathlib import Path
 from .compare import Comparison, best_weightings, improvement_score
 from .protocol import shown_iterations, states_at
 
-__all__ = ["default_up_axis", "figure_results", "write_figures", "comparison_sections", "TABLE_COLUMNS"]
+__all__ = ["default_up_axis", "figure_results", "figure_results_of", "figure_jobs", "write_figures",
+           "write_comparison", "write_comparisons", "comparison_sections", "TABLE_COLUMNS"]
 
 TABLE_COLUMNS = ["label", "tau", "E_v_0", "E_v_at_tau", "E_n_0", "E_n_at_tau", "E_v_at_5tau",
                  "E_n_at_5tau", "seconds_per_iteration"]
@@ -38,32 +39,50 @@ def shown_results(comparison: Comparison) -> list:
     return [r for r in comparison.results if best.get(r.method, r) is r]
 
 
-def figure_results(comparison: Comparison) -> list[dict]:
+def figure_results(comparison: Comparison, executor=None) -> list[dict]:
     """Vertex positions at τ and 5τ of the shown methods: those the runs kept
-    (:attr:`Comparison.states`), or rerun from the noisy mesh."""
+    (:attr:`Comparison.states`), or rerun from the noisy mesh (on ``executor``, if given:
+    see :func:`meshsmooth.study.jobs.run_jobs`)."""
+    return figure_results_of([comparison], executor)[0]
+
+
+def figure_results_of(comparisons, executor=None) -> list[list[dict]]:
+    """:func:`figure_results` of several comparisons, their reruns run together."""
+    from .jobs import run_jobs
+
+    shown, reruns = [], []
+    for c, comparison in enumerate(comparisons):
+        kept = {id(r): s for r, s in zip(comparison.results, comparison.states)}
+        rows = []
+        for i, r in enumerate(shown_results(comparison)):
+            # results are read where the curve has them: 5τ beyond the last iteration (a
+            # run stopped by max_iterations) is clipped to it, as in CurveResult
+            t1, t5 = shown_iterations(r)
+            states = kept.get(id(r), {})
+            if not {t1, t5} <= set(states):
+                reruns.append(((c, i), states_at, (comparison.noisy, r.method, [t1, t5]),
+                               {"weights": r.weights, "params": r.params}))
+            rows.append((r, t1, t5, states))
+        shown.append(rows)
+    rerun = run_jobs(reruns, executor)
     out = []
-    kept = {id(r): s for r, s in zip(comparison.results, comparison.states)}
-    for r in shown_results(comparison):
-        # results are read where the curve has them: 5τ beyond the last iteration (a run
-        # stopped by max_iterations) is clipped to it, as in CurveResult
-        t1, t5 = shown_iterations(r)
-        states = kept.get(id(r), {})
-        if not {t1, t5} <= set(states):
-            states = states_at(comparison.noisy, r.method, [t1, t5], weights=r.weights,
-                               params=r.params)
-        # a curve that ended early shows its last mesh, and says so, in place of 5τ
-        label = r.label + (f" ({r.ended} after t={r.ended_at})" if r.ended else "")
-        out.append({"result": r, "label": label, "t_tau": t1, "t_5tau": t5,
-                    "V_tau": states[t1], "V_5tau": states[t5], "F": comparison.noisy.F})
+    for c, (comparison, rows) in enumerate(zip(comparisons, shown)):
+        out.append([])
+        for i, (r, t1, t5, states) in enumerate(rows):
+            states = rerun.get((c, i), states)
+            # a curve that ended early shows its last mesh, and says so, in place of 5τ
+            label = r.label + (f" ({r.ended} after t={r.ended_at})" if r.ended else "")
+            out[-1].append({"result": r, "label": label, "t_tau": t1, "t_5tau": t5,
+                            "V_tau": states[t1], "V_5tau": states[t5], "F": comparison.noisy.F})
     return out
 
 
-def write_figures(comparison: Comparison, out_dir, *, states=None, up: str = "z",
-                  azimuth: float = -60.0) -> dict:
-    """Write the curve plots, the render grid and the error maps; return their paths.
-
-    ``up`` names the model's up axis and ``azimuth`` the camera's turn about it.
-    """
+def figure_jobs(comparison: Comparison, out_dir, states, *, up: str = "z",
+                azimuth: float = -60.0) -> list[tuple]:
+    """The figures of a comparison as independent jobs ``(name, fn, args, kwargs)`` (see
+    :func:`meshsmooth.study.jobs.run_jobs`), each writing one PNG and returning its path:
+    the curve plots, the render grid and the error maps. ``states`` is the output of
+    :func:`figure_results`."""
     from ..metrics import Reference
     from ..viz import figures
 
@@ -71,27 +90,39 @@ def write_figures(comparison: Comparison, out_dir, *, states=None, up: str = "z"
     curves = [{"label": r.label, "method": r.method, "E_v": r.E_v, "E_n": r.E_n, "tau": r.tau,
                "auto": r.auto_iterations} for r in comparison.results]
     yscale = curve_scale(comparison.results)
-    paths = {
-        "curves_t": figures.plot_error_curves(curves, out / "curves.png", x="t", yscale=yscale),
-        "curves_tau": figures.plot_error_curves(curves, out / "curves_tau.png", x="tau",
-                                                yscale=yscale),
-    }
-    states = states if states is not None else figure_results(comparison)
+    jobs = [("curves_t", figures.plot_error_curves, (curves, out / "curves.png"),
+             {"x": "t", "yscale": yscale}),
+            ("curves_tau", figures.plot_error_curves, (curves, out / "curves_tau.png"),
+             {"x": "tau", "yscale": yscale})]
     ref, noisy = comparison.reference, comparison.noisy
-    paths["renders"] = figures.render_comparison_grid(
+    jobs.append(("renders", figures.render_comparison_grid, (
         (ref.V, ref.F), (noisy.V, noisy.F),
         [{"label": s["label"], "V_tau": s["V_tau"], "V_5tau": s["V_5tau"], "F": s["F"],
           "method": s["result"].method, "tau": s["result"].tau, "t_tau": s["t_tau"],
           "t_5tau": s["t_5tau"]} for s in states],
-        out / "renders.png", up=up, azimuth=azimuth,
-    )
+        out / "renders.png"), {"up": up, "azimuth": azimuth}))
     reference = Reference(ref)
     for field, fn in (("E_v", reference.vertex_distances), ("E_n", reference.face_normal_deviations)):
         maps = [{"label": f"{s['label']} at τ={s['t_tau']}", "V": s["V_tau"], "F": s["F"],
                  "values": fn(noisy.with_vertices(s["V_tau"]))} for s in states]
-        paths[f"error_{field}"] = figures.render_error_maps(
-            maps, out / f"error_{field}.png", field=field, up=up, azimuth=azimuth)
-    return paths
+        jobs.append((f"error_{field}", figures.render_error_maps,
+                     (maps, out / f"error_{field}.png"),
+                     {"field": field, "up": up, "azimuth": azimuth}))
+    return jobs
+
+
+def write_figures(comparison: Comparison, out_dir, *, states=None, up: str = "z",
+                  azimuth: float = -60.0, executor=None) -> dict:
+    """Write the curve plots, the render grid and the error maps; return their paths.
+
+    ``up`` names the model's up axis and ``azimuth`` the camera's turn about it; with an
+    ``executor`` the figures (and the reruns of :func:`figure_results`) are drawn there,
+    side by side.
+    """
+    from .jobs import run_jobs
+
+    states = states if states is not None else figure_results(comparison, executor)
+    return run_jobs(figure_jobs(comparison, out_dir, states, up=up, azimuth=azimuth), executor)
 
 
 def comparison_sections(comparison: Comparison, paths: dict) -> list[dict]:
@@ -133,26 +164,45 @@ def comparison_sections(comparison: Comparison, paths: dict) -> list[dict]:
 
 
 def write_comparison(comparison: Comparison, out_dir, *, figures: bool = True,
-                     up: str = "z", azimuth: float = -60.0) -> dict:
+                     up: str = "z", azimuth: float = -60.0, executor=None) -> dict:
     """Write a comparison's folder: figures, ``results.csv``, ``index.html``, ``results.json``.
 
     Every file is written atomically, and ``results.json`` last, so a folder whose
-    ``results.json`` exists is complete.
+    ``results.json`` exists is complete. With an ``executor``, the figures are drawn there,
+    side by side.
 
     Returns
     -------
     dict
         Paths of the written files by name.
     """
+    return write_comparisons([(comparison, out_dir, up)], figures=figures, azimuth=azimuth,
+                             executor=executor)[0]
+
+
+def write_comparisons(items, *, figures: bool = True, azimuth: float = -60.0,
+                      executor=None) -> list[dict]:
+    """:func:`write_comparison` of several ``(comparison, out_dir, up)``, their figures
+    drawn together (on ``executor``, if given); one dict of paths per item."""
     from ..viz.report import write_report
+    from .jobs import run_jobs
     from .outputs import write_results_csv, write_results_json
 
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    paths = write_figures(comparison, out, up=up, azimuth=azimuth) if figures else {}
-    paths["csv"] = write_results_csv(comparison, out / "results.csv")
+    outs = [Path(out_dir) for _, out_dir, _ in items]
+    for out in outs:
+        out.mkdir(parents=True, exist_ok=True)
+    paths = [{} for _ in items]
     if figures:
-        paths["html"] = write_report(out / "index.html", title="meshsmooth comparison",
-                                     sections=comparison_sections(comparison, paths))
-    paths["json"] = write_results_json(comparison, out / "results.json")
+        states = figure_results_of([c for c, _, _ in items], executor)
+        jobs = [((k, name), fn, args, kwargs)
+                for k, ((c, _, up), out, s) in enumerate(zip(items, outs, states))
+                for name, fn, args, kwargs in figure_jobs(c, out, s, up=up, azimuth=azimuth)]
+        for (k, name), path in run_jobs(jobs, executor).items():
+            paths[k][name] = path
+    for (comparison, _, _), out, p in zip(items, outs, paths):
+        p["csv"] = write_results_csv(comparison, out / "results.csv")
+        if figures:
+            p["html"] = write_report(out / "index.html", title="meshsmooth comparison",
+                                     sections=comparison_sections(comparison, p))
+        p["json"] = write_results_json(comparison, out / "results.json")
     return paths

@@ -412,9 +412,27 @@ def write_reproduction(out_dir, *, sharp=None, bunny=None, quick: bool = False, 
         ``claims`` (list), ``beyond`` (list), ``paths``, ``seconds`` and ``summary`` (the
         sweep's counts).
     """
+    from .executors import ReusablePool
+
+    # the local workers of the sweep draw the figures after it (one pool, started once)
+    pool = ReusablePool(processes) if processes != 1 else None
+    try:
+        return _write_reproduction(
+            out_dir, sharp=sharp, bunny=bunny, quick=quick, seeds=seeds,
+            method_params=method_params, max_iterations=max_iterations,
+            make_executor=pool if pool is not None and not (workers or scheduler) else
+            _executor_factory(processes, workers, scheduler),
+            pool=pool, resume=resume, progress=progress, figures=figures)
+    finally:
+        if pool is not None:
+            pool.close()
+
+
+def _write_reproduction(out_dir, *, sharp, bunny, quick, seeds, method_params, max_iterations,
+                        make_executor, pool, resume, progress, figures) -> dict:
     from ..methods.registry import check_method_params
     from ..viz.report import write_report
-    from .report import comparison_sections, default_up_axis, write_comparison
+    from .report import comparison_sections, default_up_axis, write_comparisons
     from .store import ResultStore
     from .sweep import run_sweep
 
@@ -428,8 +446,7 @@ def write_reproduction(out_dir, *, sharp=None, bunny=None, quick: bool = False, 
     tasks = build_tasks(models={"sharp": sharp, "bunny": bunny}, method_params=method_params,
                         max_iterations=max_iterations, **plan)
     with ResultStore(out / "reproduce.sqlite") as store:
-        summary = run_sweep([t for t, _, _ in tasks], store,
-                            _executor_factory(processes, workers, scheduler), resume=resume,
+        summary = run_sweep([t for t, _, _ in tasks], store, make_executor, resume=resume,
                             progress=progress)
         rows = store.rows()
         failed = store.rows("failed")
@@ -442,17 +459,20 @@ def write_reproduction(out_dir, *, sharp=None, bunny=None, quick: bool = False, 
     sections = [_claims_section(claims, summary, failed), _beyond_section(beyond)]
     specs = {name: str({"sharp": sharp, "bunny": bunny}.get(name) or exp.model)
              for name, exp in EXPERIMENTS.items()}
+    shown = []
     for name, exp in EXPERIMENTS.items():
-        if not runs.get(name):
-            continue
-        key = _representative(runs[name], exp)
-        comp = _comparison(exp, specs[name], key, runs[name][key], method_params)
-        sub = write_comparison(comp, out / name, figures=figures,
-                               up=default_up_axis(specs[name]))
+        if runs.get(name):
+            key = _representative(runs[name], exp)
+            shown.append((name, _comparison(exp, specs[name], key, runs[name][key],
+                                            method_params)))
+    written = write_comparisons([(comp, out / name, default_up_axis(specs[name]))
+                                 for name, comp in shown], figures=figures,
+                                executor=pool() if figures and pool is not None else None)
+    for (name, comp), sub in zip(shown, written):
         paths[name] = sub
         if figures:
             for s in comparison_sections(comp, sub):
-                sections.append({**s, "heading": f"{exp.title}: {s['heading']}"})
+                sections.append({**s, "heading": f"{EXPERIMENTS[name].title}: {s['heading']}"})
     atomic_write_text(out / "claims.json", json.dumps(
         {"claims": claims, "beyond_the_paper": beyond, "method_params": method_params,
          "seeds": list(plan["seeds"]), "failed_tasks": len(failed)},

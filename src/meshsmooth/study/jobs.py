@@ -1,0 +1,70 @@
+"""Independent jobs of a study (curves of a comparison, figures, reruns of shown meshes) on
+an executor, or one after the other in this process.
+
+A job is ``(key, fn, args, kwargs)`` with ``fn`` a module-level function, so that it can be
+sent to a worker process. :func:`run_jobs` submits every job at once (the executor's
+workers take them as they become free) and returns the results by key; without an executor
+the jobs run here, in order. The results do not depend on where a job ran: every job is
+deterministic.
+"""
+
+from __future__ import annotations
+
+from concurrent.futures import FIRST_COMPLETED, wait
+
+__all__ = ["run_jobs", "pool_for"]
+
+
+def run_jobs(jobs, executor=None, *, done=None) -> dict:
+    """Run ``jobs`` and return ``{key: result}``.
+
+    Parameters
+    ----------
+    jobs : iterable of (key, fn, args, kwargs)
+    executor : concurrent.futures executor, optional
+        Where the jobs run (all submitted at once); None: in this process, in order.
+    done : callable, optional
+        Called as ``done(key, result)`` as each job finishes (in the order they finish).
+
+    Returns
+    -------
+    dict
+
+    Raises
+    ------
+    Exception
+        The first exception a job raised (the other jobs are cancelled or waited for).
+    """
+    jobs = list(jobs)
+    out = {}
+    if executor is None:
+        for key, fn, args, kwargs in jobs:
+            out[key] = fn(*args, **kwargs)
+            if done is not None:
+                done(key, out[key])
+        return out
+    pending = {executor.submit(fn, *args, **kwargs): key for key, fn, args, kwargs in jobs}
+    try:
+        while pending:
+            finished, _ = wait(list(pending), return_when=FIRST_COMPLETED)
+            for fut in finished:
+                key = pending.pop(fut)
+                out[key] = fut.result()
+                if done is not None:
+                    done(key, out[key])
+    except BaseException:
+        for fut in pending:
+            fut.cancel()
+        raise
+    return out
+
+
+def pool_for(processes: int | None, jobs: int):
+    """A local process pool for ``jobs`` jobs (one worker per core, at most one per job,
+    ``processes`` if given), or None when one process is enough (run them here)."""
+    import os
+
+    from .executors import local_executor
+
+    n = min(processes or os.cpu_count() or 1, jobs)
+    return local_executor(n) if n > 1 else None

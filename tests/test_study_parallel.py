@@ -1,0 +1,83 @@
+"""The study's jobs on worker processes: curves, reruns and figures give what a run in one
+process gives, bit for bit, and a pool lent to a sweep keeps its workers for the figures."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import pytest
+
+from meshsmooth import add_noise, models
+from meshsmooth.study.compare import compare
+from meshsmooth.study.executors import ReusablePool, local_executor
+from meshsmooth.study.jobs import run_jobs
+from meshsmooth.study.report import write_comparison
+
+VARIANTS = [("laplacian", "uniform"), ("taubin", "cotangent"), ("normal-mean", None),
+            ("mcf", "cotangent", {"preserve_volume": True})]
+
+
+@pytest.fixture(scope="module")
+def meshes():
+    ref = models.icosphere(3)
+    return ref, add_noise(ref, sigma=0.4, seed=5)
+
+
+@pytest.fixture(scope="module")
+def pool():
+    with ReusablePool(2) as p:
+        yield p()
+
+
+def test_curves_on_worker_processes_equal_those_of_one_process(meshes, pool):
+    ref, noisy = meshes
+    here = compare(ref, noisy, variants=VARIANTS, max_iterations=40)
+    there = compare(ref, noisy, variants=VARIANTS, max_iterations=40, executor=pool)
+    assert [r.label for r in there.results] == [r.label for r in here.results]
+    for a, b, sa, sb in zip(here.results, there.results, here.states, there.states):
+        assert a.E_v == b.E_v and a.E_n == b.E_n  # bit for bit
+        assert (a.tau, a.E_n_at_5tau, a.discrepancy) == (b.tau, b.E_n_at_5tau, b.discrepancy)
+        assert sorted(sa) == sorted(sb)
+        for t in sa:
+            assert np.array_equal(sa[t], sb[t])
+
+
+def test_figures_drawn_on_worker_processes_are_the_same_files(meshes, pool, tmp_path):
+    ref, noisy = meshes
+    comp = compare(ref, noisy, variants=VARIANTS[:2], max_iterations=20)
+    comp.states = [{} for _ in comp.results]  # the meshes at τ and 5τ are rerun
+    here = write_comparison(comp, tmp_path / "here")
+    there = write_comparison(comp, tmp_path / "there", executor=pool)
+    assert set(here) == set(there)
+    for name in ("curves_t", "curves_tau", "renders", "error_E_v", "error_E_n", "csv"):
+        assert here[name].read_bytes() == there[name].read_bytes(), name
+
+
+def _pid(_):
+    return os.getpid()
+
+
+def test_a_lent_pool_keeps_its_workers_until_closed_or_cancelled():
+    with ReusablePool(1) as lent:
+        first = lent().submit(_pid, 0).result()
+        lent.shutdown(wait=True)  # what run_sweep does at its end
+        assert lent().submit(_pid, 0).result() == first
+        lent.shutdown(wait=False, cancel_futures=True)  # a broken pool, an interrupt
+        assert lent().submit(_pid, 0).result() != first
+    assert lent._pool is None
+
+
+def _fail(x):
+    raise ValueError(f"job {x} failed")
+
+
+def test_run_jobs_returns_results_by_key_and_raises_the_jobs_error():
+    jobs = [(k, divmod, (k, 3), {}) for k in range(7)]
+    assert run_jobs(jobs) == {k: divmod(k, 3) for k in range(7)}
+    seen = []
+    with local_executor(2) as ex:
+        assert run_jobs(jobs, ex, done=lambda k, r: seen.append(k)) == run_jobs(jobs)
+        assert sorted(seen) == list(range(7))
+        with pytest.raises(ValueError, match="job 2 failed"):
+            run_jobs([(2, _fail, (2,), {})], ex)
