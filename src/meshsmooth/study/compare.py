@@ -123,9 +123,13 @@ def compare(reference, noisy, *, variants=None, max_iterations: int = DEFAULT_MA
     bar = Progress(len(variants), desc="compare", unit="method",
                    lines_on_terminal=True) if progress else None
 
+    done: dict = {}
+
     def finished(i, found):
-        if bar:
-            r, _, seconds = found
+        # reported in the order of the variants (curves run side by side finish in any order)
+        done[i] = found
+        while bar and bar.done in done:
+            r, _, seconds = done[bar.done]
             bar.finished(r.label, f"{r.iterations} iterations, tau = {r.tau:g}, {seconds:.1f} s"
                                   + ("" if r.minimum_reached else ", minimum not reached"))
 
@@ -142,9 +146,13 @@ def compare(reference, noisy, *, variants=None, max_iterations: int = DEFAULT_MA
         else:
             from .jobs import run_jobs
 
+            from ..methods import registry
+
+            # the method's class, not its name: unpickling it in a worker imports the module
+            # that defines (and registers) it, a plug-in's or a script's as well
             token = uuid.uuid4().hex
-            found = run_jobs([(i, _curve_job, (token, reference, noisy, method, weights,
-                                               params, max_iterations,
+            found = run_jobs([(i, _curve_job, (token, reference, noisy, registry.get(method),
+                                               weights, params, max_iterations,
                                                variant_label(method, weights, params)), {})
                               for i, (method, weights, params) in enumerate(variants)],
                              executor, done=finished)
