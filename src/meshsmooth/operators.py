@@ -33,9 +33,10 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, Literal
 
 import numpy as np
-import scipy.sparse as sp
 
-if TYPE_CHECKING:  # annotations only: the kernels import this module, and topology them
+if TYPE_CHECKING:  # annotations only: the kernels import this module, and topology them;
+    import scipy.sparse as sp  # scipy is imported where a matrix is built (~0.1 s of start-up)
+
     from .topology import Topology
 
 
@@ -136,6 +137,8 @@ def averaging_laplacian(
     (n, n) scipy.sparse.csr_matrix
         Rows of ``L + I`` sum to one (zero rows for fixed and unreferenced vertices).
     """
+    import scipy.sparse as sp
+
     A = topology.vertex_adjacency
     n = topology.n_vertices
     rows = topology.adjacency_rows
@@ -182,6 +185,8 @@ def cotangent_stiffness(V: np.ndarray, F: np.ndarray, n_vertices: int | None = N
     -------
     (n, n) scipy.sparse.csr_matrix
     """
+    import scipy.sparse as sp
+
     n = len(V) if n_vertices is None else n_vertices
     cot = 0.5 * corner_cotangents(V, F)
     # the edge opposite corner c joins corners c+1 and c+2
@@ -218,6 +223,8 @@ def mass_matrix(
     (n, n) scipy.sparse.dia_matrix
         Its diagonal sums to the surface area.
     """
+    import scipy.sparse as sp
+
     n = len(V) if n_vertices is None else n_vertices
     P = V[F]
     d = np.stack([P[:, (c + 1) % 3] - P[:, (c + 2) % 3] for c in range(3)], axis=1)

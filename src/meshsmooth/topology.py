@@ -13,9 +13,12 @@ the edges are built only for what asks for them.
 from __future__ import annotations
 
 from functools import cached_property
+from typing import TYPE_CHECKING
 
 import numpy as np
-import scipy.sparse as sp
+
+if TYPE_CHECKING:  # annotations only: scipy is imported where a matrix is built, so that a
+    import scipy.sparse as sp  # run on the kernels does not pay for its import (~0.1 s)
 
 __all__ = ["Topology"]
 
@@ -142,6 +145,8 @@ class Topology:
     @cached_property
     def vertex_adjacency(self) -> sp.csr_matrix:
         """Symmetric vertex adjacency, (n, n) CSR with ones at edges, sorted indices."""
+        import scipy.sparse as sp
+
         indptr, indices = self.vertex_rings
         n = self.n_vertices
         A = sp.csr_matrix((np.ones(len(indices)), indices, indptr), shape=(n, n))
@@ -170,6 +175,8 @@ class Topology:
     @cached_property
     def face_vertex_incidence(self) -> sp.csr_matrix:
         """(m, n) CSR matrix with a one where face ``f`` uses vertex ``v``."""
+        import scipy.sparse as sp
+
         m = self.n_faces
         rows = np.repeat(np.arange(m), 3)
         return sp.csr_matrix(

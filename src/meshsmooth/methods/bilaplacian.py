@@ -23,13 +23,17 @@ Methods", Sec. 4.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-import scipy.sparse as sp
 
 from ..kernels.averaging import bilaplacian_step as kernel_bilaplacian_step
 from .base import Param, positive
 from .laplacian import ExplicitSmoother, explicit_step_range
 from .style import PlotStyle
+
+if TYPE_CHECKING:  # annotations only: scipy is imported where a matrix is built, so that a
+    import scipy.sparse as sp  # run on the kernels does not pay for its import (~0.1 s)
 
 __all__ = ["bilaplacian_step", "BilaplacianSmoother"]
 

@@ -43,14 +43,18 @@ IEEE Transactions on Visualization and Computer Graphics 17(10), 1521-1530, 2011
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-import scipy.sparse as sp
 
 from .base import Param, positive
 from .mcf import factor, fast_factor
 from .style import PlotStyle
 from .two_stage import (VERTEX_STEPS, TwoStageSmoother, ring_pairs, unit_rows,
                         weighted_ring_mean)
+
+if TYPE_CHECKING:  # annotations only: scipy is imported where a matrix is built, so that a
+    import scipy.sparse as sp  # run on the kernels does not pay for its import (~0.1 s)
 
 __all__ = ["bilateral_weights", "bilateral_filter", "global_system", "global_filter",
            "edge_adjacent_pairs", "mean_adjacent_centroid_distance",
@@ -106,6 +110,8 @@ def global_system(normals, areas, centroids, rows, cols, sigma_c, sigma_s, alpha
     ``rows, cols`` are the coupled pairs (:func:`edge_adjacent_pairs`, both orders); pairs
     with ``rows == cols`` are ignored.
     """
+    import scipy.sparse as sp
+
     m = len(normals)
     off = rows != cols
     r, c = rows[off], cols[off]

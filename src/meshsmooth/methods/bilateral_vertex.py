@@ -31,14 +31,16 @@ S. Fleishman, I. Drori, D. Cohen-Or, "Bilateral mesh denoising", ACM Transaction
 
 from __future__ import annotations
 
-from typing import ClassVar
+from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
-import scipy.sparse as sp
 
 from ..geometry import face_cross_products
 from .base import Param, Smoother, positive
 from .style import PlotStyle
+
+if TYPE_CHECKING:  # annotations only: scipy is imported where a matrix is built, so that a
+    import scipy.sparse as sp  # run on the kernels does not pay for its import (~0.1 s)
 
 __all__ = ["vertex_normals", "neighbour_pairs", "bilateral_vertex_step",
            "BilateralVertexSmoother"]
@@ -58,6 +60,8 @@ def vertex_normals(V: np.ndarray, F: np.ndarray) -> np.ndarray:
 
 def neighbour_pairs(topology, rings: int) -> tuple[np.ndarray, np.ndarray]:
     """Pairs ``(v, q)``, ``q != v`` at most ``rings`` edges from ``v``, sorted by ``v``."""
+    import scipy.sparse as sp
+
     A = topology.vertex_adjacency
     R = A.copy()
     for _ in range(rings - 1):

@@ -46,14 +46,18 @@ Graphics Forum 34(7) (Pacific Graphics 2015), eqs. (2)-(4).
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-import scipy.sparse as sp
 
 from ..geometry import face_centroids, unit_face_normals
 from .base import FIX_BOUNDARY, Param, Smoother, positive
 from .normal_filter import face_ring_matrix
 from .vertex_update import VertexUpdate
 from .style import PlotStyle
+
+if TYPE_CHECKING:  # annotations only: scipy is imported where a matrix is built, so that a
+    import scipy.sparse as sp  # run on the kernels does not pay for its import (~0.1 s)
 
 __all__ = [
     "geometric_neighbourhoods",
@@ -91,6 +95,8 @@ def geometric_neighbourhoods(topology, C: np.ndarray, radius: float):
     faces : (nnz,) int64 array
         Rows by increasing face index.
     """
+    import scipy.sparse as sp
+
     m = topology.n_faces
     R = face_ring_matrix(topology)
     reached = sp.identity(m, format="csr")

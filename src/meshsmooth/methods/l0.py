@@ -64,10 +64,9 @@ from __future__ import annotations
 
 import itertools
 import math
-from typing import Iterator
+from typing import TYPE_CHECKING, Iterator
 
 import numpy as np
-import scipy.sparse as sp
 
 from ..geometry import face_areas, unit_face_normals
 from ..numerics.pcg import FactorReuse
@@ -76,6 +75,9 @@ from .base import FIX_BOUNDARY, Param, SmoothingError, Smoother, positive
 from .l0_system import L0System
 from .mcf import fast_factor
 from .style import PlotStyle
+
+if TYPE_CHECKING:  # annotations only: scipy is imported where a matrix is built, so that a
+    import scipy.sparse as sp  # run on the kernels does not pay for its import (~0.1 s)
 
 __all__ = ["edge_quads", "edge_operator", "edge_coefficients", "regularizer",
            "mean_dihedral_angle", "L0Smoother"]
@@ -121,6 +123,8 @@ def edge_operator(V: np.ndarray, F: np.ndarray, quads: np.ndarray, faces: np.nda
     (k2, n) scipy.sparse.csr_matrix
         Row ``e`` maps positions to ``D(e) p`` (rows of zero sum).
     """
+    import scipy.sparse as sp
+
     coef = edge_coefficients(V, F, quads, faces)
     rows = np.repeat(np.arange(len(quads)), 4)
     return sp.csr_matrix((coef.ravel(), (rows, quads.ravel())), shape=(len(quads), len(V)))
@@ -145,6 +149,8 @@ def edge_coefficients(V: np.ndarray, F: np.ndarray, quads: np.ndarray,
 
 def regularizer(quads: np.ndarray, n_vertices: int) -> sp.csr_matrix:
     """(k2, n) sparse ``R``: ``R(e) p = p1 - p2 + p3 - p4``."""
+    import scipy.sparse as sp
+
     rows = np.repeat(np.arange(len(quads)), 4)
     vals = np.tile([1.0, -1.0, 1.0, -1.0], len(quads))
     return sp.csr_matrix((vals, (rows, quads.ravel())), shape=(len(quads), n_vertices))
@@ -249,6 +255,8 @@ class L0Smoother(Smoother):
         (n, 3) float array
             New positions (fixed vertices at their positions in ``V``).
         """
+        import scipy.sparse as sp
+
         if k >= self.schedule_steps:
             return V.copy()
         alpha, beta = self.schedule(k)

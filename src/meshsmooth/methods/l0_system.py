@@ -17,8 +17,12 @@ L. He, S. Schaefer, "Mesh denoising via L0 minimization", ACM Transactions on Gr
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-import scipy.sparse as sp
+
+if TYPE_CHECKING:  # annotations only: scipy is imported where a matrix is built, so that a
+    import scipy.sparse as sp  # run on the kernels does not pay for its import (~0.1 s)
 
 __all__ = ["L0System"]
 
@@ -99,6 +103,8 @@ class L0System:
     def matrix(self, coef: np.ndarray, alpha: float, beta: float) -> sp.csr_matrix:
         """The free vertices' ``I + alpha R^T R + beta D^T D``, ``D`` of coefficients ``coef``
         (k2, 4) (:func:`meshsmooth.methods.l0.edge_coefficients`), as CSR."""
+        import scipy.sparse as sp
+
         dtd = self._sum(self.block_values(coef, 0.0, 1.0))
         data = self._eye + alpha * self._rtr + beta * dtd
         nf = len(self.free_index)

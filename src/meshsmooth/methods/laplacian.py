@@ -14,8 +14,9 @@ SIGGRAPH 1995 (the umbrella operator and its weights).
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-import scipy.sparse as sp
 
 from ..kernels.averaging import averaging_step
 from ..operators import WEIGHTS, averaging_laplacian
@@ -23,6 +24,9 @@ from . import stability
 from .base import Param, Smoother, positive
 from .style import PlotStyle
 from .volume import VOLUME_CONSTRAINT, VolumeConstraint
+
+if TYPE_CHECKING:  # annotations only: scipy is imported where a matrix is built, so that a
+    import scipy.sparse as sp  # run on the kernels does not pay for its import (~0.1 s)
 
 __all__ = ["laplacian_step", "ExplicitSmoother", "UnweightedExplicitSmoother",
            "LaplacianSmoother", "FREEZE_WEIGHTS", "RENUMBER_AFTER", "renumbering_pays",

@@ -38,8 +38,9 @@ Smoothing Methods", Sec. 4.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-import scipy.sparse as sp
 
 from ..geometry import enclosed_volume
 from ..numerics import sparse
@@ -47,6 +48,9 @@ from ..numerics.tolerances import MASS_FLOOR
 from ..operators import cotangent_stiffness, mass_matrix
 from .base import Param, ParameterError, Smoother, SmoothingError, positive
 from .style import PlotStyle
+
+if TYPE_CHECKING:  # annotations only: scipy is imported where a matrix is built, so that a
+    import scipy.sparse as sp  # run on the kernels does not pay for its import (~0.1 s)
 
 __all__ = [
     "mcf_operators",
@@ -100,6 +104,8 @@ def mcf_system(K: sp.spmatrix, M: np.ndarray, dt: float, free: np.ndarray) -> sp
     (n, n) scipy.sparse.csc_matrix
         ``A = M - dt K`` restricted to the free vertices, identity on the fixed ones.
     """
+    import scipy.sparse as sp
+
     Df = sp.diags(free.astype(float))
     A = sp.diags(M) - dt * K
     return (Df @ A @ Df + sp.diags((~free).astype(float))).tocsc()

@@ -74,8 +74,9 @@ Computer-Aided Design 33 (2001) (the fitting energy).
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-import scipy.sparse as sp
 
 from ..geometry import face_cross_products
 from ..numerics.cg import nonlinear_cg
@@ -85,6 +86,9 @@ from .base import Param, Smoother, positive
 from .style import PlotStyle
 from .two_stage import VERTEX_STEPS
 from .vertex_update import VertexUpdate
+
+if TYPE_CHECKING:  # annotations only: scipy is imported where a matrix is built, so that a
+    import scipy.sparse as sp  # run on the kernels does not pay for its import (~0.1 s)
 
 __all__ = [
     "face_ring_matrix",
@@ -102,6 +106,8 @@ __all__ = [
 
 def face_ring_matrix(topology) -> sp.csr_matrix:
     """Binary (m, m) matrix with a one where face S is in the ring N(T) of face T."""
+    import scipy.sparse as sp
+
     indptr, indices = topology.face_rings
     m = topology.n_faces
     return sp.csr_matrix((np.ones(len(indices)), indices, indptr), shape=(m, m))
@@ -120,6 +126,8 @@ class EdgeOperators:
     """
 
     def __init__(self, F: np.ndarray, n_vertices: int):
+        import scipy.sparse as sp
+
         m = len(F)
         rows = np.repeat(np.arange(m), 2)
         ones = np.tile([1.0, -1.0], m)

@@ -29,8 +29,12 @@ mesh denoising", IEEE TVCG 13(5), 2007, Sec. 3.2.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-import scipy.sparse as sp
+
+if TYPE_CHECKING:  # annotations only: scipy is imported where a matrix is built, so that a
+    import scipy.sparse as sp  # run on the kernels does not pay for its import (~0.1 s)
 
 __all__ = ["vertex_update", "VertexUpdate"]
 
@@ -59,6 +63,8 @@ class VertexUpdate:
     """
 
     def __init__(self, F: np.ndarray, n_vertices: int, fixed: np.ndarray | None = None):
+        import scipy.sparse as sp
+
         from ..topology import Topology
 
         F = np.asarray(F, dtype=np.int64)

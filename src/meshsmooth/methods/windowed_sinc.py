@@ -50,16 +50,20 @@ Methods", Sec. 4 (Taubin's signal-processing view of smoothing).
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import dataclasses
 import math
 import warnings
 
 import numpy as np
-import scipy.sparse as sp
 
 from ..kernels.chebyshev import chebyshev_filter, compact_stencil
 from .base import FIX_BOUNDARY, Param, ParameterError, Smoother
 from .style import PlotStyle
+
+if TYPE_CHECKING:  # annotations only: scipy is imported where a matrix is built, so that a
+    import scipy.sparse as sp  # run on the kernels does not pay for its import (~0.1 s)
 
 __all__ = ["WINDOWS", "sinc_coefficients", "sinc_stencil", "windowed_sinc_filter",
            "WindowedSincSmoother"]
@@ -157,6 +161,8 @@ def sinc_stencil(mesh, *, fix_boundary: bool = True, edge_angle: float = 15.0):
     still : (n,) bool array
         Vertices that never move (empty rows of ``S``).
     """
+    import scipy.sparse as sp
+
     topo = mesh.topology
     n = topo.n_vertices
     edges, counts = topo.edges, topo.edge_face_counts
@@ -192,6 +198,8 @@ def sinc_stencil(mesh, *, fix_boundary: bool = True, edge_angle: float = 15.0):
 
 def _rows(M, keep):
     """``M`` with the rows outside ``keep`` emptied (CSR, sorted indices)."""
+    import scipy.sparse as sp
+
     out = sp.diags(keep.astype(float)) @ M
     out = sp.csr_matrix(out)
     out.eliminate_zeros()
@@ -217,6 +225,8 @@ def windowed_sinc_filter(V, S, still, coefficients, *, normalize: bool = True) -
     (n, 3) float64 array
         Rows of ``still`` are those of ``V``.
     """
+    import scipy.sparse as sp
+
     V = np.asarray(V, dtype=np.float64)
     counts = np.asarray(S.sum(axis=1)).ravel()
     W = sp.diags(np.divide(1.0, counts, out=np.zeros_like(counts), where=counts > 0)) @ S

@@ -8,15 +8,19 @@ leaves a large residual, and the pivoted LU factorization takes over.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import contextlib
 import os
 import sys
 import tempfile
 
 import numpy as np
-import scipy.sparse as sp
 
 from .tolerances import RESIDUAL_TOL
+
+if TYPE_CHECKING:  # annotations only: scipy is imported where a matrix is built, so that a
+    import scipy.sparse as sp  # run on the kernels does not pay for its import (~0.1 s)
 
 __all__ = ["SingularSystemError", "native_output", "cholesky", "factor", "fast_factor",
            "accepted"]
@@ -80,6 +84,8 @@ def cholesky(A):
     callable or None
         ``solve(rhs)`` for (n,) or (n, k) right-hand sides, returning a new array.
     """
+    import scipy.sparse as sp
+
     try:
         import cholespy
     except ImportError:
