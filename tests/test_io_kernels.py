@@ -175,3 +175,27 @@ def test_large_files_written_by_meshsmooth_read_back_by_trimesh(large_mesh, tmp_
     assert np.array_equal(p.vertices, V) and np.array_equal(p.faces, F)
     s = trimesh.load(tmp_path / "m.stl", process=False)
     assert np.array_equal(s.vertices.reshape(-1, 3, 3), V.astype(np.float32)[F])
+
+
+def test_large_binary_files_are_the_bytes_of_the_numpy_records(large_mesh, tmp_path):
+    # the writers build the records block by block: the files are still the bytes of the
+    # one-buffer numpy references (structured PLY face records; STL records field by field)
+    import warnings
+
+    from meshsmooth.io import save
+    from meshsmooth.io._common import WRITE_BLOCK
+
+    V, F = large_mesh
+    assert len(F) > 3 * WRITE_BLOCK and len(F) % WRITE_BLOCK  # several blocks, a short last one
+    save((V, F), tmp_path / "m.ply")
+    data = (tmp_path / "m.ply").read_bytes()
+    body = data.index(b"end_header\n") + len(b"end_header\n")
+    faces = np.zeros(len(F), dtype=[("n", "u1"), ("i", "<i4", (3,))])
+    faces["n"], faces["i"] = 3, F
+    assert data[body:] == V.astype("<f8").tobytes() + faces.tobytes()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # float32 rounding
+        save((V, F), tmp_path / "m.stl")
+    data = (tmp_path / "m.stl").read_bytes()
+    assert data[84:] == stl.binary_records(V, V.astype(np.float32), F).tobytes()
+    assert int(np.frombuffer(data, "<u4", count=1, offset=80)[0]) == len(F)

@@ -32,8 +32,18 @@ from ..mesh import Mesh, first_bad_index, first_non_finite, first_repeating_face
 #: small file does not pay the first call of a kernel (loading it from the cache).
 KERNELS_FROM = 100_000
 
+#: Faces per block of records the binary writers build and write at a time: a block's buffer
+#: stays in the caches and its memory is reused by the next one, where one buffer the size of
+#: the file would be written once and touched for the first time (fresh pages) on every save.
+WRITE_BLOCK = 1 << 15
+
+
+def record_blocks(n: int):
+    """``slice`` objects covering ``range(n)`` in blocks of :data:`WRITE_BLOCK` items."""
+    return (slice(start, min(n, start + WRITE_BLOCK)) for start in range(0, n, WRITE_BLOCK))
+
 __all__ = ["read_file", "strip_bom", "decode_text", "RawMesh", "to_mesh", "fan_triangulate", "atomic_write",
-           "KERNELS_FROM"]
+           "KERNELS_FROM", "WRITE_BLOCK", "record_blocks"]
 
 
 BOM = b"\xef\xbb\xbf"  # UTF-8 byte-order mark

@@ -26,7 +26,8 @@ import numpy as np
 
 from ..attributes import Attributes, vertex_normals
 from ..errors import MeshFormatError
-from ._common import KERNELS_FROM, RawMesh, decode_text, fan_triangulate, polygon_note, strip_bom
+from ._common import (KERNELS_FROM, RawMesh, decode_text, fan_triangulate, polygon_note,
+                      record_blocks, strip_bom)
 from ._text import (
     COORD,
     Lines,
@@ -289,8 +290,9 @@ def _binary_element(path, data: bytes, offset: int, bo: str, el: _Element):
                 if p.count_type is None:
                     out[p.name] = rec[p.name]
                 else:
-                    out[p.name] = (np.full(el.count, lengths[p.name], dtype=np.int64),
-                                   _list_items(raw, dtype, p, bo, rec).reshape(-1))
+                    # every record's length is the same: one value stands for them all
+                    counts = np.broadcast_to(np.int64(lengths[p.name]), (el.count,))
+                    out[p.name] = (counts, _list_items(raw, dtype, p, bo, rec).reshape(-1))
             return out, offset + el.count * dtype.itemsize
     if not lists:
         raise _truncated(path, el, el.count * dtype.itemsize, have)
@@ -515,7 +517,8 @@ def write(fh, V: np.ndarray, F: np.ndarray, *, binary: bool = True, attributes=N
         if not fcols and np.little_endian and len(F) >= KERNELS_FROM:
             from ..kernels.records import triangle_records
 
-            fh.write(triangle_records(F))
+            for block in record_blocks(len(F)):
+                fh.write(triangle_records(F[block]))
         else:
             fcols = [("#n", np.full(len(F), 3, np.uint8)),
                      ("#i", F.astype("<" + index_code))] + fcols

@@ -23,7 +23,8 @@ import numpy as np
 
 from ..errors import MeshFormatError
 from ..validation import first_non_finite
-from ._common import KERNELS_FROM, RawMesh, decode_text, fan_triangulate, polygon_note, strip_bom
+from ._common import (KERNELS_FROM, RawMesh, decode_text, fan_triangulate, polygon_note,
+                      record_blocks, strip_bom)
 from ._text import COORD, Lines, float_tokens, write_rows
 
 __all__ = ["read", "write", "merge_equal_points", "group_sorted", "binary_records"]
@@ -326,9 +327,10 @@ def binary_records(V: np.ndarray, V32: np.ndarray, F: np.ndarray) -> np.ndarray:
 def write(fh, V: np.ndarray, F: np.ndarray, *, binary: bool = True) -> list[str]:
     """Write the faces as a binary (float32) or ASCII (``%.17g``) STL; returns warnings.
 
-    A binary file is one buffer of records (:func:`meshsmooth.kernels.records.stl_records`):
-    the unit face normals (:func:`meshsmooth.kernels.facets.unit_normal`) and the float32
-    copy of the vertices gathered by the faces.
+    A binary file's records (:func:`meshsmooth.kernels.records.stl_records`, built and written
+    in blocks of :data:`~meshsmooth.io._common.WRITE_BLOCK` facets): the unit face normals
+    (:func:`meshsmooth.kernels.facets.unit_normal`) and the float32 copy of the vertices
+    gathered by the faces.
     """
     notes = []
     large = len(F) >= KERNELS_FROM
@@ -349,7 +351,8 @@ def write(fh, V: np.ndarray, F: np.ndarray, *, binary: bool = True) -> list[str]
         if large:
             from ..kernels.records import stl_records
 
-            fh.write(stl_records(V, V32, F))
+            for block in record_blocks(len(F)):
+                fh.write(stl_records(V, V32, F[block]))
         else:
             fh.write(binary_records(V, V32, F))
         return notes
