@@ -142,8 +142,9 @@ def smooth(mesh_or_V, F=None, *, method: str, iterations: int | str,
             )
         mesh = Mesh(mesh_or_V, F)
     sm = smoother(mesh, method, weights=weights, **params)
-    V = sm.run(mesh.V, iterations)
-    out = peers.like(mesh_or_V, mesh.with_vertices(V)) if F is None else np.asarray(V)
+    V = sm.run(mesh.V, iterations)  # a new array, checked finite: the mesh takes it as it is
+    out = (peers.like(mesh_or_V, Mesh._from_checked(V, mesh.F, mesh.topology, mesh.attributes))
+           if F is None else np.asarray(V))
     if full_output:
         auto = sm.auto_stop if isinstance(iterations, str) else None
         return out, auto

@@ -26,6 +26,7 @@ import numpy as np
 
 from ..errors import MeshsmoothError, MeshValidationError, UnknownNameError
 from ..mesh import as_mesh
+from ..validation import first_non_finite
 from . import stability
 from .selection import selection_mask
 from .style import PlotStyle, default_style
@@ -485,7 +486,7 @@ class Smoother:
         states = self._states(X)
         for _ in range(n):
             X = next(states)
-        return self._end(X)
+        return self._end(X, last=True)
 
     def run_auto(self, V=None, *, max_iterations: int | None = None) -> np.ndarray:
         """Positions after an automatically chosen number of iterations.
@@ -544,7 +545,7 @@ class Smoother:
                 X = previous
             else:
                 return self.run(start.V, n)
-        return self._end(X)
+        return self._end(X, last=True)
 
     def _yield_states(self, X: np.ndarray, n: int) -> Iterator[np.ndarray]:
         states = self._states(X)
@@ -562,10 +563,17 @@ class Smoother:
             raise self.non_finite_input(V)
         return X
 
-    def _end(self, X: np.ndarray) -> np.ndarray:
-        """A state of :meth:`_states` as a new array in the input numbering."""
+    def _end(self, X: np.ndarray, *, last: bool = False) -> np.ndarray:
+        """A state of :meth:`_states` as a new array in the input numbering; ``last``: the
+        final state of a run, which no later iteration overwrites, is handed over as it is
+        where the kernels keep the input numbering (checked, not copied)."""
         if self._topo is None or not self.has_kernel():
             return X  # a new array per iteration already
+        if last and self._topo.identity:
+            bad = first_non_finite(X)
+            if bad >= 0:
+                raise self._unstable(bad)
+            return X
         Y, bad = self._topo.to_external_checked(X)
         if bad >= 0:
             raise self._unstable(bad)
