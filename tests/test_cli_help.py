@@ -36,6 +36,11 @@ def test_every_command_shows_one_example_that_parses(name):
     words = words[:next((i for i, w in enumerate(words) if w in (">", "|", "<")), len(words))]
     args = build_parser().parse_args(words[1:])  # a valid command line of that command
     assert args.command == name and callable(args.func)
+    # main() builds the parser of the named command alone: same arguments, same help
+    alone = build_parser([name])
+    assert vars(alone.parse_args(words[1:])) == vars(args)
+    only = next(a for a in alone._actions if isinstance(a, argparse._SubParsersAction))
+    assert list(only.choices) == [name] and only.choices[name].format_help() == text
 
 
 @pytest.mark.parametrize("name", COMMANDS)

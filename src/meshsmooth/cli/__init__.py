@@ -40,7 +40,9 @@ class _Version(argparse.Action):
         parser.exit(0)
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(commands=None) -> argparse.ArgumentParser:
+    """The parser of the command line, with the sub-commands ``commands`` (default: all of
+    :data:`COMMANDS`, in that order)."""
     parser = _Parser(
         prog="meshsmooth",
         description="Smooth triangle meshes and compare smoothing methods quantitatively.",
@@ -48,16 +50,25 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action=_Version, nargs=0,
                         help="show the version of meshsmooth and exit")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for name in COMMANDS:
+    for name in COMMANDS if commands is None else commands:
         importlib.import_module(f"{__name__}.{name.replace('-', '_')}").register(sub)
     return parser
+
+
+def _named_command(argv: list[str]) -> list[str] | None:
+    """``[command]`` when the command line starts with the name of one, else None (all).
+
+    Such a command line parses the same with the parser of that command alone, so the other
+    commands' modules and parsers are not built (about half of the parser's start-up)."""
+    return [argv[0]] if argv and argv[0] in COMMANDS else None
 
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the console script; returns the exit code."""
     from ..errors import MeshsmoothError
 
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    parser = build_parser(_named_command(argv))
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):
         parser.print_help()
