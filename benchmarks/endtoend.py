@@ -302,6 +302,8 @@ def _io_peers(path: Path, ext: str, V, F):
     try:
         trimesh = peers._import("trimesh")
         out["trimesh load"] = lambda: trimesh.load(path, process=False)
+        if ext == "stl":  # like with like: its default load merges the corners too
+            out["trimesh load, merging corners (process=True)"] = lambda: trimesh.load(path)
         tm = trimesh.Trimesh(np.array(V), np.array(F), process=False)
         out["trimesh save"] = lambda: tm.export(path.with_name(f"trimesh.{ext}"))
     except peers.PeerMissing:
@@ -346,20 +348,25 @@ def io(size: str, repeats: int) -> dict:
                     cases[label] = (fn, 1)
                 t = time_cases(cases, repeats=repeats)
             for op in ("load", "save"):
-                sub = {k: v for k, v in t.items() if k.endswith(op)}
+                sub = {k: v for k, v in t.items() if k.split(" ")[1].rstrip(",") == op}
                 rows += _rows(f"{op} {ext.upper()}{'' if ext == 'obj' else ' (binary)'}",
                               mesh, sub, {}, f"meshsmooth {op}")
                 for peer, goal in (("trimesh", 2), ("Open3D", 1)):
-                    if f"{peer} {op}" in sub:
+                    # STL: meshsmooth merges the corners, so its peer is trimesh's merging load
+                    label = (f"{peer} load, merging corners (process=True)"
+                             if (ext, op, peer) == ("stl", "load", "trimesh") else f"{peer} {op}")
+                    if label in sub:
                         targets.append(_target(
-                            f"{op} {ext.upper()}: >= {goal}x {peer}",
-                            sub[f"{peer} {op}"]["median_s"] / sub[f"meshsmooth {op}"]["median_s"],
-                            goal))
+                            f"{op} {ext.upper()}: >= {goal}x {label}",
+                            sub[label]["median_s"] / sub[f"meshsmooth {op}"]["median_s"], goal))
     return {"title": "Loading and saving", "rows": rows, "targets": targets, "notes": [
         "meshsmooth's load validates the file (finite coordinates, indices in range, no "
         "repeated corner) and, for STL, merges the bit-equal corners of the triangle soup "
         "(3.3M corners into 556k vertices, one pass of a hash table); trimesh is called with "
-        "`process=False` (no merging, no validation).",
+        "`process=False` (no merging, no validation), and for STL also with its default "
+        "`process=True`, which merges the corners (rounded to its tolerance, then "
+        "`unique_rows`): the like-with-like peer of meshsmooth's STL load and its target. "
+        "Open3D's STL reader keeps the soup (one vertex per corner, as `process=False`).",
         "Binary PLY and STL records are read and written by the byte-moving kernels of "
         "`meshsmooth.kernels.records`; OBJ numbers are parsed by `numpy.loadtxt`."]}
 
