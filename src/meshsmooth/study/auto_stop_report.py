@@ -53,7 +53,8 @@ def _stop(row: dict) -> tuple[int | None, str | None]:
     if cls.auto_stop_factor is None:
         n = cls.default_iterations or 0
         return (n, "schedule") if n < len(D) else (None, None)
-    found = decide(D, cls.auto_stop_factor * noise, plateau=cls.auto_plateau)
+    found = decide(D, cls.auto_stop_factor * noise, plateau=cls.auto_plateau,
+                   partial=getattr(cls, "auto_partial_step", False))
     return found if found is not None else (None, None)
 
 
@@ -61,13 +62,16 @@ def auto_stop_ratios(rows) -> list[dict]:
     """One record per task: ``label``, ``method``, ``family``, ``case`` (the pair's name, or
     ``σ=S direction``), ``auto`` (iteration), ``criterion``, ``ratio`` = E_n(auto) / E_n(τ)
     and ``worse`` (E_n(auto) > E_n(0)); ``ratio`` and ``worse`` are None when the stop lies
-    beyond the stored curve."""
+    beyond the stored curve (or is a ``"partial"`` first step the task's run did not
+    record)."""
     out = []
     for r in rows:
         cls = _method(r["method"])
         t, criterion = _stop(r)
         E_n = r.get("curve_E_n") or []
-        if t is not None and t < len(E_n):
+        if criterion == "partial":  # not on the curve: recorded by a run with this rule
+            value = r.get("E_n_at_auto") if r.get("auto_criterion") == "partial" else None
+        elif t is not None and t < len(E_n):
             value = E_n[t]
         elif t is not None and t == r.get("auto_iterations"):
             value = r.get("E_n_at_auto")
@@ -160,7 +164,9 @@ def auto_stop_markdown(rows, *, store_name: str, command: str = "") -> str:
         "`--iterations auto` chooses the iteration count from the noisy mesh alone "
         "(docs/choices.md, \"Stopping without the clean mesh\"); τ (eq. 6 of the paper) needs "
         "the clean mesh. Each task is one method's E_n curve on one noisy mesh; the ratio is "
-        "E_n at the automatic stop over E_n at τ, both read on that curve; the stop is decided "
+        "E_n at the automatic stop over E_n at τ, both read on that curve (a partial first "
+        "step lies between two iterations: its E_n is the one the task's run recorded); the "
+        "stop is decided "
         "on the task's stored D(t) with the current constants (`meshsmooth.autostop.decide`, "
         "the rule `run_auto` applies). "
         "`worse_than_noisy` counts tasks with E_n(auto) > E_n(0); `missing`, tasks whose "
