@@ -387,7 +387,7 @@ class DiscrepancyMonitor:
         if criterion == "partial":  # D is homogeneous: the fraction s of a step moves s D
             return AutoStop(iterations=t, criterion=criterion, noise=self.noise,
                             displacement=self.target, target=self.target,
-                            fraction=self.target / self._history[t])
+                            fraction=self.fraction)
         return AutoStop(iterations=t, criterion=criterion, noise=self.noise,
                         displacement=self._history[t], target=self.target)
 

@@ -30,7 +30,8 @@ from numba import prange
 
 from .averaging import _neighbour_sum
 from .jit import BLOCK, kernel, launch, n_blocks, serial_kernel
-from .normals import _cross_at
+from ..numerics.sums import block_sums
+from .normals import _cross_at, store_unit
 
 __all__ = ["vertex_frame", "normal_residual", "mean_edge_length", "normal_rms"]
 
@@ -55,18 +56,7 @@ def _scatter_frame(F, V, s, double_area):
 @kernel(contract=False)
 def _normalize_rows(s, double_area, normals, areas):
     for v in prange(s.shape[0]):
-        x = s[v, 0]
-        y = s[v, 1]
-        z = s[v, 2]
-        length = math.sqrt(x * x + y * y + z * z)
-        if length > 0.0:
-            normals[v, 0] = x / length
-            normals[v, 1] = y / length
-            normals[v, 2] = z / length
-        else:
-            normals[v, 0] = 0.0
-            normals[v, 1] = 0.0
-            normals[v, 2] = 0.0
+        store_unit(normals, v, s[v, 0], s[v, 1], s[v, 2])
         areas[v] = 0.5 * double_area[v]
 
 
@@ -167,7 +157,7 @@ def mean_edge_length(rings: tuple[np.ndarray, np.ndarray], V: np.ndarray) -> flo
     with launch(n):
         _edge_length_blocks(indptr, indices, V, BLOCK, sums)
     k = len(indices) // 2
-    return float(sums.sum() / k) if k else float("nan")
+    return float(block_sums(sums[:, None])[0] / k) if k else float("nan")
 
 
 @kernel(contract=False)
@@ -189,4 +179,4 @@ def normal_rms(X: np.ndarray, X0: np.ndarray, M: np.ndarray) -> float:
     sums = np.empty(n_blocks(n))
     with launch(n):
         _normal_square_blocks(X, X0, M, BLOCK, sums)
-    return math.sqrt(sums.sum())
+    return math.sqrt(block_sums(sums[:, None])[0])
