@@ -187,14 +187,36 @@ def test_launches_leave_the_cores_other_processes_run_on(monkeypatch, elsewhere,
         assert numba.get_num_threads() == 1
 
 
-def test_running_tasks_are_read_from_loadavg_without_the_caller(tmp_path):
+def _fake_tasks(folder, states):
+    """A ``/proc/<pid>/task``-like folder: one ``<tid>/stat`` per state letter."""
+    for tid, state in enumerate(states, start=100):
+        (folder / str(tid)).mkdir(parents=True)
+        # a command name with spaces and parentheses, as the kernel writes it
+        (folder / str(tid) / "stat").write_text(f"{tid} (py (worker) 1) {state} 1 2 3\n")
+    return folder
+
+
+def test_running_threads_of_this_process_are_counted_from_their_state(tmp_path):
+    from meshsmooth.kernels import jit
+
+    assert jit._running_threads(str(_fake_tasks(tmp_path / "a", "RSRSD"))) == 2
+    assert jit._running_threads(str(_fake_tasks(tmp_path / "b", "SS"))) == 1  # at least us
+    assert jit._running_threads(str(tmp_path / "missing")) == 1
+    assert jit._running_threads() >= 1  # the live process: the caller runs
+
+
+def test_running_tasks_elsewhere_leave_out_this_process_threads(tmp_path):
     from meshsmooth.kernels import jit
 
     path = tmp_path / "loadavg"
-    path.write_text("3.10 2.05 1.00 4/211 12345\n")  # 4 running, the reader among them
-    assert jit._running_elsewhere(str(path)) == 3
+    one = str(_fake_tasks(tmp_path / "one", "RS"))  # the reader alone runs
+    three = str(_fake_tasks(tmp_path / "three", "RRRS"))  # the reader and two of its pool
+    path.write_text("3.10 2.05 1.00 4/211 12345\n")  # 4 running machine-wide
+    assert jit._running_elsewhere(str(path), one) == 3
+    assert jit._running_elsewhere(str(path), three) == 1
     path.write_text("0.00 0.00 0.00 1/90 7\n")
-    assert jit._running_elsewhere(str(path)) == 0
+    assert jit._running_elsewhere(str(path), one) == 0
+    assert jit._running_elsewhere(str(path), three) == 0  # never below zero
 
 
 def test_planar_grid_is_a_fixed_point_of_uniform_steps_on_a_regular_grid():

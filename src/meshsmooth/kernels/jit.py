@@ -32,9 +32,10 @@ than one. Hence, unless the user chose otherwise:
   threads sleep instead of spinning on the cores the other processes need;
 * every launch (:func:`launch`) picks its thread count: one below :data:`SERIAL_BELOW` items
   (waking threads costs more than it saves), else numba's count capped by the CPUs this
-  process may run on (``os.sched_getaffinity``) minus the other processes running right now
-  (the running-task count of ``/proc/loadavg``, read at most every :data:`LOAD_PERIOD`
-  seconds). With one CPU-bound process per core beside it, a pass runs on one thread.
+  process may run on (``os.sched_getaffinity``) minus the tasks of other processes running
+  right now (the running-task count of ``/proc/loadavg`` less this process's own running
+  threads, read at most every :data:`LOAD_PERIOD` seconds: counting our own threads, e.g. a
+  BLAS pool spinning after a call, made a quiet machine look busy). With one CPU-bound process per core beside it, a pass runs on one thread.
   ``MESHSMOOTH_ADAPT_THREADS=0`` (or :data:`ADAPT_THREADS` = False) keeps numba's count.
 
 Kernels are launched under one lock, so that calling them from several Python threads at once
@@ -94,24 +95,53 @@ _affinity = (len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
 _load = {"time": -1.0, "cpus": _affinity}
 
 
-def _running_elsewhere(path: str = "/proc/loadavg") -> int:
-    """Tasks running or runnable on the machine now, besides the calling thread."""
+def _running_threads(task_dir: str = "/proc/self/task") -> int:
+    """Threads of this process that are running or runnable now (the caller among them).
+
+    Read from the state field of each ``<task_dir>/<tid>/stat``; 1 where that folder cannot
+    be read.
+    """
+    running = 0
+    try:
+        tids = os.listdir(task_dir)
+    except OSError:
+        return 1
+    for tid in tids:
+        try:
+            with open(os.path.join(task_dir, tid, "stat"), "rb") as f:
+                stat = f.read()
+        except OSError:  # the thread ended meanwhile
+            continue
+        # the state follows the command name, which may hold spaces and parentheses
+        if stat[stat.rfind(b")") + 2:stat.rfind(b")") + 3] == b"R":
+            running += 1
+    return max(1, running)
+
+
+def _running_elsewhere(path: str = "/proc/loadavg", task_dir: str = "/proc/self/task") -> int:
+    """Tasks of other processes running or runnable on the machine now.
+
+    The running-task count of ``path`` less this process's running threads: our own threads
+    (numba's, a BLAS pool spinning after a call, a peer library's OpenMP pool) do not take
+    cores from a launch the way another process does.
+    """
     try:
         with open(path, "rb") as f:
             running = int(f.read().split()[3].split(b"/")[0])
-        return max(0, running - 1)
     except (OSError, ValueError, IndexError):
         try:
             return int(os.getloadavg()[0])
         except (OSError, AttributeError):
             return 0
+    return max(0, running - _running_threads(task_dir))
 
 
 def available_cpus() -> int:
     """CPUs this process may use that no other task is running on (at least 1).
 
-    The affinity mask of the process less the running tasks of ``/proc/loadavg`` (or the
-    one-minute load average where that file does not exist); cached for :data:`LOAD_PERIOD`
+    The affinity mask of the process less the running tasks of other processes
+    (:func:`_running_elsewhere`; the one-minute load average where ``/proc/loadavg`` does not
+    exist); cached for :data:`LOAD_PERIOD`
     seconds.
     """
     now = time.monotonic()
