@@ -99,13 +99,15 @@ def setup(size: str, repeats: int) -> dict:
         "topology, fixed vertices, the kernels' connectivity and the positions mapped in and "
         "out; weights other than uniform build their face tables in the first iteration. "
         "`peer / meshsmooth` is relative to the topology build row.",
-        "Renumbering rows: the extra build time of the renumbered (RCM, blocks sorted by "
-        "degree) connectivity and the time it saves per Taubin iteration; `pays after` is "
-        "their ratio, what `RENUMBER_AFTER` is set from."]}
+        "Renumbering rows: the extra build time of the renumbered connectivity "
+        "(breadth-first, or RCM with blocks sorted by degree) over the input order, and the "
+        "time it saves per Taubin iteration (positions mapped in and out included); `pays "
+        "after` is their ratio, what `RENUMBER_AFTER` and `RCM_AFTER` are set from."]}
 
 
 def renumbering_payback(size: str, repeats: int) -> list[dict]:
-    """Rows of what renumbering costs once and saves per Taubin iteration, per weighting."""
+    """Rows of what each renumbering (breadth-first; RCM with blocks sorted by degree) costs
+    once and saves per Taubin iteration, per weighting."""
     from meshsmooth.kernels.connectivity import CompactTopology
 
     mesh = subdivided(size, levels(size)["main"])
@@ -124,18 +126,20 @@ def renumbering_payback(size: str, repeats: int) -> list[dict]:
     for w in ("uniform", "inverse-distance", "cotangent"):
         weighted = w != "uniform"
         k = 10
-        t = time_cases({
-            "build, input order": (build(None, weighted), 1),
-            "build, renumbered": (build("rcm-degree", weighted), 1),
-            "iteration, input order": (_kernel_taubin(mesh, V, w, k, reorder=None)[0], k),
-            "iteration, renumbered": (_kernel_taubin(mesh, V, w, k, reorder="rcm-degree")[0], k),
-        }, repeats=repeats)
-        cost = t["build, renumbered"]["median_s"] - t["build, input order"]["median_s"]
-        gain = t["iteration, input order"]["median_s"] - t["iteration, renumbered"]["median_s"]
-        rows.append({"task": f"renumbering, Taubin {w}", "implementation": "meshsmooth",
-                     "n_vertices": mesh.n_vertices, "n_faces": mesh.n_faces,
-                     "median_s": cost, "note": f"saves {gain * 1e3:.3g} ms per iteration: pays "
-                     f"after {cost / gain:.3g} iterations" if gain > 0 else "saves nothing"})
+        cases = {}
+        for reorder in (None, "bfs", "rcm-degree"):
+            cases[f"build, {reorder}"] = (build(reorder, weighted), 1)
+            cases[f"iteration, {reorder}"] = (_kernel_taubin(mesh, V, w, k, reorder=reorder)[0], k)
+        t = time_cases(cases, repeats=repeats)
+        for reorder, label in (("bfs", "breadth-first"), ("rcm-degree", "RCM, blocks by degree")):
+            cost = t[f"build, {reorder}"]["median_s"] - t["build, None"]["median_s"]
+            gain = t["iteration, None"]["median_s"] - t[f"iteration, {reorder}"]["median_s"]
+            rows.append({"task": f"renumbering ({label}), Taubin {w}",
+                         "implementation": "meshsmooth", "n_vertices": mesh.n_vertices,
+                         "n_faces": mesh.n_faces, "median_s": cost,
+                         "note": f"saves {gain * 1e3:.3g} ms per iteration: pays after "
+                                 f"{cost / gain:.3g} iterations" if gain > 0 else
+                                 "saves nothing"})
     return rows
 
 

@@ -83,7 +83,7 @@ def reference_results(mesh, V, weights, *, fixed, lam=0.6, mu=-0.65):
 
 
 @pytest.mark.parametrize("weights", WEIGHTS)
-@pytest.mark.parametrize("reorder", [None, "rcm"])
+@pytest.mark.parametrize("reorder", [None, "bfs", "rcm"])
 def test_small_meshes_match_reference(small_mesh, weights, reorder):
     V = bumpy(small_mesh)
     fixed = fixed_mask(small_mesh)
@@ -113,7 +113,7 @@ def test_renumbering_changes_no_bit(weights):
     V = bumpy(mesh, seed=3)
     fixed = fixed_mask(mesh)
     plain = kernel_results(mesh, V, weights, fixed=fixed, reorder=None)
-    for reorder in ("rcm", "rcm-degree"):
+    for reorder in ("bfs", "rcm", "rcm-degree"):
         other = kernel_results(mesh, V, weights, fixed=fixed, reorder=reorder)
         for a, b in zip(plain, other):
             assert np.array_equal(a, b)
@@ -272,6 +272,38 @@ def test_unknown_weights_raise():
     topo = CompactTopology(mesh.topology)
     with pytest.raises(ValueError, match="unknown weights 'cubic'"):
         av.averaging_step(topo.to_internal(mesh.V), topo, "cubic", 0.5)
+
+
+def scipy_breadth_first(topology) -> np.ndarray:
+    """The breadth-first order of every component from its smallest vertex not yet visited,
+    by scipy's ``breadth_first_order`` (the rows list neighbours by increasing index)."""
+    from scipy.sparse.csgraph import breadth_first_order
+
+    A = topology.vertex_adjacency
+    seen = np.zeros(topology.n_vertices, dtype=bool)
+    parts = []
+    for seed in range(topology.n_vertices):
+        if not seen[seed]:
+            part = breadth_first_order(A, seed, directed=False, return_predecessors=False)
+            seen[part] = True
+            parts.append(part)
+    return np.concatenate(parts)
+
+
+@pytest.mark.parametrize("make", [defective_mesh, lambda: grid_mesh(30, 20, jitter=0.3)])
+def test_breadth_first_numbering_is_scipys_and_renumbers_the_adjacency(make):
+    from meshsmooth.kernels.connectivity import breadth_first
+
+    mesh = make()  # the defective mesh: two unreferenced vertices, each a component
+    ptr, idx = mesh.topology.vertex_rings
+    order, rank, out_ptr, out_idx = breadth_first(ptr, idx)
+    assert np.array_equal(order, scipy_breadth_first(mesh.topology))
+    assert np.array_equal(rank[order], np.arange(mesh.n_vertices))
+    # row r is the row of order[r], its neighbours mapped through rank, in original order
+    for r, v in enumerate(order):
+        assert out_idx[out_ptr[r]:out_ptr[r + 1]].tolist() == rank[idx[ptr[v]:ptr[v + 1]]].tolist()
+    topo = CompactTopology(mesh.topology, reorder="bfs")
+    assert np.array_equal(topo.order, order) and np.array_equal(topo.indices, out_idx)
 
 
 def test_unknown_reordering_and_bad_fixed_raise():

@@ -277,25 +277,29 @@ def test_two_step_shared_mesh(shared_mesh):
 
 @pytest.mark.parametrize(("method", "weights"), EXPLICIT)
 def test_the_renumbering_rule_changes_no_bit(method, weights):
-    # a first call of few iterations keeps the input numbering, a long one or a series of
-    # steps renumbers: the results must not tell which
-    from meshsmooth.methods.laplacian import RENUMBER_AFTER
+    # a first call of few iterations keeps the input numbering, a longer one numbers the
+    # vertices breadth-first, a long one or a series of steps by RCM: the results must not
+    # tell which
+    from meshsmooth.methods.laplacian import RCM_AFTER, RENUMBER_AFTER
 
     mesh = grid_mesh(100, 90, jitter=0.3, seed=17)
     V = bumpy(mesh, seed=18)
     few = meshsmooth.smoother(mesh, method, weights=weights)
     short = few.run(V, 2)
     assert 2 < RENUMBER_AFTER[few.weights] and few._topo.reorder is None
-    many = meshsmooth.smoother(mesh, method, weights=weights)
-    n = RENUMBER_AFTER[many.weights]
-    long = many.run(V, n)
-    assert many._topo.reorder == "rcm-degree" and not np.array_equal(many._topo.order,
-                                                                       np.arange(len(V)))
+    results = {}
+    for n, reorder in ((RENUMBER_AFTER[few.weights], "bfs"),
+                       (RCM_AFTER[few.weights], "rcm-degree")):
+        many = meshsmooth.smoother(mesh, method, weights=weights)
+        results[n] = many.run(V, n)
+        assert many._topo.reorder == reorder
+        assert not np.array_equal(many._topo.order, np.arange(len(V)))
     stepped = meshsmooth.smoother(mesh, method, weights=weights)
     X = V
     for _ in range(2):
         X = stepped.step(X)
     assert stepped._topo.reorder == "rcm-degree"
     assert np.array_equal(short, X)
-    assert np.array_equal(few.run(V, n), long)
+    for n, long in results.items():
+        assert np.array_equal(few.run(V, n), long)
     assert np.array_equal(list(few.iterate(V, 2))[-1], short)

@@ -11,7 +11,11 @@ Renumbering
 On a large mesh the order of the vertices decides how well the neighbours gathered by a pass
 stay in the caches. With ``reorder="rcm"`` the kernels work on an internal numbering given by
 the reverse Cuthill–McKee ordering of the adjacency (neighbours get close indices); faces are
-renumbered by their smallest internal vertex. ``reorder="rcm-degree"`` also sorts the
+renumbered by their smallest internal vertex. ``reorder="bfs"`` is a plain breadth-first
+numbering (:func:`breadth_first`: each component from its smallest vertex, neighbours by
+increasing index), built with the renumbered adjacency in one pass at about a third of the
+cost of RCM and its renumbering; the averaging passes run as fast on it as on RCM's where the
+degrees are regular. ``reorder="rcm-degree"`` also sorts the
 irregular blocks of :data:`~meshsmooth.kernels.jit.BLOCK` rows by degree
 (:func:`sort_blocks_by_degree`), for the loops over neighbours of the averaging passes; the
 explicit smoothers use it. :meth:`CompactTopology.to_internal` and
@@ -33,12 +37,12 @@ import numpy as np
 from numba import prange
 
 from ..validation import first_non_finite
-from .jit import BLOCK, kernel, launch, n_blocks
+from .jit import BLOCK, kernel, launch, n_blocks, serial_kernel
 
-__all__ = ["CompactTopology", "REORDERINGS", "gather_rows", "next_corners",
+__all__ = ["CompactTopology", "REORDERINGS", "breadth_first", "gather_rows", "next_corners",
            "sort_blocks_by_degree"]
 
-REORDERINGS = (None, "rcm", "rcm-degree")
+REORDERINGS = (None, "bfs", "rcm", "rcm-degree")
 
 
 @kernel
@@ -173,6 +177,70 @@ def next_corners(vertex_faces, faces) -> np.ndarray:
     return corners
 
 
+@serial_kernel
+def _breadth_first(indptr, indices, order, rank, out_indptr, out_indices):
+    """A breadth-first numbering of the vertices and the adjacency renumbered by it, in one
+    pass: ``order`` is the queue (each component from its smallest unvisited vertex,
+    neighbours enqueued by increasing index), ``rank`` its inverse; a row is written as
+    soon as its vertex leaves the queue, when all its neighbours have their ranks."""
+    n = len(indptr) - 1
+    rank[:] = -1
+    head = 0
+    tail = 0
+    o = 0
+    out_indptr[0] = 0
+    seed = 0
+    while head < n:
+        if head == tail:  # a new component: the smallest vertex not yet numbered
+            while rank[seed] >= 0:
+                seed += 1
+            rank[seed] = tail
+            order[tail] = seed
+            tail += 1
+        v = order[head]
+        a = indptr[v]
+        b = indptr[v + 1]
+        for k in range(a, b):
+            j = indices[k]
+            if rank[j] < 0:
+                rank[j] = tail
+                order[tail] = j
+                tail += 1
+            out_indices[o + k - a] = rank[j]
+        o += b - a
+        head += 1
+        out_indptr[head] = o
+
+
+def breadth_first(indptr: np.ndarray, indices: np.ndarray):
+    """Breadth-first numbering of a symmetric adjacency and the adjacency in it.
+
+    Parameters
+    ----------
+    indptr : (n + 1,) int array
+    indices : (nnz,) int array
+        Rows by increasing neighbour.
+
+    Returns
+    -------
+    order : (n,) int64 array
+        Original vertex of each internal row.
+    rank : (n,) int64 array
+        Inverse of ``order``.
+    out_indptr : (n + 1,) uint32 array (int64 beyond 2**32 entries)
+    out_indices : (nnz,) uint32 array
+        Row ``r`` lists the internal ids of the neighbours of ``order[r]``, in the order of
+        their original indices.
+    """
+    n = len(indptr) - 1
+    order = np.empty(n, dtype=np.int64)
+    rank = np.empty(n, dtype=np.int32)  # read at random: half the cache lines of int64
+    out_indptr = np.empty(n + 1, dtype=_pointer_dtype(len(indices)))
+    out_indices = np.empty(len(indices), dtype=np.uint32)
+    _breadth_first(indptr, indices, order, rank, out_indptr, out_indices)
+    return order, rank.astype(np.int64), out_indptr, out_indices
+
+
 def _pointer_dtype(nnz: int):
     """uint32 row pointers where they fit (the loops over a row run measurably faster)."""
     return np.uint32 if nnz < 2**32 else np.int64
@@ -197,8 +265,9 @@ class CompactTopology:
     fixed : (n,) bool array, optional
         Vertices that must not move (their rows are skipped by the smoothing kernels).
         Unreferenced vertices never move whatever this says.
-    reorder : {None, "rcm", "rcm-degree"}
-        Internal numbering: the original one, or reverse Cuthill–McKee (module notes).
+    reorder : {None, "bfs", "rcm", "rcm-degree"}
+        Internal numbering: the original one, breadth-first, or reverse Cuthill–McKee
+        (module notes).
 
     Attributes
     ----------
@@ -219,7 +288,7 @@ class CompactTopology:
 
     def __init__(self, topology, *, fixed=None, reorder: str | None = "rcm"):
         if reorder not in REORDERINGS:
-            raise ValueError(f"unknown reordering {reorder!r}; valid: None, 'rcm', "
+            raise ValueError(f"unknown reordering {reorder!r}; valid: None, 'bfs', 'rcm', "
                              "'rcm-degree'")
         n = topology.n_vertices
         if n >= 2**32 - 1 or 3 * topology.n_faces >= 2**32 - 1:
@@ -229,7 +298,10 @@ class CompactTopology:
         self.n_faces = topology.n_faces
         self.reorder = reorder
         ring_ptr, ring_idx = topology.vertex_rings  # int32, rows by increasing neighbour
-        if reorder in ("rcm", "rcm-degree"):
+        renumbered = None  # (rank, indptr, indices) where the ordering gives them too
+        if reorder == "bfs":
+            order, *renumbered = breadth_first(ring_ptr, ring_idx)
+        elif reorder in ("rcm", "rcm-degree"):
             import scipy.sparse as sp
             from scipy.sparse.csgraph import reverse_cuthill_mckee
 
@@ -248,6 +320,8 @@ class CompactTopology:
             # the topology's arrays themselves, as unsigned (same bits: they are >= 0)
             self.indptr = ring_ptr.view(np.uint32)
             self.indices = ring_idx.view(np.uint32)
+        elif renumbered is not None:  # numbered and renumbered in one pass
+            rank, self.indptr, self.indices = renumbered
         else:
             rank = np.empty(n, dtype=np.int64)
             rank[order] = np.arange(n, dtype=np.int64)

@@ -587,7 +587,9 @@ class Smoother:
         numbering on the kernel path (renumbering and finiteness check in one pass)."""
         if self._topo is None or not self.has_kernel():
             return self.check_positions(V)
-        V = self.mesh.V if V is None else self.check_shape(V)
+        if V is None or V is self.mesh.V:  # validated finite when the mesh was made
+            return self._topo.to_internal(self.mesh.V)
+        V = self.check_shape(V)
         X, finite = self._topo.to_internal_checked(V)
         if not finite:
             raise self.non_finite_input(V)

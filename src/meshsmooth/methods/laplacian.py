@@ -29,8 +29,8 @@ if TYPE_CHECKING:  # annotations only: scipy is imported where a matrix is built
     import scipy.sparse as sp  # run on the kernels does not pay for its import (~0.1 s)
 
 __all__ = ["laplacian_step", "ExplicitSmoother", "UnweightedExplicitSmoother",
-           "LaplacianSmoother", "FREEZE_WEIGHTS", "RENUMBER_AFTER", "renumbering_pays",
-           "explicit_step_range"]
+           "LaplacianSmoother", "FREEZE_WEIGHTS", "RENUMBER_AFTER", "RCM_AFTER", "reordering",
+           "renumbering_pays", "explicit_step_range"]
 
 
 def explicit_step_range(high: float) -> stability.StableRange:
@@ -67,23 +67,42 @@ def laplacian_step(V: np.ndarray, L: sp.spmatrix, lam: float) -> np.ndarray:
     return V + lam * (L @ V)
 
 
-#: Iterations of one call from which renumbering the vertices (reverse Cuthill–McKee, see
-#: :mod:`meshsmooth.kernels.connectivity`) costs less than it saves, by weighting. Measured
-#: by the ``setup`` section of ``benchmarks.run`` (the renumbering's extra build time over
-#: the time it saves per Taubin iteration): at 556k vertices it paid after 19 (uniform), 16
-#: (inverse-distance) and 11 (cotangent) iterations, and after 2 to 7 on one thread of a
-#: machine loaded by other processes.
-RENUMBER_AFTER = {"uniform": 16, "inverse-distance": 12, "cotangent": 12}
+#: Iterations of one call from which a breadth-first renumbering of the vertices
+#: (:func:`meshsmooth.kernels.connectivity.breadth_first`: one serial pass that numbers the
+#: vertices and renumbers the adjacency) costs less than it saves, by weighting. Measured
+#: by the ``setup`` section of ``benchmarks.run`` (the renumbering's extra build time, with
+#: the positions mapped in and out, over the time it saves per Taubin iteration): at 556k
+#: vertices on one thread of a loaded machine it paid after about 5 uniform iterations (an
+#: input-order pass 10.2 ms, a renumbered one 4.5 ms, the numbering 39 ms and the mapping
+#: 10 ms), and the serial numbering weighs twice as much against two threads.
+RENUMBER_AFTER = {"uniform": 8, "inverse-distance": 4, "cotangent": 4}
+
+#: Iterations of one call from which the reverse Cuthill–McKee numbering with irregular
+#: blocks sorted by degree (:mod:`meshsmooth.kernels.connectivity`) is taken instead: it
+#: costs about 100 ms more than the breadth-first one at 556k vertices and saves only where
+#: the degrees vary (about 20 % of a uniform pass on a scanned mesh, nothing on a
+#: subdivided one), so only long runs and series of steps (a count not known in advance,
+#: as in the comparison curves) take it.
+RCM_AFTER = {"uniform": 200, "inverse-distance": 100, "cotangent": 100}
 
 
-def renumbering_pays(weights: str, iterations: int | None) -> bool:
-    """Whether the explicit filters renumber the vertices for a first call of ``iterations``
-    iterations (``None``: unknown, a series of steps): from :data:`RENUMBER_AFTER` on.
+def reordering(weights: str, iterations: int | None) -> str | None:
+    """The vertex numbering of the explicit filters' kernels for a first call of
+    ``iterations`` iterations (``None``: unknown, a series of steps): the input one below
+    :data:`RENUMBER_AFTER`, breadth-first up to :data:`RCM_AFTER`, then ``"rcm-degree"``.
 
     Renumbering changes no bit of a result (module notes of
     :mod:`meshsmooth.kernels.connectivity`), only the time.
     """
-    return iterations is None or iterations >= RENUMBER_AFTER[weights]
+    if iterations is None or iterations >= RCM_AFTER[weights]:
+        return "rcm-degree"
+    return "bfs" if iterations >= RENUMBER_AFTER[weights] else None
+
+
+def renumbering_pays(weights: str, iterations: int | None) -> bool:
+    """Whether the explicit filters renumber the vertices at all for a first call of
+    ``iterations`` iterations (:func:`reordering`)."""
+    return reordering(weights, iterations) is not None
 
 
 class ExplicitSmoother(Smoother):
@@ -91,9 +110,9 @@ class ExplicitSmoother(Smoother):
     bilaplacian).
 
     Iterations run on the fused kernels of :mod:`meshsmooth.kernels.averaging`, on positions
-    kept in the kernels' internal vertex numbering (reverse Cuthill–McKee, irregular blocks
-    sorted by degree, where :func:`renumbering_pays` for the first call; else the input
-    numbering) between iterations; every yielded array is in the input numbering.
+    kept in the kernels' internal vertex numbering (the one :func:`reordering` picks for the
+    first call: the input numbering, breadth-first, or reverse Cuthill–McKee with irregular
+    blocks sorted by degree) between iterations; every yielded array is in the input numbering.
     The weights are evaluated on the fly: from the current positions, or with
     ``freeze_weights=True`` from the smoother's mesh. Subclasses implement
     :meth:`_kernel_step` (one iteration on the internal positions of ``self._topo``) and
@@ -113,14 +132,14 @@ class ExplicitSmoother(Smoother):
 
     def _plan(self, iterations: int | None) -> None:
         """Build ``self._topo``, the kernels' connectivity, once, for a first call of
-        ``iterations`` iterations (None: not known, as for steps); renumbered where
-        :func:`renumbering_pays`."""
+        ``iterations`` iterations (None: not known, as for steps), in the numbering of
+        :func:`reordering`."""
         if self._topo is not None:
             return
         from ..kernels.connectivity import CompactTopology
 
-        reorder = "rcm-degree" if renumbering_pays(self.weights, iterations) else None
-        topo = CompactTopology(self.mesh.topology, fixed=self.fixed, reorder=reorder)
+        topo = CompactTopology(self.mesh.topology, fixed=self.fixed,
+                               reorder=reordering(self.weights, iterations))
         if self.weights != "uniform" and self.params["freeze_weights"]:
             from ..kernels.frozen import FrozenWeights
 
