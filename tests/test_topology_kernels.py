@@ -58,6 +58,13 @@ def random_faces(rng, n: int, m: int) -> np.ndarray:
     return F.astype(np.int64)
 
 
+def flipped(F, every: int) -> np.ndarray:
+    """``F`` with every ``every``-th face's orientation reversed."""
+    F = np.array(F, dtype=np.int64)
+    F[::every] = F[::every, ::-1]
+    return F
+
+
 def meshes():
     rng = np.random.default_rng(7)
     out = {
@@ -68,6 +75,11 @@ def meshes():
         "duplicated face": (np.array([[0, 1, 2], [2, 1, 0], [0, 1, 2], [1, 2, 3]]), 4),
         "fan, non-manifold": (np.array([[0, 1, k] for k in range(2, 9)]), 9),
         "high degree": (np.array([[0, k, k + 1] for k in range(1, 60)]), 61),
+        # orientation flipped on some faces: the vertices after a corner no longer list
+        # each neighbour once (the rows of degree six take a sorting network)
+        "icosphere, faces flipped": (flipped(models.icosphere(2).F, 3),
+                                     len(models.icosphere(2).V)),
+        "grid, faces flipped": (flipped(grid_mesh(7, 6).F, 4), 56),
     }
     for i, (n, m) in enumerate([(5, 10), (12, 40), (50, 60), (200, 900), (1000, 300)]):
         out[f"random {i}"] = (random_faces(rng, n, m), n)

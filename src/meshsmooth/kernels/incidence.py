@@ -5,7 +5,7 @@ rings from here. Every structure is the one a sort of packed integer keys would 
 edges in lexicographic order, each adjacency row and each ring by increasing index), but it is
 built by bucketing the items by vertex (a counting sort: one pass to count, a prefix sum, one
 pass to scatter, stable) and then sorting each bucket, whose length is a vertex degree, by
-insertion. On the 556k-vertex bunny this takes about a tenth of the time of ``np.unique`` on
+insertion (or, for the vertex rings around a vertex of degree six, by a sorting network). On the 556k-vertex bunny this takes about a tenth of the time of ``np.unique`` on
 the 3.3M edge keys, and much less memory.
 
 Functions
@@ -233,14 +233,72 @@ def _scatter_corners(F, pos, items):
             pos[t, c + 1] = p + 2
 
 
+@serial_kernel(inline="always")
+def _insertion_sort_every_other(x, a, b):
+    """Sort ``x[a], x[a + 2], ..., x[b - 2]`` in place, leaving the items between alone."""
+    for i in range(a + 2, b, 2):
+        y = x[i]
+        j = i - 2
+        while j >= a and x[j] > y:
+            x[j + 2] = x[j]
+            j -= 2
+        x[j + 2] = y
+
+
+@serial_kernel(inline="always")
+def _sort_six_every_other(x, a):
+    """Sort ``x[a], x[a + 2], ..., x[a + 10]`` by a sorting network of 12 comparators
+    (branch-free: a vertex of degree six, the common one, costs no mispredicted branch)."""
+    v0, v1, v2, v3, v4, v5 = x[a], x[a + 2], x[a + 4], x[a + 6], x[a + 8], x[a + 10]
+    v0, v5 = min(v0, v5), max(v0, v5)
+    v1, v3 = min(v1, v3), max(v1, v3)
+    v2, v4 = min(v2, v4), max(v2, v4)
+    v1, v2 = min(v1, v2), max(v1, v2)
+    v3, v4 = min(v3, v4), max(v3, v4)
+    v0, v3 = min(v0, v3), max(v0, v3)
+    v2, v5 = min(v2, v5), max(v2, v5)
+    v0, v1 = min(v0, v1), max(v0, v1)
+    v2, v3 = min(v2, v3), max(v2, v3)
+    v4, v5 = min(v4, v5), max(v4, v5)
+    v1, v2 = min(v1, v2), max(v1, v2)
+    v3, v4 = min(v3, v4), max(v3, v4)
+    x[a], x[a + 2], x[a + 4], x[a + 6], x[a + 8], x[a + 10] = v0, v1, v2, v3, v4, v5
+
+
 @kernel
 def _unique_buckets(start, items, degree, boundary):
-    """Sort each bucket (insertion sort: a bucket holds twice the faces of a vertex) and keep
-    its distinct vertices at its front; ``degree`` their count, ``boundary`` whether one of
-    them occurs once (an edge with one face)."""
+    """Sort each bucket and keep its distinct vertices at its front; ``degree`` their
+    count, ``boundary`` whether one of them occurs once (an edge with one face).
+
+    A bucket holds a pair per corner: the vertex after it in its face, then the one before.
+    Around an interior vertex of an oriented manifold the vertices after are its
+    neighbours, each once, and so are the vertices before: the two halves are sorted apart
+    (a sorting network for six) and, when they are equal and hold no repeat, the first is
+    the row. Any other bucket is sorted whole (insertion sort) and made unique."""
     for v in prange(len(start) - 1):
         a = start[v]
         b = start[v + 1]
+        if b - a == 12:
+            _sort_six_every_other(items, a)
+            _sort_six_every_other(items, a + 1)
+        else:
+            _insertion_sort_every_other(items, a, b)
+            _insertion_sort_every_other(items, a + 1, b)
+        regular = True
+        last = -1
+        for i in range(a, b, 2):
+            x = items[i]
+            if x != items[i + 1] or x == last:
+                regular = False
+                break
+            last = x
+        if regular:
+            h = (b - a) >> 1
+            for i in range(1, h):
+                items[a + i] = items[a + 2 * i]
+            degree[v] = h
+            boundary[v] = False
+            continue
         _insertion_sort(items, a, b)
         w = a
         alone = False
