@@ -60,15 +60,16 @@ def _bucket_halfedges(F, n):
 
 
 @serial_kernel(inline="always")
-def _insertion_sort(x, a, b):
-    """Sort ``x[a:b]`` in place (stable; fast for the few items of a vertex's bucket)."""
-    for i in range(a + 1, b):
+def _insertion_sort(x, a, b, step):
+    """Sort ``x[a], x[a + step], ...`` below ``b`` in place (stable; fast for the few items
+    of a vertex's bucket), leaving the items between alone."""
+    for i in range(a + step, b, step):
         y = x[i]
-        j = i - 1
+        j = i - step
         while j >= a and x[j] > y:
-            x[j + 1] = x[j]
-            j -= 1
-        x[j + 1] = y
+            x[j + step] = x[j]
+            j -= step
+        x[j + step] = y
 
 
 @kernel
@@ -78,7 +79,7 @@ def _sort_buckets(start, key, n_unique):
     for v in prange(len(start) - 1):
         a = start[v]
         b = start[v + 1]
-        _insertion_sort(key, a, b)
+        _insertion_sort(key, a, b, 1)
         count = 0
         for i in range(a, b):
             if i == a or (key[i] >> 32) != (key[i - 1] >> 32):
@@ -234,18 +235,6 @@ def _scatter_corners(F, pos, items):
 
 
 @serial_kernel(inline="always")
-def _insertion_sort_every_other(x, a, b):
-    """Sort ``x[a], x[a + 2], ..., x[b - 2]`` in place, leaving the items between alone."""
-    for i in range(a + 2, b, 2):
-        y = x[i]
-        j = i - 2
-        while j >= a and x[j] > y:
-            x[j + 2] = x[j]
-            j -= 2
-        x[j + 2] = y
-
-
-@serial_kernel(inline="always")
 def _sort_six_every_other(x, a):
     """Sort ``x[a], x[a + 2], ..., x[a + 10]`` by a sorting network of 12 comparators
     (branch-free: a vertex of degree six, the common one, costs no mispredicted branch)."""
@@ -282,8 +271,8 @@ def _unique_buckets(start, items, degree, boundary):
             _sort_six_every_other(items, a)
             _sort_six_every_other(items, a + 1)
         else:
-            _insertion_sort_every_other(items, a, b)
-            _insertion_sort_every_other(items, a + 1, b)
+            _insertion_sort(items, a, b, 2)
+            _insertion_sort(items, a + 1, b, 2)
         regular = True
         last = -1
         for i in range(a, b, 2):
@@ -299,7 +288,7 @@ def _unique_buckets(start, items, degree, boundary):
             degree[v] = h
             boundary[v] = False
             continue
-        _insertion_sort(items, a, b)
+        _insertion_sort(items, a, b, 1)
         w = a
         alone = False
         i = a
