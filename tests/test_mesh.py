@@ -43,6 +43,31 @@ def test_invalid_arrays_are_refused_naming_the_element(V, F, match):
         Mesh(V, F)
 
 
+@pytest.mark.parametrize("defect, match", [
+    ("negative", r"face 150001 \[150001, -1, 150003\] has a negative index"),
+    ("range", r"face 150001 \[150001, 150002, 200010\] has an index out of range "
+              r"\(n_vertices=200004\)"),
+    ("repeat", r"face 150001 \[150001, 150002, 150001\] repeats a vertex"),
+])
+def test_large_meshes_are_refused_as_small_ones(defect, match):
+    # from KERNEL_CHECKS_FROM faces the checks run in one compiled pass: same first face,
+    # same message; a repeat before a bad index does not hide the bad index
+    from meshsmooth.mesh import KERNEL_CHECKS_FROM
+
+    m = 200_002
+    assert m > KERNEL_CHECKS_FROM
+    F = np.stack([np.arange(m), np.arange(1, m + 1), np.arange(2, m + 2)], axis=1)
+    V = np.zeros((m + 2, 3))
+    F[150001] = {"negative": [150001, -1, 150003], "range": [150001, 150002, 200010],
+                 "repeat": [150001, 150002, 150001]}[defect]
+    if defect == "repeat":
+        F[190000] = [7, 8, 7]  # a later repeat
+    else:
+        F[100] = [5, 5, 6]  # an earlier repeat
+    with pytest.raises(MeshValidationError, match=match):
+        Mesh(V, F)
+
+
 def test_integral_float_faces_are_accepted():
     assert Mesh(TRI_V, np.array([[0.0, 1.0, 2.0]])).F.dtype == np.int64
 

@@ -11,9 +11,30 @@ from .attributes import Attributes
 from .errors import MeshValidationError
 from .topology import Topology
 from .validation import first_bad_index, first_non_finite, first_repeating_face, validate_arrays
+from .validation import first_invalid_face as _numpy_face_checks
 
-__all__ = ["Mesh", "as_mesh", "validate_arrays", "first_non_finite", "first_bad_index",
-           "first_repeating_face"]
+__all__ = ["Mesh", "as_mesh", "validate_arrays", "first_non_finite", "first_invalid_face",
+           "first_bad_index", "first_repeating_face", "KERNEL_CHECKS_FROM"]
+
+#: Faces from which :func:`first_invalid_face` checks them in one compiled pass
+#: (:mod:`meshsmooth.kernels.face_checks`, imported then: below it the numpy passes are as
+#: fast, and a process that only handles small meshes does not load a kernel).
+KERNEL_CHECKS_FROM = 100_000
+
+
+def first_invalid_face(F: np.ndarray, n: int) -> tuple[int, int]:
+    """The first face of ``F`` (m, 3) int64 with an index outside ``[0, n)``, and, when
+    every index is valid, the first that repeats a vertex; -1 for none.
+
+    The numpy passes of :func:`meshsmooth.validation.first_invalid_face` below
+    :data:`KERNEL_CHECKS_FROM` faces, one compiled pass from there (the same answer).
+    """
+    if len(F) < KERNEL_CHECKS_FROM:
+        return _numpy_face_checks(F, n)
+    from .kernels.face_checks import first_invalid_face as one_pass
+
+    bad, repeat = one_pass(F, n)
+    return bad, repeat if bad < 0 else -1
 
 
 class Mesh:
@@ -60,7 +81,7 @@ class Mesh:
         _topology: Topology | None = None,
     ):
         if _topology is None:
-            V, F = validate_arrays(vertices, faces)
+            V, F = validate_arrays(vertices, faces, face_checks=first_invalid_face)
             _topology = Topology(F, len(V))
         else:
             V, F = np.array(vertices, dtype=np.float64), _topology.faces

@@ -11,10 +11,11 @@ import numpy as np
 
 from .errors import MeshValidationError
 
-__all__ = ["validate_arrays", "first_non_finite", "first_bad_index", "first_repeating_face"]
+__all__ = ["validate_arrays", "first_non_finite", "first_invalid_face", "first_bad_index",
+           "first_repeating_face"]
 
 
-def validate_arrays(vertices, faces) -> tuple[np.ndarray, np.ndarray]:
+def validate_arrays(vertices, faces, *, face_checks=None) -> tuple[np.ndarray, np.ndarray]:
     """Check and convert vertex and face arrays.
 
     Parameters
@@ -23,6 +24,10 @@ def validate_arrays(vertices, faces) -> tuple[np.ndarray, np.ndarray]:
         Vertex positions; converted to float64.
     faces : array_like, shape (m, 3)
         Vertex indices of each triangle; converted to int64.
+    face_checks : callable, optional
+        ``(F, n) -> (bad_index, repeating)`` as :func:`first_invalid_face` (its default)
+        answers it: :class:`~meshsmooth.mesh.Mesh` passes one that runs a compiled pass on
+        large meshes.
 
     Returns
     -------
@@ -60,14 +65,14 @@ def validate_arrays(vertices, faces) -> tuple[np.ndarray, np.ndarray]:
         else:
             raise MeshValidationError(f"faces must hold integer indices, got dtype {F_in.dtype}")
     F = np.array(F_in, dtype=np.int64, copy=True)
-    f = first_bad_index(F, len(V))
+    f, repeat = (face_checks or first_invalid_face)(F, len(V))
     if f >= 0:
         if (F[f] < 0).any():
             kind = "a negative index"
         else:
             kind = f"an index out of range (n_vertices={len(V)})"
         raise MeshValidationError(f"face {f} {F[f].tolist()} has {kind}")
-    f = first_repeating_face(F)
+    f = repeat
     if f >= 0:
         raise MeshValidationError(f"face {f} {F[f].tolist()} repeats a vertex")
     return V, F
@@ -85,6 +90,14 @@ def first_non_finite(V: np.ndarray) -> int:
         return -1
     finite = np.isfinite(V).all(axis=1)
     return -1 if finite.all() else int(np.flatnonzero(~finite)[0])
+
+
+def first_invalid_face(F: np.ndarray, n: int) -> tuple[int, int]:
+    """The first face of ``F`` (m, 3) int64 with an index outside ``[0, n)``, and, when
+    every index is valid, the first that repeats a vertex; -1 for none (numpy passes:
+    :func:`first_bad_index`, :func:`first_repeating_face`)."""
+    bad = first_bad_index(F, n)
+    return bad, first_repeating_face(F) if bad < 0 else -1
 
 
 def first_bad_index(F: np.ndarray, n: int) -> int:

@@ -25,7 +25,7 @@ import numpy as np
 from ..atomic import atomic_path
 from ..attributes import Attributes
 from ..errors import MeshFormatError, MeshValidationError
-from ..mesh import Mesh, first_bad_index, first_non_finite, first_repeating_face
+from ..mesh import Mesh, first_invalid_face, first_non_finite
 
 #: Items (faces, records, corners) from which the readers and writers use the compiled passes
 #: of :mod:`meshsmooth.kernels`; below it numpy is as fast and a process that only reads a
@@ -232,7 +232,7 @@ def to_mesh(path, raw: RawMesh) -> Mesh:
             line=raw.vertex_line(i),
         )
     n = len(V)
-    t, repeat = _first_invalid_face(F, n)
+    t, repeat = first_invalid_face(F, n)
     if t >= 0:
         bad = (F[t] < 0) | (F[t] >= n)
         index = int(F[t][bad][0])
@@ -257,15 +257,6 @@ def to_mesh(path, raw: RawMesh) -> Mesh:
             raise MeshFormatError(path, str(exc)) from None
     # validated once, here: the arrays are the reader's own, so the mesh takes them uncopied
     return Mesh._from_checked(V, F, attributes=raw.attributes)
-
-
-def _first_invalid_face(F: np.ndarray, n: int) -> tuple[int, int]:
-    """The first face with an index out of range, and the first that repeats a vertex."""
-    if len(F) >= KERNELS_FROM:
-        from ..kernels.face_checks import first_invalid_face
-
-        return first_invalid_face(F, n)
-    return first_bad_index(F, n), first_repeating_face(F)
 
 
 def fan_triangulate(counts: np.ndarray, flat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
