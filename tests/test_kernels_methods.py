@@ -288,8 +288,9 @@ def test_the_renumbering_rule_changes_no_bit(method, weights):
     short = few.run(V, 2)
     assert 2 < RENUMBER_AFTER[few.weights] and few._topo.reorder is None
     results = {}
-    for n, reorder in ((RENUMBER_AFTER[few.weights], "bfs"),
-                       (RCM_AFTER[few.weights], "rcm-degree")):
+    passes = few.passes_per_iteration  # the rule counts passes over the mesh: two per
+    for after, reorder in ((RENUMBER_AFTER, "bfs"), (RCM_AFTER, "rcm-degree")):  # Taubin's
+        n = -(-2 * after[few.weights] // passes)
         many = meshsmooth.smoother(mesh, method, weights=weights)
         results[n] = many.run(V, n)
         assert many._topo.reorder == reorder

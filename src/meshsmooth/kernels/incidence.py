@@ -5,8 +5,9 @@ rings from here. Every structure is the one a sort of packed integer keys would 
 edges in lexicographic order, each adjacency row and each ring by increasing index), but it is
 built by bucketing the items by vertex (a counting sort: one pass to count, a prefix sum, one
 pass to scatter, stable) and then sorting each bucket, whose length is a vertex degree, by
-insertion (or, for the vertex rings around a vertex of degree six, by a sorting network). On the 556k-vertex bunny this takes about a tenth of the time of ``np.unique`` on
-the 3.3M edge keys, and much less memory.
+insertion (the vertex rings of a vertex of degree six by a sorting network). On the
+556k-vertex bunny this takes about a tenth of the time of ``np.unique`` on the 3.3M edge
+keys, and much less memory.
 
 Functions
 ---------

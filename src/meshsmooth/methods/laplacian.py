@@ -67,7 +67,8 @@ def laplacian_step(V: np.ndarray, L: sp.spmatrix, lam: float) -> np.ndarray:
     return V + lam * (L @ V)
 
 
-#: Iterations of one call from which a breadth-first renumbering of the vertices
+#: Taubin iterations (two passes over the mesh each; a Laplacian iteration is one pass) of
+#: one call from which a breadth-first renumbering of the vertices
 #: (:func:`meshsmooth.kernels.connectivity.breadth_first`: one serial pass that numbers the
 #: vertices and renumbers the adjacency) costs less than it saves, by weighting. Measured
 #: by the ``setup`` section of ``benchmarks.run`` (the renumbering's extra build time, with
@@ -77,7 +78,7 @@ def laplacian_step(V: np.ndarray, L: sp.spmatrix, lam: float) -> np.ndarray:
 #: 10 ms), and the serial numbering weighs twice as much against two threads.
 RENUMBER_AFTER = {"uniform": 8, "inverse-distance": 4, "cotangent": 4}
 
-#: Iterations of one call from which the reverse Cuthill–McKee numbering with irregular
+#: Taubin iterations of one call from which the reverse Cuthill–McKee numbering with irregular
 #: blocks sorted by degree (:mod:`meshsmooth.kernels.connectivity`) is taken instead: it
 #: costs about 100 ms more than the breadth-first one at 556k vertices and saves only where
 #: the degrees vary (about 20 % of a uniform pass on a scanned mesh, nothing on a
@@ -86,23 +87,29 @@ RENUMBER_AFTER = {"uniform": 8, "inverse-distance": 4, "cotangent": 4}
 RCM_AFTER = {"uniform": 200, "inverse-distance": 100, "cotangent": 100}
 
 
-def reordering(weights: str, iterations: int | None) -> str | None:
+def reordering(weights: str, iterations: int | None, *, passes: int = 2) -> str | None:
     """The vertex numbering of the explicit filters' kernels for a first call of
-    ``iterations`` iterations (``None``: unknown, a series of steps): the input one below
-    :data:`RENUMBER_AFTER`, breadth-first up to :data:`RCM_AFTER`, then ``"rcm-degree"``.
+    ``iterations`` iterations (``None``: unknown, a series of steps) of ``passes`` passes
+    over the mesh each: the input one below :data:`RENUMBER_AFTER` Taubin iterations (two
+    passes each), breadth-first up to :data:`RCM_AFTER`, then ``"rcm-degree"``.
 
     Renumbering changes no bit of a result (module notes of
     :mod:`meshsmooth.kernels.connectivity`), only the time.
+
+    Examples
+    --------
+    >>> [reordering("uniform", n, passes=p) for n, p in ((10, 2), (10, 1), (None, 1))]
+    ['bfs', None, 'rcm-degree']
     """
-    if iterations is None or iterations >= RCM_AFTER[weights]:
+    if iterations is None or iterations * passes >= 2 * RCM_AFTER[weights]:
         return "rcm-degree"
-    return "bfs" if iterations >= RENUMBER_AFTER[weights] else None
+    return "bfs" if iterations * passes >= 2 * RENUMBER_AFTER[weights] else None
 
 
-def renumbering_pays(weights: str, iterations: int | None) -> bool:
+def renumbering_pays(weights: str, iterations: int | None, *, passes: int = 2) -> bool:
     """Whether the explicit filters renumber the vertices at all for a first call of
     ``iterations`` iterations (:func:`reordering`)."""
-    return reordering(weights, iterations) is not None
+    return reordering(weights, iterations, passes=passes) is not None
 
 
 class ExplicitSmoother(Smoother):
@@ -125,6 +132,9 @@ class ExplicitSmoother(Smoother):
     default_weights = "uniform"
     parameters = (FREEZE_WEIGHTS,)
     takes_feature_angle = True
+    #: Averaging passes over the mesh per iteration (Taubin's and the bilaplacian's two),
+    #: for :func:`reordering`.
+    passes_per_iteration = 2
 
     def _setup(self) -> None:
         self._frozen = None  # scipy operator of the reference path, built on first use
@@ -139,7 +149,8 @@ class ExplicitSmoother(Smoother):
         from ..kernels.connectivity import CompactTopology
 
         topo = CompactTopology(self.mesh.topology, fixed=self.fixed,
-                               reorder=reordering(self.weights, iterations))
+                               reorder=reordering(self.weights, iterations,
+                                                  passes=self.passes_per_iteration))
         if self.weights != "uniform" and self.params["freeze_weights"]:
             from ..kernels.frozen import FrozenWeights
 
@@ -190,6 +201,7 @@ class LaplacianSmoother(ExplicitSmoother):
         VOLUME_CONSTRAINT,
     )
     style = PlotStyle("o", "\u25cb", "Laplacian", "#1f77b4")
+    passes_per_iteration = 1
 
     def _setup(self) -> None:
         super()._setup()
