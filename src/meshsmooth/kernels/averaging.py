@@ -245,21 +245,10 @@ def _inverse_distance_pass(indptr, indices, movable, P, Y, lam, floor, base, use
 
 # -- cotangent ----------------------------------------------------------------------------
 @serial_kernel(inline="always")
-def triangle_at(P, r, j, k):
-    """Cotangents at corners ``j`` and ``k`` of the triangle ``(r, j, k)``, with its squared
-    edge lengths ``|rj|^2, |rk|^2, |jk|^2`` and ``|(p_j - p_r) x (p_k - p_r)|`` (twice its
-    area).
-
-    The cotangent at a corner is ``dot / max(|cross|, 1e-8 * scale)``, ``scale`` the larger
-    squared length of the corner's two edges, and 0 when that is 0: the guard of
-    :func:`meshsmooth.operators.corner_cotangents` (one cross product serves both corners).
-    """
-    u0 = P[j, 0] - P[r, 0]
-    u1 = P[j, 1] - P[r, 1]
-    u2 = P[j, 2] - P[r, 2]
-    v0 = P[k, 0] - P[r, 0]
-    v1 = P[k, 1] - P[r, 1]
-    v2 = P[k, 2] - P[r, 2]
+def edge_products(u0, u1, u2, v0, v1, v2):
+    """Of the triangle with edge vectors ``u = p_j - p_r``, ``v = p_k - p_r``: the squared
+    edge lengths ``|u|^2, |v|^2, |v - u|^2``, ``|u x v|`` (twice its area) and the dot
+    products at corners ``j`` and ``k`` (numerators of their cotangents)."""
     w0 = v0 - u0
     w1 = v1 - u1
     w2 = v2 - u2
@@ -272,6 +261,22 @@ def triangle_at(P, r, j, k):
     cross = math.sqrt(x * x + y * y + z * z)
     dot_j = -(w0 * u0 + w1 * u1 + w2 * u2)  # (p_k - p_j) . (p_r - p_j)
     dot_k = v0 * w0 + v1 * w1 + v2 * w2  # (p_r - p_k) . (p_j - p_k)
+    return uu, vv, ww, cross, dot_j, dot_k
+
+
+@serial_kernel(inline="always")
+def triangle_at(P, r, j, k):
+    """Cotangents at corners ``j`` and ``k`` of the triangle ``(r, j, k)``, with its squared
+    edge lengths ``|rj|^2, |rk|^2, |jk|^2`` and ``|(p_j - p_r) x (p_k - p_r)|`` (twice its
+    area).
+
+    The cotangent at a corner is ``dot / max(|cross|, 1e-8 * scale)``, ``scale`` the larger
+    squared length of the corner's two edges, and 0 when that is 0: the guard of
+    :func:`meshsmooth.operators.corner_cotangents` (one cross product serves both corners).
+    """
+    uu, vv, ww, cross, dot_j, dot_k = edge_products(
+        P[j, 0] - P[r, 0], P[j, 1] - P[r, 1], P[j, 2] - P[r, 2],
+        P[k, 0] - P[r, 0], P[k, 1] - P[r, 1], P[k, 2] - P[r, 2])
     if cross > 0 and cross >= _COT_FLOOR * max(uu, vv, ww):
         inv = 1.0 / cross
         return dot_j * inv, dot_k * inv, uu, vv, ww, cross
@@ -289,29 +294,6 @@ def corner_weights(P, r, j, k):
     weighing half the cotangent of its opposite corner."""
     cot_j, cot_k, _, _, _, _ = triangle_at(P, r, j, k)
     return 0.5 * cot_k, 0.5 * cot_j
-
-
-@kernel
-def _cotangent_pass(vf_indptr, corners, indptr, indices, movable, P, Y, lam, base, use_base,
-                    out):
-    for r in prange(len(indptr) - 1):
-        s0 = s1 = s2 = ws = 0.0
-        if movable[r]:
-            was = 0.0
-            for t in range(vf_indptr[r], vf_indptr[r + 1]):
-                j = corners[t, 0]
-                k = corners[t, 1]
-                wj, wk = corner_weights(P, r, j, k)
-                s0 += wj * Y[j, 0] + wk * Y[k, 0]
-                s1 += wj * Y[j, 1] + wk * Y[k, 1]
-                s2 += wj * Y[j, 2] + wk * Y[k, 2]
-                ws += wj + wk
-                was += abs(wj) + abs(wk)
-            if was > 0 and ws <= _ROW_SUM_FLOOR * was:
-                # uniform fallback over the adjacency row
-                s0, s1, s2 = _neighbour_sum(indices, indptr[r], indptr[r + 1], Y)
-                ws = float(indptr[r + 1] - indptr[r])
-        _finish_row(out, r, Y, base, use_base, lam, s0, s1, s2, ws)
 
 
 # -- Python entry points (internal numbering) ------------------------------------------------
@@ -384,10 +366,10 @@ def laplacian_pass(Y, topo: CompactTopology, weights: str, lam: float, *, P=None
             _inverse_distance_pass(topo.indptr, topo.indices, topo.movable, P, Y, lam, floor,
                                    b, use_base, out)
     else:
-        vf_indptr, corners = topo.vertex_corners
+        from .cotangent import cotangent_pass
+
         with launch(topo.n_vertices):
-            _cotangent_pass(vf_indptr, corners, topo.indptr, topo.indices, topo.movable, P, Y,
-                            lam, b, use_base, out)
+            cotangent_pass(Y, topo, P, lam, b, use_base, out)
     return out
 
 
