@@ -7,6 +7,8 @@ Modules, one topic each:
   the kernels read, optionally renumbered for memory locality;
 * :mod:`~meshsmooth.kernels.averaging` — the averaging-Laplacian steps (uniform,
   inverse-distance and cotangent weights computed on the fly);
+* :mod:`~meshsmooth.kernels.cotangent` — the pass with cotangent weights recomputed from the
+  current positions, in chunks whose cotangents are computed by vectorized loops;
 * :mod:`~meshsmooth.kernels.implicit` — the linear system of an implicit mean-curvature-flow
   step on a fixed pattern, and its sparse Cholesky solve;
 * :mod:`~meshsmooth.kernels.discrepancy` — the automatic stop's set-up (vertex normals and

@@ -12,7 +12,8 @@ with the weights ``w_ij`` evaluated on the fly from positions ``P`` (the current
 * ``cotangent``: ``(cot alpha + cot beta) / 2`` summed per incident face of ``i`` (the two
   corners of the face not at ``i``), with the guards of :mod:`meshsmooth.operators`: the
   floored corner cotangent, and a uniform row where the weight sum is not above ``1e-8``
-  times the sum of the absolute per-corner contributions.
+  times the sum of the absolute per-corner contributions; the pass itself is
+  :func:`meshsmooth.kernels.cotangent.cotangent_pass` (staged loops, vectorized cotangents).
 
 Fixed and unreferenced vertices get ``out_i = base_i`` (a zero row of ``L``). With
 ``base = y`` the pass is the explicit step ``y + lam L y``; without a base it is
