@@ -72,19 +72,20 @@ def laplacian_step(V: np.ndarray, L: sp.spmatrix, lam: float) -> np.ndarray:
 #: (:func:`meshsmooth.kernels.connectivity.breadth_first`: one serial pass that numbers the
 #: vertices and renumbers the adjacency) costs less than it saves, by weighting. Measured
 #: by the ``setup`` section of ``benchmarks.run`` (the renumbering's extra build time, with
-#: the positions mapped in and out, over the time it saves per Taubin iteration): at 556k
-#: vertices on one thread of a loaded machine it paid after about 5 uniform iterations (an
-#: input-order pass 10.2 ms, a renumbered one 4.5 ms, the numbering 39 ms and the mapping
-#: 10 ms), and the serial numbering weighs twice as much against two threads.
-RENUMBER_AFTER = {"uniform": 8, "inverse-distance": 4, "cotangent": 4}
+#: the positions mapped in and out, over the time it saves per Taubin iteration) at 556k
+#: vertices on a loaded machine: it paid after 4.8 uniform and 6.2 cotangent iterations;
+#: inverse-distance weights keep the former threshold (the benchmark's row also times the
+#: face tables, which they never read, and its saving was within the noise).
+RENUMBER_AFTER = {"uniform": 8, "inverse-distance": 12, "cotangent": 8}
 
-#: Taubin iterations of one call from which the reverse Cuthill–McKee numbering with irregular
-#: blocks sorted by degree (:mod:`meshsmooth.kernels.connectivity`) is taken instead: it
-#: costs about 100 ms more than the breadth-first one at 556k vertices and saves only where
-#: the degrees vary (about 20 % of a uniform pass on a scanned mesh, nothing on a
-#: subdivided one), so only long runs and series of steps (a count not known in advance,
-#: as in the comparison curves) take it.
-RCM_AFTER = {"uniform": 200, "inverse-distance": 100, "cotangent": 100}
+#: Taubin iterations of one call from which the reverse Cuthill–McKee numbering with
+#: irregular blocks sorted by degree (:mod:`meshsmooth.kernels.connectivity`) is taken
+#: instead: it cost 150 ms more than the breadth-first one at 556k vertices and saved
+#: nothing more with uniform or cotangent weights (it gains where degrees vary, about 20 %
+#: of a uniform pass on a scanned mesh), 13 ms more per inverse-distance iteration; long
+#: runs and series of steps (a count not known in advance, as in the comparison curves)
+#: take it.
+RCM_AFTER = {"uniform": 200, "inverse-distance": 25, "cotangent": 100}
 
 
 def reordering(weights: str, iterations: int | None, *, passes: int = 2) -> str | None:
