@@ -74,9 +74,11 @@ def laplacian_step(V: np.ndarray, L: sp.spmatrix, lam: float) -> np.ndarray:
 #: by the ``setup`` section of ``benchmarks.run`` (the renumbering's extra build time, with
 #: the positions mapped in and out, over the time it saves per Taubin iteration) at 556k
 #: vertices on a loaded machine: it paid after 4.8 uniform and 6.2 cotangent iterations;
-#: inverse-distance weights keep the former threshold (the benchmark's row also times the
+#: but a whole 10-iteration uniform Taubin call on one thread took as long renumbered as
+#: not (the numbering +27 ms, the iterations -24 ms of CPU), hence 12 for uniform weights.
+#: Inverse-distance weights keep the former threshold (the benchmark's row also times the
 #: face tables, which they never read, and its saving was within the noise).
-RENUMBER_AFTER = {"uniform": 8, "inverse-distance": 12, "cotangent": 8}
+RENUMBER_AFTER = {"uniform": 12, "inverse-distance": 12, "cotangent": 8}
 
 #: Taubin iterations of one call from which the reverse Cuthill–McKee numbering with
 #: irregular blocks sorted by degree (:mod:`meshsmooth.kernels.connectivity`) is taken
@@ -99,7 +101,7 @@ def reordering(weights: str, iterations: int | None, *, passes: int = 2) -> str 
 
     Examples
     --------
-    >>> [reordering("uniform", n, passes=p) for n, p in ((10, 2), (10, 1), (None, 1))]
+    >>> [reordering("uniform", n, passes=p) for n, p in ((12, 2), (12, 1), (None, 1))]
     ['bfs', None, 'rcm-degree']
     """
     if iterations is None or iterations * passes >= 2 * RCM_AFTER[weights]:
