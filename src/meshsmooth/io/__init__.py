@@ -46,8 +46,8 @@ from pathlib import Path
 
 from ..errors import MeshFormatError, MeshFormatWarning
 from ..mesh import Mesh, as_mesh
-from . import obj, off, ply, stl
-from ._common import atomic_write, read_file, to_mesh
+from . import obj, off, ply, ply_plain, stl
+from ._common import atomic_write, open_file, read_all, to_mesh
 
 __all__ = ["load", "save", "loads", "dumps", "from_object", "FORMATS", "is_binary"]
 
@@ -109,14 +109,26 @@ def load(source, *, format: str | None = None) -> Mesh:
 
 def _load_file(source, format: str | None) -> tuple[Mesh, list[str]]:
     path = os.fspath(source)
-    data = read_file(path)
-    name = (format or Path(path).suffix.lstrip(".")).lower()
-    if name not in _MODULES:
-        raise MeshFormatError(
-            path, f"unknown mesh format {name!r} (supported: {', '.join(FORMATS)})"
-        )
-    raw = _MODULES[name].read(path, data)
+    with open_file(path) as (fh, size):
+        name = (format or Path(path).suffix.lstrip(".")).lower()
+        if name not in _MODULES:
+            raise MeshFormatError(
+                path, f"unknown mesh format {name!r} (supported: {', '.join(FORMATS)})"
+            )
+        raw = _read(path, fh, size, name)
     return to_mesh(path, raw), raw.notes
+
+
+def _read(where, fh, size: int, name: str):
+    """What the reader of format ``name`` finds in the ``size`` bytes of ``fh``: a plain
+    binary PLY straight into its arrays (:mod:`meshsmooth.io.ply_plain`), anything else
+    through the bytes of the whole file."""
+    if name == "ply":
+        raw = ply_plain.read(where, fh, size)
+        if raw is not None:
+            return raw
+        fh.seek(0)
+    return _MODULES[name].read(where, read_all(fh, size))
 
 
 def from_object(obj) -> Mesh:
@@ -209,7 +221,7 @@ def loads(data: bytes, *, format: str, name: str = "<bytes>") -> Mesh:
     fmt = _format_name(format, name)
     if not data:
         raise MeshFormatError(name, "no data (0 bytes)")
-    raw = _MODULES[fmt].read(name, bytes(data))
+    raw = _read(name, _io.BytesIO(data), len(data), fmt)
     mesh = to_mesh(name, raw)
     for note in raw.notes:
         warnings.warn(f"{name}: {note}", MeshFormatWarning, stacklevel=2)

@@ -1,7 +1,8 @@
 """Pieces shared by the format modules.
 
-* :func:`read_file`: the bytes of a file, with one-line errors for a missing, unreadable or
-  empty file, a directory or a special file (FIFO, device, socket), checked before reading;
+* :func:`open_file` and :func:`read_file`: a file opened, or its bytes, with one-line errors
+  for a missing, unreadable or empty file, a directory or a special file (FIFO, device,
+  socket), checked before reading;
 * :func:`strip_bom` and :func:`decode_text`: text with a leading UTF-8 byte-order mark, and
   comments in another encoding;
 * :class:`RawMesh` and :func:`to_mesh`: what a reader found, checked against the file so that
@@ -13,6 +14,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import stat
 from collections.abc import Callable
@@ -42,7 +44,7 @@ def record_blocks(n: int):
     """``slice`` objects covering ``range(n)`` in blocks of :data:`WRITE_BLOCK` items."""
     return (slice(start, min(n, start + WRITE_BLOCK)) for start in range(0, n, WRITE_BLOCK))
 
-__all__ = ["read_file", "strip_bom", "decode_text", "RawMesh", "to_mesh", "fan_triangulate", "atomic_write",
+__all__ = ["open_file", "read_file", "read_all", "strip_bom", "decode_text", "RawMesh", "to_mesh", "fan_triangulate", "atomic_write",
            "KERNELS_FROM", "WRITE_BLOCK", "record_blocks"]
 
 
@@ -50,12 +52,39 @@ BOM = b"\xef\xbb\xbf"  # UTF-8 byte-order mark
 
 
 def read_file(path) -> bytes:
-    """All bytes of ``path``, after checking that it is a regular file.
+    """All bytes of ``path``, after checking that it is a regular file (:func:`open_file`).
+
+    Raises
+    ------
+    MeshFormatError
+        As :func:`open_file`.
+    """
+    with open_file(path) as (fh, size):
+        return read_all(fh, size)
+
+
+def read_all(fh, size: int) -> bytes:
+    """The next ``size`` bytes of ``fh`` (fewer if it ends first)."""
+    chunks = []
+    while size > 0:
+        chunk = fh.read(size)
+        if not chunk:
+            break
+        chunks.append(chunk)
+        size -= len(chunk)
+    return b"".join(chunks)
+
+
+@contextlib.contextmanager
+def open_file(path):
+    """Open ``path`` for reading, after checking that it is a regular file that is not empty;
+    yields ``(file, size)``.
 
     The file is opened without blocking and its type and size are taken from the open
     descriptor, so a FIFO (which would wait for a writer), a device such as ``/dev/zero``
-    (endless) or a socket is refused before a byte is read, and a regular file is read up to
-    the size it had when it was opened.
+    (endless) or a socket is refused before a byte is read; a reader reads up to the size
+    the file had when it was opened. An :class:`OSError` while reading becomes the
+    one-line error below.
 
     Raises
     ------
@@ -81,15 +110,14 @@ def read_file(path) -> bytes:
             raise MeshFormatError(path, "is a directory, not a mesh file")
         if kind:
             raise MeshFormatError(path, f"is {kind}, not a regular mesh file")
-        with os.fdopen(fd, "rb", closefd=False) as fh:
-            data = fh.read(info.st_size)
+        if info.st_size == 0:
+            raise MeshFormatError(path, "empty file (0 bytes)")
+        with os.fdopen(fd, "rb", buffering=0, closefd=False) as fh:
+            yield fh, info.st_size
     except OSError as exc:
         raise MeshFormatError(path, f"cannot be read: {exc.strerror or exc}") from None
     finally:
         os.close(fd)
-    if not data:
-        raise MeshFormatError(path, "empty file (0 bytes)")
-    return data
 
 
 def _special_kind(mode: int) -> str | None:
@@ -182,6 +210,10 @@ class RawMesh:
         Things the reader did that the caller should hear of as warnings.
     attributes : Attributes, optional
         Colours, texture coordinates, materials the file holds (per triangle where per face).
+    checked : bool
+        Whether the reader has already made every check of :func:`to_mesh` (finite
+        coordinates, indices in range, three distinct corners) on ``V`` and ``F``, which are
+        then its own (n, 3) float64 and (t, 3) int64 arrays, taken without a copy.
     """
 
     V: np.ndarray
@@ -193,6 +225,7 @@ class RawMesh:
     face_name: str = "face"
     notes: list[str] = field(default_factory=list)
     attributes: Attributes | None = None
+    checked: bool = False
 
     def vertex_line(self, i: int) -> int | None:
         return None if self.vertex_lines is None else int(self.vertex_lines[i])
@@ -219,6 +252,8 @@ def to_mesh(path, raw: RawMesh) -> Mesh:
         raise MeshFormatError(path, "no vertices: not a mesh file")
     if len(F) == 0:
         raise MeshFormatError(path, f"{len(V)} vertices but no faces (a point cloud?)")
+    if raw.checked:  # the reader's one pass did every check below
+        return Mesh._from_checked(V, F, attributes=raw.attributes)
     V = np.ascontiguousarray(V, dtype=np.float64)
     F = np.ascontiguousarray(F, dtype=np.int64)
     if V.ndim != 2 or V.shape[1] != 3 or F.ndim != 2 or F.shape[1] != 3:

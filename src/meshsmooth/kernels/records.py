@@ -9,6 +9,10 @@ These kernels move the bytes instead:
   fixed offset of each record, as int64 (the reference is the structured-dtype
   ``np.frombuffer`` of :mod:`meshsmooth.io.ply`);
 * :func:`triangle_records`: the 13-byte ``uchar 3, int i j k`` face records of a binary PLY;
+* :func:`triangle_faces`: the reverse, the faces of those records, checked in the same pass
+  (every count 3, indices in range, three distinct corners; the reference is the
+  structured-dtype read of :mod:`meshsmooth.io.ply` followed by the checks of
+  :func:`meshsmooth.io._common.to_mesh`);
 * :func:`stl_records`: the 50-byte facet records of a binary STL from the vertices (float64 for
   the face normals, float32 as stored) and the faces (the reference is a structured array filled field by field).
 """
@@ -19,9 +23,9 @@ import numpy as np
 from numba import prange
 
 from .facets import unit_normal
-from .jit import kernel, launch
+from .jit import kernel, launch, serial_kernel
 
-__all__ = ["integer_columns", "stl_records", "triangle_records"]
+__all__ = ["integer_columns", "stl_records", "triangle_faces", "triangle_records"]
 
 
 @kernel
@@ -176,3 +180,58 @@ def triangle_records(F: np.ndarray) -> np.ndarray:
     with launch(len(F)):
         _triangle_records(F, out)
     return out
+
+
+@serial_kernel
+def _triangle_faces(raw, n, signed, out):
+    for r in range(raw.shape[0]):
+        if raw[r, 0] != 3:
+            return r
+        for c in range(3):
+            s = 1 + 4 * c
+            v = (np.int64(raw[r, s]) | (np.int64(raw[r, s + 1]) << 8)
+                 | (np.int64(raw[r, s + 2]) << 16) | (np.int64(raw[r, s + 3]) << 24))
+            if signed and v >= 2147483648:
+                v -= 4294967296
+            out[r, c] = v
+        a, b, c = out[r, 0], out[r, 1], out[r, 2]
+        if (a < 0 or b < 0 or c < 0 or a >= n or b >= n or c >= n
+                or a == b or b == c or c == a):
+            return r
+    return -1
+
+
+def triangle_faces(raw: np.ndarray, n: int, out: np.ndarray, *, signed: bool = True) -> int:
+    """Decode binary little-endian PLY face records ``list uchar int vertex_indices`` and
+    check them, in one serial pass that stops at the first record that is not a valid
+    triangle.
+
+    Parameters
+    ----------
+    raw : (m, 13) uint8 array
+        The records: a count byte, then three 4-byte little-endian indices.
+    n : int
+        Number of vertices: valid indices are ``0 <= i < n``.
+    out : (m, 3) int64 array
+        Receives the indices of the records before the first invalid one.
+    signed : bool
+        Indices stored as ``int`` (``True``) or ``uint``.
+
+    Returns
+    -------
+    int
+        The first record whose count is not 3, whose index is outside ``[0, n)`` or that
+        repeats a corner; -1 when every record is a valid triangle.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> rec = np.array([(3, [0, 1, 2]), (3, [2, 1, 9])], dtype=[("n", "u1"), ("i", "<i4", 3)])
+    >>> out = np.empty((2, 3), dtype=np.int64)
+    >>> triangle_faces(rec.view(np.uint8).reshape(2, 13), 3, out), out[0].tolist()
+    (1, [0, 1, 2])
+    """
+    if raw.ndim != 2 or raw.shape[1] != 13 or out.shape != (len(raw), 3):
+        raise ValueError(f"records {raw.shape} and output {out.shape} do not match (m, 13), "
+                         "(m, 3)")
+    return int(_triangle_faces(raw, int(n), bool(signed), out))
