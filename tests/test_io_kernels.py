@@ -199,3 +199,27 @@ def test_large_binary_files_are_the_bytes_of_the_numpy_records(large_mesh, tmp_p
     data = (tmp_path / "m.stl").read_bytes()
     assert data[84:] == stl.binary_records(V, V.astype(np.float32), F).tobytes()
     assert int(np.frombuffer(data, "<u4", count=1, offset=80)[0]) == len(F)
+
+
+@pytest.mark.parametrize("row_format", ["f %d %d %d\n", "f %d//%d %d//%d %d//%d\n",
+                                        "3 %d %d %d\n", "%d\n"])
+def test_integer_rows_are_the_bytes_of_percent_formatting(row_format):
+    import io
+
+    from meshsmooth.io._text import INTEGER_ROWS_FROM, write_rows
+    from meshsmooth.kernels.decimal_rows import format_rows
+
+    rng = np.random.default_rng(11)
+    k = row_format.count("%d")
+    # every digit count, zero, negatives and the int64 extremes beside ordinary indices
+    values = rng.integers(-10**6, 10**7, size=(INTEGER_ROWS_FROM + 17, k))
+    powers = np.array([10**i for i in range(19)], dtype=np.int64)
+    values[:19], values[19:38] = powers[:, None], powers[:, None] - 1
+    values[40:60] = 0
+    values[60, 0], values[61, -1] = np.iinfo(np.int64).max, np.iinfo(np.int64).min + 1
+    buf = io.BytesIO()
+    write_rows(buf, row_format, values)
+    assert buf.getvalue() == ((row_format * len(values)) % tuple(values.ravel().tolist())).encode()
+    with pytest.raises(ValueError, match="may not hold"):
+        format_rows(values[:2], [p.encode() for p in row_format.split("%d")],
+                    np.empty(8, np.uint8))

@@ -207,8 +207,34 @@ def polygons_from_rows(path, rows, lines_of, *, trailing_ok: bool, name: str = "
 
 
 def write_rows(fh, row_format: str, values: np.ndarray, *, chunk: int = 65536) -> None:
-    """Write every row of ``values`` (an (n, c) array) with ``row_format`` (c fields)."""
+    """Write every row of ``values`` (an (n, c) array) with ``row_format`` (c fields).
+
+    Integer rows of a format whose only fields are ``%d`` (face lines) are printed by the
+    compiled pass :func:`meshsmooth.kernels.decimal_rows.format_rows` when there are many,
+    the same bytes.
+    """
     values = np.asarray(values)
+    pieces = row_format.split("%d")
+    if (len(values) >= INTEGER_ROWS_FROM and values.ndim == 2 and values.dtype.kind in "iu"
+            and "%" not in "".join(pieces) and len(pieces) == values.shape[1] + 1):
+        _write_integer_rows(fh, [p.encode("ascii") for p in pieces], values)
+        return
     for s in range(0, len(values), chunk):
         block = values[s : s + chunk]
         fh.write(((row_format * len(block)) % tuple(block.ravel().tolist())).encode("ascii"))
+
+
+#: Rows from which integer rows are printed by the compiled pass (below it, ``%`` is as fast
+#: and a small file does not pay loading the kernel).
+INTEGER_ROWS_FROM = 100_000
+
+
+def _write_integer_rows(fh, pieces: list[bytes], values: np.ndarray, *, block: int = 16384):
+    from ..kernels.decimal_rows import format_rows, row_bytes_bound
+
+    if values.dtype == np.uint64 and len(values) and values.max() >= 2**63:
+        raise ValueError("integer rows beyond int64 cannot be printed")
+    out = np.empty(min(block, len(values)) * row_bytes_bound(pieces, values.shape[1]), np.uint8)
+    for s in range(0, len(values), block):
+        n = format_rows(values[s : s + block], pieces, out)
+        fh.write(out[:n])

@@ -23,8 +23,8 @@ import numpy as np
 
 from ..errors import MeshFormatError
 from ..validation import first_non_finite
-from ._common import (KERNELS_FROM, RawMesh, decode_text, fan_triangulate, polygon_note,
-                      record_blocks, strip_bom)
+from ._common import (KERNELS_FROM, WRITE_BLOCK, RawMesh, decode_text, fan_triangulate,
+                      polygon_note, record_blocks, strip_bom)
 from ._text import COORD, Lines, float_tokens, write_rows
 
 __all__ = ["read", "write", "merge_equal_points", "group_sorted", "binary_records"]
@@ -341,7 +341,7 @@ def write(fh, V: np.ndarray, F: np.ndarray, *, binary: bool = True) -> list[str]
         notes.append(f"STL cannot store unreferenced vertices: {unused} not written")
     if binary:
         V32 = V.astype(np.float32)
-        moved = float(np.abs(V32[used] - V[used]).max())
+        moved = float((np.abs(V32 - V) if not unused else np.abs(V32[used] - V[used])).max())
         if moved > 0:
             notes.append(
                 f"binary STL stores float32: coordinates rounded by up to {moved:.3g} "
@@ -351,8 +351,9 @@ def write(fh, V: np.ndarray, F: np.ndarray, *, binary: bool = True) -> list[str]
         if large:
             from ..kernels.records import stl_records
 
+            buffer = np.empty(50 * min(len(F), WRITE_BLOCK), dtype=np.uint8)
             for block in record_blocks(len(F)):
-                fh.write(stl_records(V, V32, F[block]))
+                fh.write(stl_records(V, V32, F[block], out=buffer))
         else:
             fh.write(binary_records(V, V32, F))
         return notes

@@ -97,25 +97,34 @@ def integer_columns(raw: np.ndarray, *, offset: int, width: int, item: int, sign
     return out
 
 
+#: Facets per chunk of :func:`stl_records`: each chunk's table of twelve float32 stays in the
+#: first-level cache between being filled and being copied into the records.
+STL_CHUNK = 256
+
+
 @kernel(contract=False)  # the inlined unit normals need exact cancellations
-def _facet_table(V, V32, F, table):
-    for f in prange(F.shape[0]):
-        table[f, 0], table[f, 1], table[f, 2] = unit_normal(V, F[f, 0], F[f, 1], F[f, 2])
-        for c in range(3):
-            v = F[f, c]
-            for k in range(3):
-                table[f, 3 + 3 * c + k] = V32[v, k]
+def _stl_records(V, V32, F, out16):
+    m = F.shape[0]
+    for chunk in prange((m + STL_CHUNK - 1) // STL_CHUNK):
+        lo = chunk * STL_CHUNK
+        hi = min(m, lo + STL_CHUNK)
+        table = np.empty((hi - lo, 12), dtype=np.float32)
+        for f in range(lo, hi):
+            i = f - lo
+            table[i, 0], table[i, 1], table[i, 2] = unit_normal(V, F[f, 0], F[f, 1], F[f, 2])
+            for c in range(3):
+                v = F[f, c]
+                for k in range(3):
+                    table[i, 3 + 3 * c + k] = V32[v, k]
+        halves = table.view(np.uint16)  # the float32 bytes, two by two
+        for i in range(hi - lo):
+            for j in range(24):
+                out16[lo + i, j] = halves[i, j]
+            out16[lo + i, 24] = 0
 
 
-@kernel
-def _interleave(table16, out16):
-    for f in prange(table16.shape[0]):
-        for j in range(24):
-            out16[f, j] = table16[f, j]
-        out16[f, 24] = 0
-
-
-def stl_records(V: np.ndarray, V32: np.ndarray, F: np.ndarray) -> np.ndarray:
+def stl_records(V: np.ndarray, V32: np.ndarray, F: np.ndarray, *,
+                out: np.ndarray | None = None) -> np.ndarray:
     """The facet records of a binary STL, little endian, attribute bytes zero.
 
     Parameters
@@ -126,6 +135,9 @@ def stl_records(V: np.ndarray, V32: np.ndarray, F: np.ndarray) -> np.ndarray:
     V32 : (n, 3) float32 array
         Vertex positions as stored.
     F : (m, 3) int array
+    out : (s,) uint8 array, optional
+        A buffer of at least ``50 m`` bytes to build the records in (reused by a writer
+        from block to block); its first ``50 m`` bytes are returned.
 
     Returns
     -------
@@ -137,12 +149,14 @@ def stl_records(V: np.ndarray, V32: np.ndarray, F: np.ndarray) -> np.ndarray:
     V32 = np.ascontiguousarray(V32, dtype=np.float32)
     F = np.ascontiguousarray(F, dtype=np.int64)
     V = np.ascontiguousarray(V, dtype=np.float64)
-    table = np.empty((len(F), 12), dtype=np.float32)
-    out = np.empty((len(F), 25), dtype=np.uint16)
+    if out is None:
+        out = np.empty(50 * len(F), dtype=np.uint8)
+    elif out.dtype != np.uint8 or out.ndim != 1 or len(out) < 50 * len(F):
+        raise ValueError(f"out must be a uint8 buffer of at least {50 * len(F)} bytes")
+    records = out[: 50 * len(F)]
     with launch(len(F)):
-        _facet_table(V, V32, F, table)
-        _interleave(table.view(np.uint16), out)
-    return out.reshape(-1).view(np.uint8)
+        _stl_records(V, V32, F, records.view(np.uint16).reshape(len(F), 25))
+    return records
 
 
 @kernel
