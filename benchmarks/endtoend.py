@@ -368,7 +368,9 @@ def io(size: str, repeats: int) -> dict:
         "`unique_rows`): the like-with-like peer of meshsmooth's STL load and its target. "
         "Open3D's STL reader keeps the soup (one vertex per corner, as `process=False`).",
         "Binary PLY and STL records are read and written by the byte-moving kernels of "
-        "`meshsmooth.kernels.records`; OBJ numbers are parsed by `numpy.loadtxt`."]}
+        "`meshsmooth.kernels.records` (a plain binary PLY straight into the mesh's arrays, "
+        "`meshsmooth.io.ply_plain`); OBJ numbers are parsed by `numpy.loadtxt` and its face "
+        "lines printed by `meshsmooth.kernels.decimal_rows`."]}
 
 
 # -- the command line ------------------------------------------------------------------------

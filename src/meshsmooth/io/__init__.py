@@ -221,7 +221,9 @@ def loads(data: bytes, *, format: str, name: str = "<bytes>") -> Mesh:
     fmt = _format_name(format, name)
     if not data:
         raise MeshFormatError(name, "no data (0 bytes)")
-    raw = _read(name, _io.BytesIO(data), len(data), fmt)
+    raw = ply_plain.read(name, _io.BytesIO(data), len(data)) if fmt == "ply" else None
+    if raw is None:  # the bytes themselves, not a copy
+        raw = _MODULES[fmt].read(name, bytes(data))
     mesh = to_mesh(name, raw)
     for note in raw.notes:
         warnings.warn(f"{name}: {note}", MeshFormatWarning, stacklevel=2)

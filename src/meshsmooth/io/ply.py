@@ -10,7 +10,9 @@ from the positions. Other elements and list properties are skipped, with a note.
 Binary elements are read with :func:`numpy.frombuffer` and a structured dtype (a list
 property whose length is the same in every record, such as the triangle lists of most files,
 is read that way too); the sizes the header claims are compared with the size of the file
-before anything is read.
+before anything is read. A large plain binary file of a bare triangle mesh is read straight
+into its arrays by :mod:`meshsmooth.io.ply_plain` instead, which hands any other file, and
+any file its checks refuse, to :func:`read`.
 
 Writing stores ``double`` coordinates, so binary files round-trip bit for bit, and ASCII files
 print ``%.17g``, which round-trips exactly; attributes are written after the coordinates with
