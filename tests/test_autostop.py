@@ -228,3 +228,28 @@ def test_a_first_step_that_crosses_the_target_is_taken_in_part():
     assert reference.E_n(noisy.with_vertices(out)) < reference.E_n(noisy)
     # the normal filters fit their vertices to filtered normals: never in part
     assert not ms.methods.registry.get("two-step").auto_partial_step
+
+
+def test_a_short_automatic_run_keeps_the_input_numbering_and_a_long_one_is_renumbered():
+    # renumbering changes no bit of a result: each automatic run equals the fixed run of
+    # its length on a fresh smoother, whichever numbering either ran on
+    from meshsmooth.methods.laplacian import RENUMBER_AFTER
+
+    noisy = ms.add_noise(ms.models.get("cad-part"), sigma=0.3, seed=1)
+    lengths = {}
+    for method, weights in [("laplacian", "uniform"), ("taubin", "cotangent")]:
+        sm = ms.smoother(noisy, method, weights=weights)
+        auto = sm.run(noisy.V, "auto")
+        n = sm.auto_stop.iterations
+        lengths[method] = n
+        assert sm._topo.identity == (n < RENUMBER_AFTER[weights])
+        np.testing.assert_array_equal(auto, ms.smoother(noisy, method, weights=weights)
+                                      .run(noisy.V, n))
+        # and a smoother already renumbered (by a series of steps) runs it alike
+        stepped = ms.smoother(noisy, method, weights=weights)
+        stepped.step(noisy.V)
+        assert not stepped._topo.identity
+        np.testing.assert_array_equal(stepped.run(noisy.V, "auto"), auto)
+    # both paths were taken
+    assert lengths["laplacian"] < RENUMBER_AFTER["uniform"]
+    assert lengths["taubin"] >= RENUMBER_AFTER["cotangent"]

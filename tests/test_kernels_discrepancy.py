@@ -6,10 +6,11 @@ import numpy as np
 import pytest
 
 import meshsmooth as ms
-from meshsmooth.autostop import DiscrepancyMonitor, _normal_residual, _vertex_frame
+from meshsmooth.autostop import (DiscrepancyMonitor, _normal_residual, _vertex_frame,
+                                 estimate_noise)
 from meshsmooth.geometry import vertex_areas, vertex_normals
 from meshsmooth.kernels.discrepancy import (mean_edge_length, normal_residual, normal_rms,
-                                            vertex_frame)
+                                            umbrella_pass, vertex_frame)
 
 from conftest import grid_mesh
 
@@ -94,3 +95,24 @@ def test_normal_rms_equals_the_einsum_and_is_exact_for_a_normal_offset(mesh):
     normals = _vertex_frame(mesh.V, mesh.F)[0]
     c = 0.37 * mesh.mean_edge_length
     assert monitor.displacement(mesh.V + c * normals) == pytest.approx(0.37, rel=1e-12)
+
+
+def test_one_umbrella_pass_gives_both_the_residual_and_the_mean_edge_length(mesh):
+    normals = _vertex_frame(mesh.V, mesh.F)[0]
+    r, length = umbrella_pass(mesh.topology.vertex_rings, mesh.V, normals)
+    close(r, _normal_residual(mesh, normals))
+    assert length == pytest.approx(ms.Mesh(mesh.V, mesh.F).mean_edge_length, rel=RTOL)
+    alone, same = umbrella_pass(mesh.topology.vertex_rings, mesh.V)
+    assert alone is None and same == length
+
+
+def test_the_noise_estimate_is_the_robust_formula_of_numpy_medians(mesh):
+    # sigma_hat = 1.4826 MAD(r) / sqrt(median(1 + 1/k)) over the interior vertices, with
+    # np.median on the numpy residual: equal to rounding
+    normals = _vertex_frame(mesh.V, mesh.F)[0]
+    degree = np.diff(mesh.topology.vertex_rings[0])
+    inner = (degree > 0) & ~mesh.topology.boundary_vertices
+    r = _normal_residual(mesh, normals)[inner]
+    expected = 1.4826 * np.median(np.abs(r - np.median(r))) / np.sqrt(
+        np.median(1.0 + 1.0 / degree[inner]))
+    assert estimate_noise(mesh) == pytest.approx(expected, rel=1e-9)

@@ -217,20 +217,29 @@ def estimate_noise(mesh, *, normals=None) -> float:
     >>> bool(0.15 < s < 0.25)
     True
     """
-    from .kernels.discrepancy import normal_residual, vertex_frame
+    return _noise_and_scale(mesh, normals)[0]
 
-    V, F = mesh.V, mesh.F
+
+def _noise_and_scale(mesh, normals=None) -> tuple[float, float]:
+    """:func:`estimate_noise` and the mean edge length of ``mesh`` (as
+    :attr:`~meshsmooth.mesh.Mesh.mean_edge_length`), from one pass over the adjacency."""
+    from .kernels.discrepancy import umbrella_pass, vertex_frame
+    from .numerics.medians import median, median_of_decreasing
+
     topo = mesh.topology
     rings = topo.vertex_rings
     degree = np.diff(rings[0])
     inner = (degree > 0) & ~topo.boundary_vertices
     if not inner.any():
-        return 0.0
+        return 0.0, umbrella_pass(rings, mesh.V)[1]
     if normals is None:
-        normals = vertex_frame(V, F)[0]
-    r = normal_residual(rings, V, normals)[inner]
-    mad = np.median(np.abs(r - np.median(r)))
-    return float(_MAD_TO_SIGMA * mad / np.sqrt(np.median(1.0 + 1.0 / degree[inner])))
+        normals = vertex_frame(mesh.V, mesh.F)[0]
+    r, scale = umbrella_pass(rings, mesh.V, normals)
+    r = r[inner]  # a new array: selected in place below
+    center = median(r, overwrite=True)
+    mad = median(np.abs(r - center, out=r), overwrite=True)
+    spread = median_of_decreasing(degree[inner], lambda k: 1.0 + 1.0 / k)
+    return float(_MAD_TO_SIGMA * mad / np.sqrt(spread)), scale
 
 
 def _normal_residual(mesh, normals) -> np.ndarray:
@@ -327,12 +336,12 @@ class DiscrepancyMonitor:
                  partial: bool = False):
         self.plateau = plateau
         self.partial = partial
-        from .kernels.discrepancy import mean_edge_length, vertex_frame
+        from .kernels.discrepancy import vertex_frame
 
         V, F = mesh.V, mesh.F
         normals, w = vertex_frame(V, F)
-        self.scale = mean_edge_length(mesh.topology.vertex_rings, V)  # Mesh.mean_edge_length
-        self.noise = estimate_noise(mesh, normals=normals) / self.scale
+        noise, self.scale = _noise_and_scale(mesh, normals)  # scale: Mesh.mean_edge_length
+        self.noise = noise / self.scale
         self.target = factor * self.noise
         if fixed is not None:
             w = np.where(fixed, 0.0, w)

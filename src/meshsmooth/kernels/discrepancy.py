@@ -1,18 +1,19 @@
 """Kernels of the automatic stop (:mod:`meshsmooth.autostop`): its set-up and its D(t).
 
-The stop steers runs of a few iterations, so its fixed cost must stay below theirs. Each
-quantity is one pass over the faces or the vertices:
+The stop steers runs of a few iterations, so its fixed cost must stay below theirs: its
+set-up is one pass over the faces and one over the adjacency, and each D one pass over the
+vertices:
 
 * :func:`vertex_frame` — area-weighted unit vertex normals and vertex areas of the noisy
   mesh, one serial scatter of the face cross products over the corners (in face order, as
   ``np.bincount`` sums); the reference is ``meshsmooth.autostop._vertex_frame``;
-* :func:`normal_residual` — the normal component ``(x_i - mean_{j ~ i} x_j) . n_i`` of the
-  umbrella residual, over the vertex adjacency (CSR, each row summed in its order by the
-  averaging passes' neighbour sum, as the sparse product ``A @ V`` does); the reference is
-  ``meshsmooth.autostop._normal_residual``;
-* :func:`mean_edge_length` — the mean length of the unique edges, each undirected edge taken
-  once from the adjacency row of its smaller vertex (no edge list built); the reference is
-  :attr:`meshsmooth.mesh.Mesh.mean_edge_length`;
+* :func:`umbrella_pass` — in one pass over the vertex adjacency (CSR), the normal
+  component ``(x_i - mean_{j ~ i} x_j) . n_i`` of the umbrella residual (each row summed in
+  its order by the averaging passes' neighbour sum, as the sparse product ``A @ V`` does;
+  the reference is ``meshsmooth.autostop._normal_residual``) and the mean length of the
+  unique edges, each undirected edge taken once from the adjacency row of its smaller
+  vertex (no edge list built; the reference is :attr:`meshsmooth.mesh.Mesh.mean_edge_length`);
+  :func:`normal_residual` and :func:`mean_edge_length` are its two halves;
 * :func:`normal_rms` — ``sqrt(sum_i ((x_i - x0_i) . m_i)^2)``, the discrepancy D(t) with the
   weights folded into ``m``; the reference is a numpy ``einsum``.
 
@@ -33,7 +34,8 @@ from .jit import BLOCK, kernel, launch, n_blocks, serial_kernel
 from ..numerics.sums import block_sums
 from .normals import _cross_at, store_unit
 
-__all__ = ["vertex_frame", "normal_residual", "mean_edge_length", "normal_rms"]
+__all__ = ["vertex_frame", "umbrella_pass", "normal_residual", "mean_edge_length",
+           "normal_rms"]
 
 
 @serial_kernel(contract=False)
@@ -89,48 +91,24 @@ def vertex_frame(V: np.ndarray, F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 @kernel(contract=False)
-def _normal_residual(indptr, indices, V, normals, out):
-    for i in prange(len(indptr) - 1):
-        a = indptr[i]
-        b = indptr[i + 1]
-        s0, s1, s2 = _neighbour_sum(indices, a, b, V)
-        d = float(max(b - a, 1))
-        out[i] = ((V[i, 0] - s0 / d) * normals[i, 0] + (V[i, 1] - s1 / d) * normals[i, 1]
-                  + (V[i, 2] - s2 / d) * normals[i, 2])
-
-
-def normal_residual(rings: tuple[np.ndarray, np.ndarray], V: np.ndarray,
-                    normals: np.ndarray) -> np.ndarray:
-    """``(x_i - mean_{j ~ i} x_j) . n_i`` for every vertex (``x_i . n_i`` where ``i`` has no
-    neighbour).
-
-    Parameters
-    ----------
-    rings : (indptr (n + 1,), indices) int arrays
-        The vertex adjacency (:attr:`meshsmooth.topology.Topology.vertex_rings`).
-    V : (n, 3) float array
-    normals : (n, 3) float array
-
-    Returns
-    -------
-    (n,) float64 array
-    """
-    indptr, indices = rings
-    V = np.ascontiguousarray(V, dtype=np.float64)
-    normals = np.ascontiguousarray(normals, dtype=np.float64)
-    out = np.empty(len(V))
-    with launch(len(V)):
-        _normal_residual(indptr, indices, V, normals, out)
-    return out
-
-
-@kernel(contract=False)
-def _edge_length_blocks(indptr, indices, V, block, sums):
+def _umbrella_blocks(indptr, indices, V, normals, block, out, sums):
+    """By blocks of ``block`` vertices: ``out[i]``, the normal component of the umbrella
+    residual at ``i`` (skipped when ``out`` is empty), and ``sums[b]``, the lengths of the
+    edges ``(i, j > i)`` of block ``b``: one pass over the adjacency for both."""
     n = len(indptr) - 1
+    residual = len(out) > 0
     for b in prange(len(sums)):
         total = 0.0
         for i in range(b * block, min(n, (b + 1) * block)):
-            for k in range(indptr[i], indptr[i + 1]):
+            a = indptr[i]
+            e = indptr[i + 1]
+            if residual:
+                s0, s1, s2 = _neighbour_sum(indices, a, e, V)
+                d = float(max(e - a, 1))
+                out[i] = ((V[i, 0] - s0 / d) * normals[i, 0]
+                          + (V[i, 1] - s1 / d) * normals[i, 1]
+                          + (V[i, 2] - s2 / d) * normals[i, 2])
+            for k in range(a, e):
                 j = indices[k]
                 if j > i:
                     d0 = V[i, 0] - V[j, 0]
@@ -140,24 +118,53 @@ def _edge_length_blocks(indptr, indices, V, block, sums):
         sums[b] = total
 
 
-def mean_edge_length(rings: tuple[np.ndarray, np.ndarray], V: np.ndarray) -> float:
-    """Mean length of the unique edges of the adjacency ``rings`` (NaN without edges, as the
-    mean of an empty array).
+def umbrella_pass(rings: tuple[np.ndarray, np.ndarray], V: np.ndarray,
+                  normals: np.ndarray | None = None) -> tuple[np.ndarray | None, float]:
+    """The normal component of the umbrella residual at every vertex and the mean length of
+    the unique edges, in one pass over the adjacency.
 
     Parameters
     ----------
     rings : (indptr (n + 1,), indices) int arrays
         A symmetric vertex adjacency (:attr:`meshsmooth.topology.Topology.vertex_rings`).
     V : (n, 3) float array
+    normals : (n, 3) float array, optional
+        The vertex normals ``n_i`` of the residual; None: the mean edge length alone.
+
+    Returns
+    -------
+    residual : (n,) float64 array or None
+        ``(x_i - mean_{j ~ i} x_j) . n_i`` (``x_i . n_i`` where ``i`` has no neighbour);
+        None without ``normals``.
+    mean_edge_length : float
+        NaN without edges (as the mean of an empty array).
     """
     indptr, indices = rings
     V = np.ascontiguousarray(V, dtype=np.float64)
     n = len(indptr) - 1
+    residual = normals is not None
+    if not residual:
+        out, normals = np.empty(0), np.empty((0, 3))
+    else:
+        out = np.empty(n)
+        normals = np.ascontiguousarray(normals, dtype=np.float64)
     sums = np.empty(n_blocks(n))
     with launch(n):
-        _edge_length_blocks(indptr, indices, V, BLOCK, sums)
+        _umbrella_blocks(indptr, indices, V, normals, BLOCK, out, sums)
     k = len(indices) // 2
-    return float(block_sums(sums[:, None])[0] / k) if k else float("nan")
+    mean = float(block_sums(sums[:, None])[0] / k) if k else float("nan")
+    return (out if residual else None), mean
+
+
+def normal_residual(rings: tuple[np.ndarray, np.ndarray], V: np.ndarray,
+                    normals: np.ndarray) -> np.ndarray:
+    """``(x_i - mean_{j ~ i} x_j) . n_i`` for every vertex, (n,) (:func:`umbrella_pass`)."""
+    return umbrella_pass(rings, V, normals)[0]
+
+
+def mean_edge_length(rings: tuple[np.ndarray, np.ndarray], V: np.ndarray) -> float:
+    """Mean length of the unique edges of the adjacency ``rings`` (:func:`umbrella_pass`)."""
+    return umbrella_pass(rings, V)[1]
 
 
 @kernel(contract=False)

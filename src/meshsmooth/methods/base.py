@@ -394,9 +394,17 @@ class Smoother:
         """Precompute what does not depend on the positions (called once)."""
 
     def _plan(self, iterations: int | None) -> None:
-        """Called before each :meth:`run`, :meth:`iterate` (``iterations`` = their count) and
-        :meth:`step` (None: a series of unknown length), so that what depends on the length
-        of a call (the explicit filters' vertex numbering) is chosen by the first one."""
+        """Called before each :meth:`run`, :meth:`iterate` (``iterations`` = their count),
+        :meth:`step` (None: a series of unknown length) and automatic run (1, then
+        :meth:`_replan` as it goes on), so that what depends on the length of a call (the
+        explicit filters' vertex numbering) is chosen by the first one."""
+
+    def _replan(self, iterations: int) -> bool:
+        """Called by :meth:`run_auto` after each iteration of a run that :meth:`_plan` numbered
+        as a short one: renumber ``self._topo`` as a first call of ``iterations`` iterations
+        would, if that differs from the input numbering it has, and say whether it did (the
+        caller then maps its positions to the new numbering). Default: never."""
+        return False
 
     def _step(self, V: np.ndarray) -> np.ndarray:
         """One iteration: positions (n, 3), a private copy, in; new positions out."""
@@ -529,9 +537,15 @@ class Smoother:
             return self._run_auto_count(V, max_iterations)
         from ..autoparam import search
 
-        start = self.mesh if V is None else self.mesh.with_vertices(self.check_positions(V))
-        X, self.auto_stop = search(self, start, max_iterations=max_iterations)
+        X, self.auto_stop = search(self, self._start_mesh(V), max_iterations=max_iterations)
         return X
+
+    def _start_mesh(self, V):
+        """The smoother's mesh at the start positions ``V`` (validated and copied once)."""
+        if V is None:
+            return self.mesh
+        return type(self.mesh)._from_checked(self.check_positions(V), self.mesh.F,
+                                             self.mesh.topology, self.mesh.attributes)
 
     def _run_auto_count(self, V, max_iterations: int | None) -> np.ndarray:
         """:meth:`run_auto` with the parameters as they are: only the count is chosen."""
@@ -539,7 +553,7 @@ class Smoother:
 
         cap = check_iterations(MAX_AUTO_ITERATIONS if max_iterations is None
                                else max_iterations)
-        start = self.mesh if V is None else self.mesh.with_vertices(self.check_positions(V))
+        start = self._start_mesh(V)
         if self.auto_stop_factor is None:  # the method's own schedule decides
             n = min(check_iterations(self.default_iterations or 0), cap)
             monitor = DiscrepancyMonitor(start, 1.0, fixed=self.fixed)
@@ -551,14 +565,18 @@ class Smoother:
         monitor = DiscrepancyMonitor(start, self.auto_stop_factor, fixed=self.fixed,
                                      plateau=self.auto_plateau,
                                      partial=self.auto_partial_step)
-        self._plan(None)  # a count not known in advance
+        # numbered as a run of one iteration would be (most automatic runs are short), and
+        # renumbered by _replan once the run has gone on as long as renumbering pays for
+        self._plan(1)
         X = self._begin(start.V)
-        if self._topo is not None and self.has_kernel():
+        kernel_path = self._topo is not None and self.has_kernel()
+        if kernel_path:
             monitor.renumber(self._topo.to_internal)
         # the state before the last is kept (an O(n) copy) only near the target, where the
         # stop may fall back on it; otherwise a fall-back reruns the iterations
         previous, kept, criterion = None, -1, None
-        states = self._states(X)
+        guard = stability.DivergenceGuard(self, X)
+        states = self._states(X, guard=guard)
         for t in range(1, cap + 1):
             if monitor.near():
                 previous, kept = X.copy(), t - 1
@@ -566,6 +584,12 @@ class Smoother:
             criterion = monitor.update(X)
             if criterion is not None:
                 break
+            if kernel_path and self._replan(t):  # from the input numbering to the new one
+                to_internal = self._topo.to_internal
+                X = to_internal(X)
+                monitor.renumber(to_internal)
+                previous = None if previous is None else to_internal(previous)
+                states = self._states(X, guard=guard)
         self.auto_stop = monitor.result(criterion)
         n = self.auto_stop.iterations
         if criterion == "partial":  # x(0) + s (x(1) - x(0)): D meets the target
@@ -609,15 +633,20 @@ class Smoother:
             raise self._unstable(bad)
         return Y
 
-    def _states(self, X: np.ndarray, *, last: int | None = None) -> Iterator[np.ndarray]:
+    def _states(self, X: np.ndarray, *, last: int | None = None,
+                guard: stability.DivergenceGuard | None = None) -> Iterator[np.ndarray]:
         """Endless iterations from the :meth:`_begin` positions ``X`` (which they may
         overwrite); a yielded array may be overwritten by a later iteration.
 
         ``last``: the count a :meth:`run` will take, whose intermediate states nobody sees;
         the kernel path then checks divergence on the strided schedule of
-        :mod:`~meshsmooth.methods.stability` (and always at iteration ``last``)."""
+        :mod:`~meshsmooth.methods.stability` (and always at iteration ``last``). ``guard``:
+        the divergence check of a run that goes on from ``X`` (default: a new one, from
+        ``X``)."""
         kernel_path = self._topo is not None and self.has_kernel()
-        guard = stability.DivergenceGuard(self, X, strided=kernel_path and last is not None)
+        if guard is None:
+            guard = stability.DivergenceGuard(self, X,
+                                              strided=kernel_path and last is not None)
         if not kernel_path:
             fixed = self.fixed
             while True:

@@ -127,6 +127,17 @@ class ExplicitSmoother(Smoother):
             self._weights_at = FrozenWeights(topo, self.weights, topo.to_internal(self.mesh.V))
         self._topo = topo
 
+    def _replan(self, iterations: int) -> bool:
+        """Renumber an input-numbered ``self._topo`` once a run has gone on for
+        ``iterations`` iterations, where :func:`renumbering_pays` for a first call of that
+        many (an automatic run, whose length is not known in advance)."""
+        if self._topo is None or not self._topo.identity or \
+                not renumbering_pays(self.weights, iterations):
+            return False
+        self._topo = None
+        self._plan(iterations)
+        return not self._topo.identity
+
     def _build(self, V: np.ndarray) -> sp.csr_matrix:
         return averaging_laplacian(V, self.mesh.topology, self.weights, fixed=self.fixed)
 
