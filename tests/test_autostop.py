@@ -253,3 +253,18 @@ def test_a_short_automatic_run_keeps_the_input_numbering_and_a_long_one_is_renum
     # both paths were taken
     assert lengths["laplacian"] < RENUMBER_AFTER["uniform"]
     assert lengths["taubin"] >= RENUMBER_AFTER["cotangent"]
+
+
+def test_an_automatic_run_leaves_the_callers_array_as_it_was_and_names_a_bad_vertex():
+    noisy = ms.add_noise(ms.models.get("blob"), sigma=0.3, seed=2)
+    V = np.array(noisy.V)
+    before = V.copy()
+    # the input numbering, a renumbered one (simple: built with the smoother), a search
+    for method in ("laplacian", "simple", "bilateral-vertex"):
+        sm = ms.smoother(noisy, method)
+        X = sm.run(V, "auto")
+        assert V.flags.writeable and X.flags.writeable and not np.shares_memory(X, V)
+        np.testing.assert_array_equal(V, before)
+    V[7, 1] = np.nan
+    with pytest.raises(ms.errors.MeshValidationError, match="vertex 7 has a non-finite"):
+        ms.smoother(noisy, "laplacian").run(V, "auto")

@@ -358,6 +358,11 @@ class DiscrepancyMonitor:
         return list(self._history)
 
     @property
+    def start(self) -> np.ndarray:
+        """The start positions (n, 3), in the numbering of :meth:`update` (read-only)."""
+        return self._V0
+
+    @property
     def last(self) -> float:
         """The last D recorded."""
         return self._history[-1]

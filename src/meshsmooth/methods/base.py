@@ -541,11 +541,16 @@ class Smoother:
         return X
 
     def _start_mesh(self, V):
-        """The smoother's mesh at the start positions ``V`` (validated and copied once)."""
+        """The smoother's mesh at the start positions ``V``, validated: a read-only view of
+        ``V`` where it is a C-contiguous float64 array (a run copies it once, in
+        :meth:`_begin`)."""
         if V is None:
             return self.mesh
-        return type(self.mesh)._from_checked(self.check_positions(V), self.mesh.F,
-                                             self.mesh.topology, self.mesh.attributes)
+        X = np.ascontiguousarray(self.check_shape(V))
+        if first_non_finite(X) >= 0:
+            raise self.non_finite_input(X)
+        return type(self.mesh)._from_checked(X.view(), self.mesh.F, self.mesh.topology,
+                                             self.mesh.attributes)
 
     def _run_auto_count(self, V, max_iterations: int | None) -> np.ndarray:
         """:meth:`run_auto` with the parameters as they are: only the count is chosen."""
@@ -570,16 +575,21 @@ class Smoother:
         self._plan(1)
         X = self._begin(start.V)
         kernel_path = self._topo is not None and self.has_kernel()
-        if kernel_path:
+        if kernel_path and not self._topo.identity:
             monitor.renumber(self._topo.to_internal)
-        # the state before the last is kept (an O(n) copy) only near the target, where the
-        # stop may fall back on it; otherwise a fall-back reruns the iterations
-        previous, kept, criterion = None, -1, None
+        # the state before the last is kept (copied into one buffer) only near the target,
+        # where the stop may fall back on it; otherwise a fall-back reruns the iterations.
+        # The start is the monitor's own copy.
+        previous, kept, criterion, buffer = None, -1, None, None
         guard = stability.DivergenceGuard(self, X)
         states = self._states(X, guard=guard)
         for t in range(1, cap + 1):
-            if monitor.near():
-                previous, kept = X.copy(), t - 1
+            if t == 1:
+                previous, kept = monitor.start, 0
+            elif monitor.near():
+                buffer = np.empty_like(X) if buffer is None else buffer
+                np.copyto(buffer, X)
+                previous, kept = buffer, t - 1
             X = next(states)
             criterion = monitor.update(X)
             if criterion is not None:
@@ -589,6 +599,7 @@ class Smoother:
                 X = to_internal(X)
                 monitor.renumber(to_internal)
                 previous = None if previous is None else to_internal(previous)
+                buffer = None
                 states = self._states(X, guard=guard)
         self.auto_stop = monitor.result(criterion)
         n = self.auto_stop.iterations
@@ -596,7 +607,7 @@ class Smoother:
             X = previous + self.auto_stop.fraction * (X - previous)
         elif criterion is not None and n < t:  # the stop fell back one iteration
             if kept == n:
-                X = previous
+                X = previous if n > 0 else previous.copy()  # not the monitor's start
             else:
                 return self.run(start.V, n)
         return self._end(X, last=True)
