@@ -10,7 +10,8 @@ from meshsmooth.autostop import (DiscrepancyMonitor, _normal_residual, _vertex_f
                                  estimate_noise)
 from meshsmooth.geometry import vertex_areas, vertex_normals
 from meshsmooth.kernels.discrepancy import (mean_edge_length, normal_residual, normal_rms,
-                                            umbrella_pass, vertex_frame)
+                                            stop_frame, umbrella_pass, vertex_frame,
+                                            weighted_normals)
 
 from conftest import grid_mesh
 
@@ -116,3 +117,22 @@ def test_the_noise_estimate_is_the_robust_formula_of_numpy_medians(mesh):
     expected = 1.4826 * np.median(np.abs(r - np.median(r))) / np.sqrt(
         np.median(1.0 + 1.0 / degree[inner]))
     assert estimate_noise(mesh) == pytest.approx(expected, rel=1e-9)
+
+
+def test_the_stop_frame_is_the_vertex_frame_and_the_umbrella_pass_bit_for_bit(mesh):
+    rings = mesh.topology.vertex_rings
+    normals, areas, r, length = stop_frame(rings, mesh.V, mesh.F)
+    ref_normals, ref_areas = vertex_frame(mesh.V, mesh.F)
+    ref_r, ref_length = umbrella_pass(rings, mesh.V, ref_normals)
+    for a, b in ((normals, ref_normals), (areas, ref_areas), (r, ref_r)):
+        np.testing.assert_array_equal(a, b)
+    assert length == ref_length
+
+
+def test_weighted_normals_fold_the_normalized_weights():
+    rng = np.random.default_rng(3)
+    normals, w = rng.normal(size=(50, 3)), rng.uniform(size=50)
+    w[4] = 0.0
+    np.testing.assert_array_equal(weighted_normals(normals, w, w.sum()),
+                                  normals * np.sqrt(w / w.sum())[:, None])
+    np.testing.assert_array_equal(weighted_normals(normals, 0 * w, 0.0), 0 * normals)

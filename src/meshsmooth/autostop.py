@@ -217,29 +217,28 @@ def estimate_noise(mesh, *, normals=None) -> float:
     >>> bool(0.15 < s < 0.25)
     True
     """
-    return _noise_and_scale(mesh, normals)[0]
-
-
-def _noise_and_scale(mesh, normals=None) -> tuple[float, float]:
-    """:func:`estimate_noise` and the mean edge length of ``mesh`` (as
-    :attr:`~meshsmooth.mesh.Mesh.mean_edge_length`), from one pass over the adjacency."""
     from .kernels.discrepancy import umbrella_pass, vertex_frame
+
+    if normals is None:
+        normals = vertex_frame(mesh.V, mesh.F)[0]
+    return _noise(mesh, umbrella_pass(mesh.topology.vertex_rings, mesh.V, normals)[0])
+
+
+def _noise(mesh, r: np.ndarray) -> float:
+    """sigma_hat from the normal residuals ``r`` (n,) of every vertex of ``mesh`` (the
+    medians over its interior vertices, each from one selection)."""
     from .numerics.medians import median, median_of_decreasing
 
     topo = mesh.topology
-    rings = topo.vertex_rings
-    degree = np.diff(rings[0])
+    degree = np.diff(topo.vertex_rings[0])
     inner = (degree > 0) & ~topo.boundary_vertices
     if not inner.any():
-        return 0.0, umbrella_pass(rings, mesh.V)[1]
-    if normals is None:
-        normals = vertex_frame(mesh.V, mesh.F)[0]
-    r, scale = umbrella_pass(rings, mesh.V, normals)
+        return 0.0
     r = r[inner]  # a new array: selected in place below
     center = median(r, overwrite=True)
     mad = median(np.abs(r - center, out=r), overwrite=True)
     spread = median_of_decreasing(degree[inner], lambda k: 1.0 + 1.0 / k)
-    return float(_MAD_TO_SIGMA * mad / np.sqrt(spread)), scale
+    return float(_MAD_TO_SIGMA * mad / np.sqrt(spread))
 
 
 def _normal_residual(mesh, normals) -> np.ndarray:
@@ -336,19 +335,18 @@ class DiscrepancyMonitor:
                  partial: bool = False):
         self.plateau = plateau
         self.partial = partial
-        from .kernels.discrepancy import vertex_frame
+        from .kernels.discrepancy import stop_frame, weighted_normals
 
-        V, F = mesh.V, mesh.F
-        normals, w = vertex_frame(V, F)
-        noise, self.scale = _noise_and_scale(mesh, normals)  # scale: Mesh.mean_edge_length
-        self.noise = noise / self.scale
+        V = mesh.V
+        # scale: Mesh.mean_edge_length
+        normals, w, r, self.scale = stop_frame(mesh.topology.vertex_rings, V, mesh.F)
+        self.noise = _noise(mesh, r) / self.scale
         self.target = factor * self.noise
         if fixed is not None:
             w = np.where(fixed, 0.0, w)
-        total = w.sum()
         self._V0 = V
         # D(t)^2 = sum_i w_i ((x_i - x0_i) . n_i)^2 with w normalized and folded into n
-        self._n = normals * np.sqrt(w / total if total > 0 else w)[:, None]
+        self._n = weighted_normals(normals, w, w.sum())
         self._history = [0.0]
         self.stop = None
 

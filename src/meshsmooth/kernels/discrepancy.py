@@ -6,7 +6,10 @@ vertices:
 
 * :func:`vertex_frame` — area-weighted unit vertex normals and vertex areas of the noisy
   mesh, one serial scatter of the face cross products over the corners (in face order, as
-  ``np.bincount`` sums); the reference is ``meshsmooth.autostop._vertex_frame``;
+  ``np.bincount`` sums); the reference is ``meshsmooth.autostop._vertex_frame``. A parallel
+  gather over each vertex's faces gives the same bits but costs more CPU time (at 139k
+  vertices 11 ms with the cross products stored per face, 17 ms recomputed per corner,
+  against 8 ms, the vertex-face lists not counted: 7.5 ms more where they are not built);
 * :func:`umbrella_pass` — in one pass over the vertex adjacency (CSR), the normal
   component ``(x_i - mean_{j ~ i} x_j) . n_i`` of the umbrella residual (each row summed in
   its order by the averaging passes' neighbour sum, as the sparse product ``A @ V`` does;
@@ -14,6 +17,9 @@ vertices:
   unique edges, each undirected edge taken once from the adjacency row of its smaller
   vertex (no edge list built; the reference is :attr:`meshsmooth.mesh.Mesh.mean_edge_length`);
   :func:`normal_residual` and :func:`mean_edge_length` are its two halves;
+* :func:`stop_frame` — the set-up of the stop: the face pass of :func:`vertex_frame`, whose
+  normalization is then done in :func:`umbrella_pass`'s pass (the same values, one pass
+  fewer); :func:`weighted_normals` folds D's weights into the normals in one more;
 * :func:`normal_rms` — ``sqrt(sum_i ((x_i - x0_i) . m_i)^2)``, the discrepancy D(t) with the
   weights folded into ``m``; the reference is a numpy ``einsum``.
 
@@ -34,8 +40,8 @@ from .jit import BLOCK, kernel, launch, n_blocks, serial_kernel
 from ..numerics.sums import block_sums
 from .normals import _cross_at, store_unit
 
-__all__ = ["vertex_frame", "umbrella_pass", "normal_residual", "mean_edge_length",
-           "normal_rms"]
+__all__ = ["vertex_frame", "umbrella_pass", "stop_frame", "weighted_normals",
+           "normal_residual", "mean_edge_length", "normal_rms"]
 
 
 @serial_kernel(contract=False)
@@ -91,15 +97,24 @@ def vertex_frame(V: np.ndarray, F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 @kernel(contract=False)
-def _umbrella_blocks(indptr, indices, V, normals, block, out, sums):
+def _umbrella_blocks(indptr, indices, V, normals, sum_normals, double_area, areas, block,
+                     out, sums):
     """By blocks of ``block`` vertices: ``out[i]``, the normal component of the umbrella
     residual at ``i`` (skipped when ``out`` is empty), and ``sums[b]``, the lengths of the
-    edges ``(i, j > i)`` of block ``b``: one pass over the adjacency for both."""
+    edges ``(i, j > i)`` of block ``b``: one pass over the adjacency for both. Where
+    ``areas`` is not empty, the vertex frame of :func:`vertex_frame` is finished first, in
+    the same pass: ``normals[i]`` the unit ``sum_normals[i]`` and ``areas[i]`` half
+    ``double_area[i]``."""
     n = len(indptr) - 1
     residual = len(out) > 0
+    frame = len(areas) > 0
     for b in prange(len(sums)):
         total = 0.0
         for i in range(b * block, min(n, (b + 1) * block)):
+            if frame:
+                store_unit(normals, i, sum_normals[i, 0], sum_normals[i, 1],
+                           sum_normals[i, 2])
+                areas[i] = 0.5 * double_area[i]
             a = indptr[i]
             e = indptr[i + 1]
             if residual:
@@ -116,6 +131,20 @@ def _umbrella_blocks(indptr, indices, V, normals, block, out, sums):
                     d2 = V[i, 2] - V[j, 2]
                     total += math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
         sums[b] = total
+
+
+def _umbrella(rings, V, normals, out, frame=None) -> float:
+    """Run :func:`_umbrella_blocks`; ``frame``: ``(sum_normals, double_area, areas)`` to
+    finish (``normals`` is then written); returns the mean edge length."""
+    indptr, indices = rings
+    n = len(indptr) - 1
+    sum_normals, double_area, areas = frame or (np.empty((0, 3)), np.empty(0), np.empty(0))
+    sums = np.empty(n_blocks(n))
+    with launch(n):
+        _umbrella_blocks(indptr, indices, V, normals, sum_normals, double_area, areas, BLOCK,
+                         out, sums)
+    k = len(indices) // 2
+    return float(block_sums(sums[:, None])[0] / k) if k else float("nan")
 
 
 def umbrella_pass(rings: tuple[np.ndarray, np.ndarray], V: np.ndarray,
@@ -139,21 +168,69 @@ def umbrella_pass(rings: tuple[np.ndarray, np.ndarray], V: np.ndarray,
     mean_edge_length : float
         NaN without edges (as the mean of an empty array).
     """
-    indptr, indices = rings
     V = np.ascontiguousarray(V, dtype=np.float64)
-    n = len(indptr) - 1
-    residual = normals is not None
-    if not residual:
-        out, normals = np.empty(0), np.empty((0, 3))
-    else:
-        out = np.empty(n)
-        normals = np.ascontiguousarray(normals, dtype=np.float64)
-    sums = np.empty(n_blocks(n))
+    if normals is None:
+        return None, _umbrella(rings, V, np.empty((0, 3)), np.empty(0))
+    out = np.empty(len(rings[0]) - 1)
+    normals = np.ascontiguousarray(normals, dtype=np.float64)
+    return out, _umbrella(rings, V, normals, out)
+
+
+def stop_frame(rings: tuple[np.ndarray, np.ndarray], V: np.ndarray, F: np.ndarray):
+    """:func:`vertex_frame` and :func:`umbrella_pass` at its normals, from one pass over the
+    faces and one over the adjacency (the frame is finished in the second).
+
+    Parameters
+    ----------
+    rings : (indptr (n + 1,), indices) int arrays
+        The vertex adjacency of the faces ``F``.
+    V : (n, 3) float array
+    F : (m, 3) int array
+
+    Returns
+    -------
+    normals : (n, 3) float64 array
+    areas : (n,) float64 array
+    residual : (n,) float64 array
+    mean_edge_length : float
+        As :func:`vertex_frame` and :func:`umbrella_pass` give them, bit for bit.
+    """
+    V = np.ascontiguousarray(V, dtype=np.float64)
+    F = np.ascontiguousarray(F, dtype=np.int64)
+    n = len(V)
+    s, double_area = np.zeros((n, 3)), np.zeros(n)
+    normals, areas, out = np.empty((n, 3)), np.empty(n), np.empty(n)
     with launch(n):
-        _umbrella_blocks(indptr, indices, V, normals, BLOCK, out, sums)
-    k = len(indices) // 2
-    mean = float(block_sums(sums[:, None])[0] / k) if k else float("nan")
-    return (out if residual else None), mean
+        _scatter_frame(F, V, s, double_area)
+    length = _umbrella(rings, V, normals, out, (s, double_area, areas))
+    return normals, areas, out, length
+
+
+@kernel(contract=False)
+def _scaled_rows(normals, w, total, out):
+    for i in prange(len(w)):
+        c = math.sqrt(w[i] / total) if total > 0 else math.sqrt(w[i])
+        out[i, 0] = normals[i, 0] * c
+        out[i, 1] = normals[i, 1] * c
+        out[i, 2] = normals[i, 2] * c
+
+
+def weighted_normals(normals: np.ndarray, w: np.ndarray, total: float) -> np.ndarray:
+    """``normals * sqrt(w / total)`` (``sqrt(w)`` where ``total <= 0``) as a new (n, 3)
+    array, in one pass: the weights of D folded into the normals.
+
+    Parameters
+    ----------
+    normals : (n, 3) float array
+    w : (n,) float array, non-negative
+    total : float
+    """
+    normals = np.ascontiguousarray(normals, dtype=np.float64)
+    w = np.ascontiguousarray(w, dtype=np.float64)
+    out = np.empty(normals.shape)
+    with launch(len(w)):
+        _scaled_rows(normals, w, float(total), out)
+    return out
 
 
 def normal_residual(rings: tuple[np.ndarray, np.ndarray], V: np.ndarray,
