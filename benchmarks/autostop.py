@@ -10,6 +10,8 @@ count ``n`` it chose. The cases of a method run interleaved in one process.
 
 from __future__ import annotations
 
+import time
+
 from .meshes import base_mesh, levels, noisy, subdivided
 from .smoothing import methods_available
 from .timing import time_cases
@@ -45,7 +47,7 @@ def autostop(size: str, repeats: int = 5) -> dict:
     V = noisy(mesh)
     start = mesh.with_vertices(V)
     rows, targets = [], []
-    worst_step, worst_total = 0.0, 0.0
+    worst_step, worst_total, worst_call = 0.0, 0.0, 0.0
     for label, method, weights in CASES:
         # the main parameter given (its default): the stop's own cost, not the parameter
         # search's (one automatic run per candidate, docs/choices.md)
@@ -64,11 +66,22 @@ def autostop(size: str, repeats: int = 5) -> dict:
                         "criterion": (updates, ITERATIONS)}, repeats=repeats)
         sm.run(V, "auto")
         n = sm.auto_stop.iterations
+
+        def call(iterations, method=method, weights=weights, given=given):
+            return meshsmooth.smooth(start, method=method, weights=weights,
+                                     iterations=iterations, **given)
+
+        # CPU time: the extra work itself, whatever else runs on the machine
         total = time_cases({"auto": (lambda sm=sm: sm.run(V, "auto"), 1),
-                            "fixed": (lambda sm=sm, n=n: sm.run(V, n), 1)}, repeats=repeats)
+                            "fixed": (lambda sm=sm, n=n: sm.run(V, n), 1),
+                            "call auto": (lambda: call("auto"), 1),
+                            "call fixed": (lambda n=n: call(n), 1)},
+                           repeats=repeats, clock=time.process_time)
         step = t["criterion"]["median_s"] / t["iteration"]["median_s"]
         whole = total["auto"]["median_s"] / total["fixed"]["median_s"] - 1.0
+        one_shot = total["call auto"]["median_s"] / total["call fixed"]["median_s"] - 1.0
         worst_step, worst_total = max(worst_step, step), max(worst_total, whole)
+        worst_call = max(worst_call, one_shot)
         rows.append({"task": "per iteration", "implementation": label,
                      "n_vertices": mesh.n_vertices, "n_faces": mesh.n_faces,
                      "iteration_s": t["iteration"]["median_s"],
@@ -79,14 +92,24 @@ def autostop(size: str, repeats: int = 5) -> dict:
                      "n_faces": mesh.n_faces, "iteration_s": total["fixed"]["median_s"],
                      "criterion_s": total["auto"]["median_s"] - total["fixed"]["median_s"],
                      "criterion / iteration": whole, "runs": total["auto"]["runs"]})
+        rows.append({"task": f"one-shot smooth() ({n} iterations)", "implementation": label,
+                     "n_vertices": mesh.n_vertices, "n_faces": mesh.n_faces,
+                     "iteration_s": total["call fixed"]["median_s"],
+                     "criterion_s": (total["call auto"]["median_s"]
+                                     - total["call fixed"]["median_s"]),
+                     "criterion / iteration": one_shot, "runs": total["call auto"]["runs"]})
     targets.append({"target": "the criterion costs less than the iteration it follows "
                               "(every method timed)",
                     "measured": f"at most {worst_step:.2f} of an iteration",
                     "met": bool(worst_step < 1.0)})
     targets.append({"target": "a whole automatic run costs less than twice the run of the "
                               "same length (the criterion less than the smoothing)",
-                    "measured": f"extra time at most {worst_total:.3g} × the fixed run's",
+                    "measured": f"extra CPU time at most {worst_total:.3g} × the fixed run's",
                     "met": bool(worst_total < 1.0)})
+    targets.append({"target": "a one-shot smooth(iterations=\"auto\") costs less than twice "
+                              "smooth() with the count it chose (set-up included)",
+                    "measured": f"extra CPU time at most {worst_call:.3g} × the fixed call's",
+                    "met": bool(worst_call < 1.0)})
     name = base_mesh(size)[0]
     return {"title": title, "rows": rows, "targets": targets, "notes": [
         f"On the {name} at {mesh.n_vertices} vertices with Gaussian noise of 0.3 mean edge "
@@ -95,4 +118,9 @@ def autostop(size: str, repeats: int = 5) -> dict:
         "the vertices). Whole run: `iteration_s` is `Smoother.run(V, n)` with the count n "
         "that `Smoother.run(V, \"auto\")` chose, `criterion_s` the extra time of the automatic "
         "run (noise estimate, monitor set-up, updates, copies) and the ratio that extra over "
-        "the fixed run."]}
+        "the fixed run, both on a smoother already built and planned. One-shot: "
+        "`smooth(mesh, method=M, iterations=\"auto\")` against `smooth(..., iterations=n)`, "
+        "each building its smoother (an automatic run starts in the input vertex numbering, "
+        "as a fixed run of a few iterations does, and renumbers once it has gone on as long "
+        "as renumbering pays). Whole runs and one-shot calls are CPU time "
+        "(`time.process_time`, every thread of the process), interleaved, medians."]}

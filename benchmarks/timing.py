@@ -18,7 +18,7 @@ __all__ = ["time_cases", "copy_bandwidth", "machine", "load_average"]
 
 
 def time_cases(cases: dict, *, repeats: int = 5, failed: dict | None = None,
-               expected: tuple = ()) -> dict:
+               expected: tuple = (), clock=time.perf_counter) -> dict:
     """Time callables side by side.
 
     Parameters
@@ -33,6 +33,10 @@ def time_cases(cases: dict, *, repeats: int = 5, failed: dict | None = None,
         ``expected`` exception types; those cases are left out of the timing.
     expected : tuple of exception types
         Errors that end a case rather than the whole benchmark (a divergence check, say).
+    clock : callable
+        The seconds read before and after each run: wall time by default,
+        ``time.process_time`` for the CPU time of every thread of the process (less
+        sensitive to other processes on a loaded machine).
 
     Returns
     -------
@@ -54,9 +58,9 @@ def time_cases(cases: dict, *, repeats: int = 5, failed: dict | None = None,
     for r in range(repeats):
         for label in labels if r % 2 == 0 else labels[::-1]:
             fn, units = cases[label]
-            t0 = time.perf_counter()
+            t0 = clock()
             fn()
-            samples[label].append((time.perf_counter() - t0) / units)
+            samples[label].append((clock() - t0) / units)
     return {label: {"median_s": statistics.median(t), "min_s": min(t), "runs": len(t)}
             for label, t in samples.items()}
 
