@@ -69,7 +69,7 @@ def median_of_decreasing(k: np.ndarray, f) -> float:
     --------
     >>> k = np.array([6, 5, 6, 7, 4, 6])
     >>> f = lambda d: 1.0 + 1.0 / d
-    >>> median_of_decreasing(k, f) == np.median(f(k.astype(float)))
+    >>> bool(median_of_decreasing(k, f) == np.median(f(k.astype(float))))
     True
     """
     k = np.asarray(k)
