@@ -9,6 +9,10 @@ These kernels move the bytes instead:
   fixed offset of each record, as int64 (the reference is the structured-dtype
   ``np.frombuffer`` of :mod:`meshsmooth.io.ply`);
 * :func:`triangle_records`: the 13-byte ``uchar 3, int i j k`` face records of a binary PLY;
+* :func:`triangle_faces`: the reverse, the faces of those records, checked in the same pass
+  (every count 3, indices in range, three distinct corners; the reference is the
+  structured-dtype read of :mod:`meshsmooth.io.ply` followed by the checks of
+  :func:`meshsmooth.io._common.to_mesh`);
 * :func:`stl_records`: the 50-byte facet records of a binary STL from the vertices (float64 for
   the face normals, float32 as stored) and the faces (the reference is a structured array filled field by field).
 """
@@ -19,9 +23,9 @@ import numpy as np
 from numba import prange
 
 from .facets import unit_normal
-from .jit import kernel, launch
+from .jit import kernel, launch, serial_kernel
 
-__all__ = ["integer_columns", "stl_records", "triangle_records"]
+__all__ = ["integer_columns", "stl_records", "triangle_faces", "triangle_records"]
 
 
 @kernel
@@ -93,25 +97,34 @@ def integer_columns(raw: np.ndarray, *, offset: int, width: int, item: int, sign
     return out
 
 
+#: Facets per chunk of :func:`stl_records`: each chunk's table of twelve float32 stays in the
+#: first-level cache between being filled and being copied into the records.
+STL_CHUNK = 256
+
+
 @kernel(contract=False)  # the inlined unit normals need exact cancellations
-def _facet_table(V, V32, F, table):
-    for f in prange(F.shape[0]):
-        table[f, 0], table[f, 1], table[f, 2] = unit_normal(V, F[f, 0], F[f, 1], F[f, 2])
-        for c in range(3):
-            v = F[f, c]
-            for k in range(3):
-                table[f, 3 + 3 * c + k] = V32[v, k]
+def _stl_records(V, V32, F, out16):
+    m = F.shape[0]
+    for chunk in prange((m + STL_CHUNK - 1) // STL_CHUNK):
+        lo = chunk * STL_CHUNK
+        hi = min(m, lo + STL_CHUNK)
+        table = np.empty((hi - lo, 12), dtype=np.float32)
+        for f in range(lo, hi):
+            i = f - lo
+            table[i, 0], table[i, 1], table[i, 2] = unit_normal(V, F[f, 0], F[f, 1], F[f, 2])
+            for c in range(3):
+                v = F[f, c]
+                for k in range(3):
+                    table[i, 3 + 3 * c + k] = V32[v, k]
+        halves = table.view(np.uint16)  # the float32 bytes, two by two
+        for i in range(hi - lo):
+            for j in range(24):
+                out16[lo + i, j] = halves[i, j]
+            out16[lo + i, 24] = 0
 
 
-@kernel
-def _interleave(table16, out16):
-    for f in prange(table16.shape[0]):
-        for j in range(24):
-            out16[f, j] = table16[f, j]
-        out16[f, 24] = 0
-
-
-def stl_records(V: np.ndarray, V32: np.ndarray, F: np.ndarray) -> np.ndarray:
+def stl_records(V: np.ndarray, V32: np.ndarray, F: np.ndarray, *,
+                out: np.ndarray | None = None) -> np.ndarray:
     """The facet records of a binary STL, little endian, attribute bytes zero.
 
     Parameters
@@ -122,6 +135,9 @@ def stl_records(V: np.ndarray, V32: np.ndarray, F: np.ndarray) -> np.ndarray:
     V32 : (n, 3) float32 array
         Vertex positions as stored.
     F : (m, 3) int array
+    out : (s,) uint8 array, optional
+        A buffer of at least ``50 m`` bytes to build the records in (reused by a writer
+        from block to block); its first ``50 m`` bytes are returned.
 
     Returns
     -------
@@ -133,12 +149,14 @@ def stl_records(V: np.ndarray, V32: np.ndarray, F: np.ndarray) -> np.ndarray:
     V32 = np.ascontiguousarray(V32, dtype=np.float32)
     F = np.ascontiguousarray(F, dtype=np.int64)
     V = np.ascontiguousarray(V, dtype=np.float64)
-    table = np.empty((len(F), 12), dtype=np.float32)
-    out = np.empty((len(F), 25), dtype=np.uint16)
+    if out is None:
+        out = np.empty(50 * len(F), dtype=np.uint8)
+    elif out.dtype != np.uint8 or out.ndim != 1 or len(out) < 50 * len(F):
+        raise ValueError(f"out must be a uint8 buffer of at least {50 * len(F)} bytes")
+    records = out[: 50 * len(F)]
     with launch(len(F)):
-        _facet_table(V, V32, F, table)
-        _interleave(table.view(np.uint16), out)
-    return out.reshape(-1).view(np.uint8)
+        _stl_records(V, V32, F, records.view(np.uint16).reshape(len(F), 25))
+    return records
 
 
 @kernel
@@ -176,3 +194,58 @@ def triangle_records(F: np.ndarray) -> np.ndarray:
     with launch(len(F)):
         _triangle_records(F, out)
     return out
+
+
+@serial_kernel
+def _triangle_faces(raw, n, signed, out):
+    for r in range(raw.shape[0]):
+        if raw[r, 0] != 3:
+            return r
+        for c in range(3):
+            s = 1 + 4 * c
+            v = (np.int64(raw[r, s]) | (np.int64(raw[r, s + 1]) << 8)
+                 | (np.int64(raw[r, s + 2]) << 16) | (np.int64(raw[r, s + 3]) << 24))
+            if signed and v >= 2147483648:
+                v -= 4294967296
+            out[r, c] = v
+        a, b, c = out[r, 0], out[r, 1], out[r, 2]
+        if (a < 0 or b < 0 or c < 0 or a >= n or b >= n or c >= n
+                or a == b or b == c or c == a):
+            return r
+    return -1
+
+
+def triangle_faces(raw: np.ndarray, n: int, out: np.ndarray, *, signed: bool = True) -> int:
+    """Decode binary little-endian PLY face records ``list uchar int vertex_indices`` and
+    check them, in one serial pass that stops at the first record that is not a valid
+    triangle.
+
+    Parameters
+    ----------
+    raw : (m, 13) uint8 array
+        The records: a count byte, then three 4-byte little-endian indices.
+    n : int
+        Number of vertices: valid indices are ``0 <= i < n``.
+    out : (m, 3) int64 array
+        Receives the indices of the records before the first invalid one.
+    signed : bool
+        Indices stored as ``int`` (``True``) or ``uint``.
+
+    Returns
+    -------
+    int
+        The first record whose count is not 3, whose index is outside ``[0, n)`` or that
+        repeats a corner; -1 when every record is a valid triangle.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> rec = np.array([(3, [0, 1, 2]), (3, [2, 1, 9])], dtype=[("n", "u1"), ("i", "<i4", 3)])
+    >>> out = np.empty((2, 3), dtype=np.int64)
+    >>> triangle_faces(rec.view(np.uint8).reshape(2, 13), 3, out), out[0].tolist()
+    (1, [0, 1, 2])
+    """
+    if raw.ndim != 2 or raw.shape[1] != 13 or out.shape != (len(raw), 3):
+        raise ValueError(f"records {raw.shape} and output {out.shape} do not match (m, 13), "
+                         "(m, 3)")
+    return int(_triangle_faces(raw, int(n), bool(signed), out))
