@@ -165,7 +165,8 @@ class ExplicitSmoother(Smoother):
         ``iterations`` iterations, where :func:`renumbering_pays` for a first call of that
         many (an automatic run, whose length is not known in advance)."""
         if self._topo is None or not self._topo.identity or \
-                not renumbering_pays(self.weights, iterations):
+                not renumbering_pays(self.weights, iterations,
+                                     passes=self.passes_per_iteration):
             return False
         self._topo = None
         self._plan(iterations)
