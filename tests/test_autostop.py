@@ -233,16 +233,23 @@ def test_a_first_step_that_crosses_the_target_is_taken_in_part():
 def test_a_short_automatic_run_keeps_the_input_numbering_and_a_long_one_is_renumbered():
     # renumbering changes no bit of a result: each automatic run equals the fixed run of
     # its length on a fresh smoother, whichever numbering either ran on
-    from meshsmooth.methods.laplacian import RENUMBER_AFTER
+    from meshsmooth.methods.laplacian import renumbering_pays
 
     noisy = ms.add_noise(ms.models.get("cad-part"), sigma=0.3, seed=1)
-    lengths = {}
+    renumbered = {}
     for method, weights in [("laplacian", "uniform"), ("taubin", "cotangent")]:
         sm = ms.smoother(noisy, method, weights=weights)
         auto = sm.run(noisy.V, "auto")
         n = sm.auto_stop.iterations
-        lengths[method] = n
-        assert sm._topo.identity == (n < RENUMBER_AFTER[weights])
+        renumbered[method] = not sm._topo.identity
+        # renumbered after an iteration t once renumbering pays for t, the stop seen at
+        # iteration n (or n + 1 when it falls back one)
+        pays = [renumbering_pays(weights, t, passes=sm.passes_per_iteration)
+                for t in (n - 1, n)]
+        if pays[0]:
+            assert renumbered[method]
+        elif not pays[1]:
+            assert not renumbered[method]
         np.testing.assert_array_equal(auto, ms.smoother(noisy, method, weights=weights)
                                       .run(noisy.V, n))
         # and a smoother already renumbered (by a series of steps) runs it alike
@@ -251,8 +258,28 @@ def test_a_short_automatic_run_keeps_the_input_numbering_and_a_long_one_is_renum
         assert not stepped._topo.identity
         np.testing.assert_array_equal(stepped.run(noisy.V, "auto"), auto)
     # both paths were taken
-    assert lengths["laplacian"] < RENUMBER_AFTER["uniform"]
-    assert lengths["taubin"] >= RENUMBER_AFTER["cotangent"]
+    assert renumbered == {"laplacian": False, "taubin": True}
+
+
+def test_an_automatic_run_keeps_a_numbering_an_earlier_call_chose():
+    # a live iterate() generator works in the numbering its smoother had when it started:
+    # an automatic run on the same smoother must not renumber under it
+    noisy = ms.add_noise(ms.models.get("cad-part"), sigma=0.3, seed=1)
+    sm = ms.smoother(noisy, "taubin", weights="cotangent")
+    states = sm.iterate(noisy.V, 4)
+    first = next(states)
+    assert sm._topo.identity  # a short first call: the input numbering
+    sm.run(noisy.V, "auto")
+    from meshsmooth.methods.laplacian import renumbering_pays
+
+    # long enough that a fresh smoother would have renumbered
+    assert renumbering_pays("cotangent", sm.auto_stop.iterations - 1)
+    assert sm._topo.identity
+    rest = list(states)
+    fresh = list(ms.smoother(noisy, "taubin", weights="cotangent").iterate(noisy.V, 4))
+    np.testing.assert_array_equal(first, fresh[0])
+    for a, b in zip(rest, fresh[1:]):
+        np.testing.assert_array_equal(a, b)
 
 
 def test_an_automatic_run_leaves_the_callers_array_as_it_was_and_names_a_bad_vertex():

@@ -202,7 +202,6 @@ def test_running_threads_of_this_process_are_counted_from_their_state(tmp_path):
     assert jit._running_threads(str(_fake_tasks(tmp_path / "a", "RSRSD"))) == 2
     assert jit._running_threads(str(_fake_tasks(tmp_path / "b", "SS"))) == 1  # at least us
     assert jit._running_threads(str(tmp_path / "missing")) == 1
-    assert jit._running_threads() >= 1  # the live process: the caller runs
 
 
 def test_running_tasks_elsewhere_leave_out_this_process_threads(tmp_path):

@@ -304,3 +304,24 @@ def test_the_renumbering_rule_changes_no_bit(method, weights):
     assert np.array_equal(short, X)
     assert np.array_equal(few.run(V, n), long)
     assert np.array_equal(list(few.iterate(V, 2))[-1], short)
+
+
+@pytest.mark.parametrize("weights", ["uniform", "cotangent"])
+def test_a_volume_constraint_changes_no_bit_with_the_numbering(weights):
+    # the enclosed volume is summed over the faces in their input order, whatever the
+    # kernels' vertex numbering: a first call of 2 iterations (input numbering), of many
+    # (renumbered) and a series of steps (RCM) give the same bits
+    mesh = meshsmooth.models.icosphere(4)
+    V = bumpy(mesh, seed=31)
+    results, orders = [], []
+    for first in (2, 400, None):
+        sm = meshsmooth.smoother(mesh, "laplacian", weights=weights, volume_constraint=True)
+        if first is None:
+            sm.step(V)
+        else:
+            sm.run(V, first)
+        orders.append(sm._topo.identity)
+        results.append(sm.run(V, 3))
+    assert orders[0] and not orders[2]  # both numberings were taken
+    for other in results[1:]:
+        np.testing.assert_array_equal(other, results[0])

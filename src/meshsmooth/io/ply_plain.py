@@ -2,7 +2,8 @@
 
 A plain file is what meshsmooth, trimesh, MeshLab and most tools write for a bare mesh: binary
 little endian, a ``vertex`` element of ``x y z`` only (all ``double`` or all ``float``), then a
-``face`` element of one ``list uchar int`` (or ``uint``) ``vertex_indices`` and nothing else.
+``face`` element of one ``list uchar int`` ``vertex_indices`` (``char`` counts and ``uint``
+indices too) and nothing else.
 Its vertices are one block of the file, read with one ``readinto`` into the (n, 3) array the
 mesh keeps (``float`` ones into a float32 array, then converted once); its face records are
 read in blocks of :data:`BLOCK_RECORDS` into one reused buffer and decoded and checked in one

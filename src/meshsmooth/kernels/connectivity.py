@@ -13,12 +13,13 @@ stay in the caches. With ``reorder="rcm"`` the kernels work on an internal numbe
 the reverse Cuthill–McKee ordering of the adjacency (neighbours get close indices); faces are
 renumbered by their smallest internal vertex. ``reorder="bfs"`` is a plain breadth-first
 numbering (:func:`breadth_first`: each component from its smallest vertex, neighbours by
-increasing index), built with the renumbered adjacency in one pass at about a third of the
-cost of RCM and its renumbering; the averaging passes run as fast on it as on RCM's where the
+increasing index), built with the renumbered adjacency in one pass at about a quarter of the
+cost of RCM and its renumbering (49 against 196 ms at 556k vertices, the ``setup`` benchmark); the averaging passes run as fast on it as on RCM's where the
 degrees are regular. ``reorder="rcm-degree"`` also sorts the
 irregular blocks of :data:`~meshsmooth.kernels.jit.BLOCK` rows by degree
 (:func:`sort_blocks_by_degree`), for the loops over neighbours of the averaging passes; the
-explicit smoothers use it. :meth:`CompactTopology.to_internal` and
+explicit smoothers take it for long runs and series of steps
+(:func:`meshsmooth.methods.laplacian.reordering`), the peer filters always. :meth:`CompactTopology.to_internal` and
 :meth:`CompactTopology.to_external` map positions between the two numberings.
 
 The renumbering never changes a result bit of the averaging passes: every row lists its
@@ -386,6 +387,14 @@ class CompactTopology:
     def faces(self) -> np.ndarray:
         """(m, 3) uint32: internal faces (internal vertex ids, original corner order)."""
         return self._face_data[2]
+
+    @cached_property
+    def input_faces(self) -> np.ndarray:
+        """(m, 3) uint32: the faces in their original order, with internal vertex ids: a sum
+        over faces taken in this order has the same bits whatever the numbering."""
+        if self.identity:
+            return self.topology.faces.astype(np.uint32)
+        return self.rank.astype(np.uint32)[self.topology.faces]
 
     @property
     def vertex_faces(self) -> tuple[np.ndarray, np.ndarray]:

@@ -24,7 +24,7 @@ chunks of a few hundred pairs, in three loops:
    (four pairs per square root and division instruction);
 3. per vertex, sum the weighted neighbours in face order, as before.
 
-Loop 2 flags the pairs whose triangle is degenerate (``|cross|`` not above ``1e-8`` times
+Loop 2 flags the pairs whose triangle is degenerate (``|cross|`` below ``1e-8`` times
 its largest squared edge length, or zero); loop 3 recomputes those with the guarded scalar
 formula (:func:`~meshsmooth.kernels.averaging.corner_weights`). Every number is computed by
 the same operations as that scalar formula, so the result is bit for bit the one of a plain

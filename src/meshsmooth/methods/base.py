@@ -199,7 +199,9 @@ class Smoother:
     * or :meth:`_kernel_step` ``(X, out, work) -> X``: one iteration on positions in the
       internal numbering of the :class:`~meshsmooth.kernels.connectivity.CompactTopology`
       ``self._topo`` (built by ``_setup``, or by :meth:`_plan` when the numbering depends
-      on the length of the first call); the positions are renumbered once per run;
+      on the length of the first call); the positions are renumbered once per run (an
+      automatic run that chose the input numbering may renumber once on the way,
+      :meth:`_replan`);
     * :meth:`reference_step` (with ``_kernel_step``): the same iteration in plain
       numpy/scipy, the reference the kernel is tested against.
 
@@ -571,7 +573,10 @@ class Smoother:
                                      plateau=self.auto_plateau,
                                      partial=self.auto_partial_step)
         # numbered as a run of one iteration would be (most automatic runs are short), and
-        # renumbered by _replan once the run has gone on as long as renumbering pays for
+        # renumbered by _replan once the run has gone on as long as renumbering pays for;
+        # only a numbering this run chose itself: one an earlier call built may still be in
+        # use by a live iterate() generator
+        replannable = self._topo is None
         self._plan(1)
         X = self._begin(start.V)
         kernel_path = self._topo is not None and self.has_kernel()
@@ -594,7 +599,7 @@ class Smoother:
             criterion = monitor.update(X)
             if criterion is not None:
                 break
-            if kernel_path and self._replan(t):  # from the input numbering to the new one
+            if kernel_path and replannable and self._replan(t):  # from the input numbering to the new one
                 to_internal = self._topo.to_internal
                 X = to_internal(X)
                 monitor.renumber(to_internal)

@@ -186,8 +186,8 @@ class ExplicitSmoother(Smoother):
 
 class UnweightedExplicitSmoother(Smoother):
     """Base of the explicit filters with their own fixed weights (no ``weights`` choice):
-    the filters of the peer libraries. ``_setup`` builds the kernels' ``self._topo`` (the
-    numbering of :class:`ExplicitSmoother`); subclasses implement :meth:`_kernel_step` and a
+    the filters of the peer libraries. ``_setup`` builds the kernels' ``self._topo`` once,
+    numbered by reverse Cuthill–McKee with irregular blocks sorted by degree; subclasses implement :meth:`_kernel_step` and a
     :meth:`reference_step` that builds its operators itself."""
 
     def _setup(self) -> None:

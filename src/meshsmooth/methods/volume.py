@@ -84,7 +84,7 @@ class VolumeConstraint:
     ----------
     smoother : Smoother
         Its mesh gives the target volume ``V_0``, the centre and the reference point; its
-        ``_topo`` (a CompactTopology) the internal faces and the movable rows.
+        ``_topo`` (a CompactTopology) the faces (in their input order) and the movable rows.
     """
 
     def __init__(self, smoother):
@@ -107,7 +107,7 @@ class VolumeConstraint:
 
     def apply(self, X: np.ndarray) -> np.ndarray:
         """Rescale internal positions ``X`` (n, 3) in place; returns ``X``."""
-        volume, _ = volume_moments(X, self._topo.faces, self.r)
+        volume, _ = volume_moments(X, self._topo.input_faces, self.r)
         return scale_rows(X, self._topo.movable, self.centre, self._factor(volume))
 
     def reference(self, V: np.ndarray, F: np.ndarray, free: np.ndarray) -> np.ndarray:
@@ -140,15 +140,15 @@ class NormalVolumeConstraint:
         self.volume, _, self.r = _input_volume(smoother)
         self._topo = smoother._topo
         self.normals = normals
-        v1, _ = volume_moments(first_step, self._topo.faces, self.r)
+        v1, _ = volume_moments(first_step, self._topo.input_faces, self.r)
         moved = add_along(first_step.copy(), np.ones(len(first_step), np.uint8), normals, eps)
-        v2, _ = volume_moments(moved, self._topo.faces, self.r)
+        v2, _ = volume_moments(moved, self._topo.input_faces, self.r)
         change = v2 - v1
         self.slope = eps / change if change != 0 else 0.0
 
     def apply(self, X: np.ndarray) -> np.ndarray:
         """Correct internal positions ``X`` (n, 3) in place; returns ``X``."""
-        volume, _ = volume_moments(X, self._topo.faces, self.r)
+        volume, _ = volume_moments(X, self._topo.input_faces, self.r)
         return add_along(X, self._topo.movable, self.normals, self.slope * (self.volume - volume))
 
     def reference(self, V: np.ndarray, F: np.ndarray, free: np.ndarray,

@@ -17,12 +17,12 @@ __all__ = ["median", "median_of_decreasing"]
 
 
 def median(x: np.ndarray, *, overwrite: bool = False) -> float:
-    """``np.median(x)`` of a non-empty finite 1-d array, from one partition.
+    """``np.median(x)`` of a non-empty 1-d array, from one partition.
 
     Parameters
     ----------
     x : (n,) float array
-        Non-empty, finite (``np.median`` would return NaN for a NaN; this does not check).
+        Non-empty; a NaN anywhere gives NaN, as in ``np.median``.
     overwrite : bool
         Partition ``x`` itself (its order is lost) instead of a copy.
 
@@ -43,6 +43,8 @@ def median(x: np.ndarray, *, overwrite: bool = False) -> float:
     part = x if overwrite else x.copy()
     k = len(part) // 2
     part.partition(k)
+    if np.isnan(part).any():  # one cheap pass; np.median's answer for a NaN
+        return float("nan")
     if len(part) % 2:
         return float(part[k])
     return float((part[:k].max() + part[k]) / 2)  # np.median: the mean of the two
