@@ -314,14 +314,14 @@ def test_a_volume_constraint_changes_no_bit_with_the_numbering(weights):
     mesh = meshsmooth.models.icosphere(4)
     V = bumpy(mesh, seed=31)
     results, orders = [], []
-    for first in (2, 400, None):
+    for first in (2, 30, None):
         sm = meshsmooth.smoother(mesh, "laplacian", weights=weights, volume_constraint=True)
         if first is None:
             sm.step(V)
         else:
             sm.run(V, first)
-        orders.append(sm._topo.identity)
+        orders.append(sm._topo.reorder)
         results.append(sm.run(V, 3))
-    assert orders[0] and not orders[2]  # both numberings were taken
+    assert orders == [None, "bfs", "rcm-degree"]  # every numbering was taken
     for other in results[1:]:
         np.testing.assert_array_equal(other, results[0])
