@@ -206,13 +206,14 @@ def test_large_binary_files_are_the_bytes_of_the_numpy_records(large_mesh, tmp_p
 def test_integer_rows_are_the_bytes_of_percent_formatting(row_format):
     import io
 
-    from meshsmooth.io._text import INTEGER_ROWS_FROM, write_rows
+    from meshsmooth.io._text import write_rows
+    from meshsmooth.kernels import KERNELS_FROM
     from meshsmooth.kernels.decimal_rows import format_rows
 
     rng = np.random.default_rng(11)
     k = row_format.count("%d")
     # every digit count, zero, negatives and the int64 extremes beside ordinary indices
-    values = rng.integers(-10**6, 10**7, size=(INTEGER_ROWS_FROM + 17, k))
+    values = rng.integers(-10**6, 10**7, size=(KERNELS_FROM + 17, k))
     powers = np.array([10**i for i in range(19)], dtype=np.int64)
     values[:19], values[19:38] = powers[:, None], powers[:, None] - 1
     values[40:60] = 0

@@ -50,12 +50,12 @@ def test_invalid_arrays_are_refused_naming_the_element(V, F, match):
     ("repeat", r"face 150001 \[150001, 150002, 150001\] repeats a vertex"),
 ])
 def test_large_meshes_are_refused_as_small_ones(defect, match):
-    # from KERNEL_CHECKS_FROM faces the checks run in one compiled pass: same first face,
+    # from KERNELS_FROM faces the checks run in one compiled pass: same first face,
     # same message; a repeat before a bad index does not hide the bad index
-    from meshsmooth.mesh import KERNEL_CHECKS_FROM
+    from meshsmooth.kernels import KERNELS_FROM
 
     m = 200_002
-    assert m > KERNEL_CHECKS_FROM
+    assert m > KERNELS_FROM
     F = np.stack([np.arange(m), np.arange(1, m + 1), np.arange(2, m + 2)], axis=1)
     V = np.zeros((m + 2, 3))
     F[150001] = {"negative": [150001, -1, 150003], "range": [150001, 150002, 200010],

@@ -9,17 +9,14 @@ import numpy as np
 from . import geometry
 from .attributes import Attributes
 from .errors import MeshValidationError
+from .kernels import KERNELS_FROM
 from .topology import Topology
 from .validation import first_bad_index, first_non_finite, first_repeating_face, validate_arrays
 from .validation import first_invalid_face as _numpy_face_checks
 
 __all__ = ["Mesh", "as_mesh", "validate_arrays", "first_non_finite", "first_invalid_face",
-           "first_bad_index", "first_repeating_face", "KERNEL_CHECKS_FROM"]
+           "first_bad_index", "first_repeating_face"]
 
-#: Faces from which :func:`first_invalid_face` checks them in one compiled pass
-#: (:mod:`meshsmooth.kernels.face_checks`, imported then: below it the numpy passes are as
-#: fast, and a process that only handles small meshes does not load a kernel).
-KERNEL_CHECKS_FROM = 100_000
 
 
 def first_invalid_face(F: np.ndarray, n: int) -> tuple[int, int]:
@@ -27,9 +24,10 @@ def first_invalid_face(F: np.ndarray, n: int) -> tuple[int, int]:
     every index is valid, the first that repeats a vertex; -1 for none.
 
     The numpy passes of :func:`meshsmooth.validation.first_invalid_face` below
-    :data:`KERNEL_CHECKS_FROM` faces, one compiled pass from there (the same answer).
+    :data:`meshsmooth.kernels.KERNELS_FROM` faces, one compiled pass
+    (:mod:`meshsmooth.kernels.face_checks`, imported then) from there (the same answer).
     """
-    if len(F) < KERNEL_CHECKS_FROM:
+    if len(F) < KERNELS_FROM:
         return _numpy_face_checks(F, n)
     from .kernels.face_checks import first_invalid_face as one_pass
 

@@ -27,12 +27,8 @@ import numpy as np
 from ..atomic import atomic_path
 from ..attributes import Attributes
 from ..errors import MeshFormatError, MeshValidationError
+from ..kernels import KERNELS_FROM  # the readers' and writers' threshold, re-exported
 from ..mesh import Mesh, first_invalid_face, first_non_finite
-
-#: Items (faces, records, corners) from which the readers and writers use the compiled passes
-#: of :mod:`meshsmooth.kernels`; below it numpy is as fast and a process that only reads a
-#: small file does not pay the first call of a kernel (loading it from the cache).
-KERNELS_FROM = 100_000
 
 #: Faces per block of records the binary writers build and write at a time: a block's buffer
 #: stays in the caches and its memory is reused by the next one, where one buffer the size of

@@ -15,6 +15,7 @@ import warnings
 import numpy as np
 
 from ..errors import MeshFormatError
+from ..kernels import KERNELS_FROM
 
 __all__ = [
     "Lines",
@@ -215,7 +216,7 @@ def write_rows(fh, row_format: str, values: np.ndarray, *, chunk: int = 65536) -
     """
     values = np.asarray(values)
     pieces = row_format.split("%d")
-    if (len(values) >= INTEGER_ROWS_FROM and values.ndim == 2 and values.dtype.kind in "iu"
+    if (len(values) >= KERNELS_FROM and values.ndim == 2 and values.dtype.kind in "iu"
             and "%" not in "".join(pieces) and len(pieces) == values.shape[1] + 1):
         _write_integer_rows(fh, [p.encode("ascii") for p in pieces], values)
         return
@@ -224,9 +225,6 @@ def write_rows(fh, row_format: str, values: np.ndarray, *, chunk: int = 65536) -
         fh.write(((row_format * len(block)) % tuple(block.ravel().tolist())).encode("ascii"))
 
 
-#: Rows from which integer rows are printed by the compiled pass (below it, ``%`` is as fast
-#: and a small file does not pay loading the kernel).
-INTEGER_ROWS_FROM = 100_000
 
 
 def _write_integer_rows(fh, pieces: list[bytes], values: np.ndarray, *, block: int = 16384):

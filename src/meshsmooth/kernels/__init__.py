@@ -16,3 +16,8 @@ Modules, one topic each:
 
 Importing this package does not import numba; the modules do.
 """
+
+#: Items (faces, records, corners, rows) from which the mesh checks, the readers and the
+#: writers use the compiled passes of these modules; below it numpy is as fast, and a process
+#: that only handles small meshes does not pay loading a kernel from the cache.
+KERNELS_FROM = 100_000
