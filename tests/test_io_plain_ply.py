@@ -192,5 +192,9 @@ def test_loading_never_changes_the_file(large_mesh, tmp_path):
     before = path.read_bytes()
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        load(path)
+        mesh = load(path)
     assert path.read_bytes() == before
+    # and the mesh read is the one written (the arrays do not alias the file's pages)
+    np.testing.assert_array_equal(mesh.V, V)
+    np.testing.assert_array_equal(mesh.F, F)
+    assert not np.shares_memory(mesh.V, np.frombuffer(before, dtype=np.uint8))

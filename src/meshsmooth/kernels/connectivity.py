@@ -235,7 +235,9 @@ def breadth_first(indptr: np.ndarray, indices: np.ndarray):
     """
     n = len(indptr) - 1
     order = np.empty(n, dtype=np.int64)
-    rank = np.empty(n, dtype=np.int32)  # read at random: half the cache lines of int64
+    # read at random: int32 takes half the cache lines of int64 (and holds the -1 of an
+    # unvisited vertex up to 2**31 vertices; beyond, int64)
+    rank = np.empty(n, dtype=np.int32 if n < 2**31 else np.int64)
     out_indptr = np.empty(n + 1, dtype=_pointer_dtype(len(indices)))
     out_indices = np.empty(len(indices), dtype=np.uint32)
     _breadth_first(indptr, indices, order, rank, out_indptr, out_indices)
