@@ -328,16 +328,23 @@ def test_neighbour_sum_adds_left_to_right_whatever_the_degree(degree):
     assert [float(x) for x in got] == want
 
 
-def test_to_internal_checked_renumbers_and_flags_non_finite_coordinates():
+@pytest.mark.parametrize("reorder", [None, "bfs", "rcm"])
+def test_checked_gathers_renumber_and_give_numpys_box_and_the_first_bad_vertex(reorder):
     mesh = defective_mesh()
-    topo = CompactTopology(mesh.topology, fixed=fixed_mask(mesh), reorder="rcm")
+    topo = CompactTopology(mesh.topology, fixed=fixed_mask(mesh), reorder=reorder)
     V = bumpy(mesh, seed=8)
-    X, finite = topo.to_internal_checked(V)
-    assert finite and np.array_equal(X, V[topo.order])
-    for bad in (np.nan, np.inf, -np.inf):
+    X, bounds = topo.to_internal_checked(V)
+    assert bounds.finite and np.array_equal(X, V[topo.order])
+    assert np.array_equal(bounds.lo, V.min(axis=0)) and np.array_equal(bounds.hi, V.max(axis=0))
+    Y, bad, back = topo.to_external_checked(X)
+    assert bad == -1 and back.finite and np.array_equal(Y, V)
+    assert np.array_equal(back.lo, bounds.lo) and np.array_equal(back.hi, bounds.hi)
+    for bad_value in (np.nan, np.inf, -np.inf):
         W = V.copy()
-        W[mesh.n_vertices // 2, 1] = bad
-        assert not topo.to_internal_checked(W)[1]
+        W[[mesh.n_vertices // 2, mesh.n_vertices - 1], 1] = bad_value
+        assert not topo.to_internal_checked(W)[1].finite
+        Y, bad, back = topo.to_external_checked(topo.to_internal(W))
+        assert bad == mesh.n_vertices // 2 and not back.finite  # the first, input numbering
 
 
 def test_mean_edge_length_counts_each_edge_once_whatever_the_numbering():
@@ -390,8 +397,8 @@ def test_gathers_compile_once_for_writable_and_read_only_positions():
     writable = np.array(mesh.V)
     assert not mesh.V.flags.writeable and writable.flags.writeable
     for V in (mesh.V, writable):
-        X, finite = topo.to_internal_checked(V)
-        assert finite and np.array_equal(topo.to_external(X), mesh.V)
+        X, bounds = topo.to_internal_checked(V)
+        assert bounds.finite and np.array_equal(topo.to_external(X), mesh.V)
         assert np.array_equal(conn.gather_rows(V, topo.order.astype(np.uint32)), X)
     assert len(conn._gather_rows.signatures) == 1
     assert len(conn._gather_checked.signatures) == 1

@@ -23,7 +23,7 @@ from test_methods_robustness import CASES, bumpy_grid
 import meshsmooth
 from meshsmooth import Mesh
 from meshsmooth.methods import ParameterError, SmoothingError, registry
-from meshsmooth.methods.stability import (CHECK_STRIDE, CHECKED_EVERY_UNTIL, GROWTH_LIMIT,
+from meshsmooth.methods.stability import (CHECK_STRIDE, GROWTH_LIMIT,
                                           DivergenceGuard, StableRange)
 from meshsmooth.methods.taubin import PEAK_GAIN, stability_problem, transfer_extremes
 
@@ -269,8 +269,8 @@ def test_hc_small_beta_is_refused_and_a_run_names_the_range():
 
 
 def test_strided_guard_schedule_and_message():
-    """A long run's guard checks iterations 1..4, then every 8th and the run's last; a
-    breach between checks is named "by iteration N" with the last one checked sound."""
+    """A run's guard checks every 8th iteration and the run's last; a breach between checks
+    is named "by iteration N" with the last one checked sound."""
     mesh = bumpy_grid()
     sm = meshsmooth.smoother(mesh, "laplacian")
     guard = DivergenceGuard(sm, mesh.V, strided=True)
@@ -279,8 +279,8 @@ def test_strided_guard_schedule_and_message():
         if guard.due(last=t == 41):
             checked.append(t)
         guard.check(mesh.V, last=t == 41)
-    assert (CHECKED_EVERY_UNTIL, CHECK_STRIDE) == (4, 8)
-    assert checked == [1, 2, 3, 4, 8, 16, 24, 32, 40, 41, 48, 56] and guard.sound == 56
+    assert CHECK_STRIDE == 8
+    assert checked == [8, 16, 24, 32, 40, 41, 48, 56] and guard.sound == 56
     guard = DivergenceGuard(sm, mesh.V, strided=True)
     for _ in range(20):  # sound through 16; 17..20 are not checked
         guard.check(mesh.V)
@@ -289,11 +289,43 @@ def test_strided_guard_schedule_and_message():
     for _ in range(21, 24):
         guard.check(X)  # not due: passes unseen
     with pytest.raises(SmoothingError, match=r"diverged by iteration 24 \(checked sound at "
-                       r"iteration 16; a long run is checked every 8 iterations\): the "
-                       r"bounding box diagonal grew to 2000 times"):
+                       r"iteration 16; a run is checked every 8 iterations and at its last\): "
+                       r"the bounding box diagonal grew to 2000 times"):
         guard.check(X)
+    guard = DivergenceGuard(sm, mesh.V, strided=True)
+    for _ in range(4):
+        guard.check(X)  # before the first check: named from the start
+    with pytest.raises(SmoothingError, match=r"diverged by iteration 5 \(checked sound at the "
+                                             r"start; "):
+        guard.check(X, last=True)
     # a flow held to a never-growing box is checked every iteration even when strided
     assert DivergenceGuard(meshsmooth.smoother(mesh, "mcf"), mesh.V, strided=True).strided is False
+
+
+def test_a_guard_checks_a_box_given_by_another_pass():
+    """verify() checks the iteration counted last against a box computed elsewhere (the pass
+    mapping positions back): the same verdicts as check() on the positions."""
+    from meshsmooth.kernels.bounds import box
+
+    mesh = bumpy_grid()
+    sm = meshsmooth.smoother(mesh, "laplacian")
+    c = mesh.V.mean(axis=0)
+    far = c + 2.0 * GROWTH_LIMIT * (mesh.V - c)
+    guard = DivergenceGuard(sm, start=box(mesh.V), strided=True)
+    guard.advance()
+    assert guard.pending
+    guard.verify(box(mesh.V))
+    assert not guard.pending and guard.sound == 1
+    guard.advance()
+    with pytest.raises(SmoothingError, match=r"diverged at iteration 2: the bounding box "
+                                             r"diagonal grew to 2000 times"):
+        guard.verify(box(far))
+    V = mesh.V.copy()
+    V[7, 2] = np.inf
+    guard = DivergenceGuard(sm, mesh.V)
+    guard.advance()
+    with pytest.raises(SmoothingError, match="iteration 1: a coordinate became non-finite"):
+        guard.verify(box(V))
 
 
 def test_run_checks_its_last_iteration_and_catches_a_late_divergence():
@@ -310,7 +342,7 @@ def test_run_checks_its_last_iteration_and_catches_a_late_divergence():
         return int(re.search(r"iteration (\d+)", str(err.value)).group(1))
 
     first = breach(lambda: list(sm.iterate(mesh.V, 500)))
-    assert first > CHECKED_EVERY_UNTIL  # a breach the stride can miss
+    assert first % CHECK_STRIDE  # a breach the stride can miss
     for n in (first, first + 3, first + CHECK_STRIDE + 5):
         caught = breach(lambda: sm.run(mesh.V, n))
         assert first <= caught <= min(n, first + CHECK_STRIDE - 1)
@@ -320,7 +352,7 @@ def test_run_checks_its_last_iteration_and_catches_a_late_divergence():
 def test_box_of_many_blocks_is_numpys():
     """The bounding box runs in parallel blocks: equal to numpy's min/max, and a non-finite
     value in any block (here the last, partial one) is seen."""
-    from meshsmooth.methods.stability import box
+    from meshsmooth.kernels.bounds import box
 
     X = np.random.default_rng(3).normal(size=(200_003, 3))
     lo, hi, finite = box(X)

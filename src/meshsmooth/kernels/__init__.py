@@ -5,6 +5,8 @@ Modules, one topic each:
 * :mod:`~meshsmooth.kernels.jit` — compilation settings (numba, parallel, cached on disk);
 * :mod:`~meshsmooth.kernels.connectivity` — :class:`CompactTopology`, the 32-bit connectivity
   the kernels read, optionally renumbered for memory locality;
+* :mod:`~meshsmooth.kernels.bounds` — bounding boxes and finiteness of positions (the
+  divergence check), in one pass or on the way of the renumbering gathers;
 * :mod:`~meshsmooth.kernels.averaging` — the averaging-Laplacian steps (uniform,
   inverse-distance and cotangent weights computed on the fly);
 * :mod:`~meshsmooth.kernels.cotangent` — the pass with cotangent weights recomputed from the

@@ -38,6 +38,7 @@ import numpy as np
 from numba import prange
 
 from ..validation import first_non_finite
+from .bounds import Box, box, box_rows, merge
 from .jit import BLOCK, kernel, launch, n_blocks, serial_kernel
 
 __all__ = ["CompactTopology", "REORDERINGS", "breadth_first", "gather_rows", "next_corners",
@@ -57,23 +58,18 @@ def _gather_rows(X, index, out):
 
 
 @kernel
-def _gather_checked(X, index, out, first_bad, block):
-    """``out[v] = X[index[v]]``; per block, the first row ``v`` of ``out`` with a non-finite
-    coordinate (or -1)."""
+def _gather_checked(X, index, out, parts, block):
+    """``out[v] = X[index[v]]``, and per block of ``out`` its bounds and finiteness into
+    ``parts`` (:func:`~meshsmooth.kernels.bounds.box_rows`, on the rows just written)."""
     n = len(index)
-    for b in prange(len(first_bad)):
-        bad = -1
-        for v in range(b * block, min(n, (b + 1) * block)):
+    for b in prange(len(parts)):
+        start, stop = b * block, min(n, (b + 1) * block)
+        for v in range(start, stop):
             i = index[v]
-            x = X[i, 0]
-            y = X[i, 1]
-            z = X[i, 2]
-            out[v, 0] = x
-            out[v, 1] = y
-            out[v, 2] = z
-            if bad < 0 and not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
-                bad = v
-        first_bad[b] = bad
+            out[v, 0] = X[i, 0]
+            out[v, 1] = X[i, 1]
+            out[v, 2] = X[i, 2]
+        box_rows(out, start, stop, parts, b)
 
 
 def _read_only(X) -> np.ndarray:
@@ -423,8 +419,9 @@ class CompactTopology:
             return np.array(V, dtype=np.float64, order="C")
         return gather_rows(V, self._order32)
 
-    def to_internal_checked(self, V: np.ndarray):
-        """:meth:`to_internal` that also tells whether a coordinate is not finite, in one pass.
+    def to_internal_checked(self, V: np.ndarray) -> tuple[np.ndarray, Box]:
+        """:meth:`to_internal` that also gives the bounding box of ``V`` and whether it is
+        finite, in one pass.
 
         Parameters
         ----------
@@ -434,14 +431,14 @@ class CompactTopology:
         -------
         out : (n, 3) float64 array
             A new array, internal numbering.
-        finite : bool
-            Whether every coordinate of ``V`` is finite.
+        bounds : Box
+            Of ``V`` (any numbering has the same); ``bounds.finite``: whether every
+            coordinate of ``V`` is finite.
         """
         if self.identity:
             out = np.array(V, dtype=np.float64, order="C")
-            return out, first_non_finite(out) < 0
-        out, first_bad = self._gather_checked(V, self._order32)
-        return out, bool((first_bad < 0).all())
+            return out, box(out)
+        return self._gather_checked(V, self._order32)
 
     def to_external(self, X: np.ndarray) -> np.ndarray:
         """Positions (n, 3) in internal numbering -> a new array in original numbering."""
@@ -449,8 +446,9 @@ class CompactTopology:
             return np.array(X, dtype=np.float64, order="C")
         return gather_rows(X, self._rank32)
 
-    def to_external_checked(self, X: np.ndarray):
-        """:meth:`to_external` that also finds the first non-finite row, in one pass.
+    def to_external_checked(self, X: np.ndarray) -> tuple[np.ndarray, int, Box]:
+        """:meth:`to_external` that also finds the first non-finite row and the bounding box,
+        in one pass.
 
         Parameters
         ----------
@@ -462,23 +460,24 @@ class CompactTopology:
             A new array, original numbering.
         bad : int
             The first (original) vertex index with a non-finite coordinate, or -1.
+        bounds : Box
+            Of ``X``.
         """
         if self.identity:
             out = np.array(X, dtype=np.float64, order="C")
-            return out, first_non_finite(out)
-        out, first_bad = self._gather_checked(X, self._rank32)
-        bad = first_bad[first_bad >= 0]
-        return out, int(bad[0]) if len(bad) else -1
+            bounds = box(out)
+        else:
+            out, bounds = self._gather_checked(X, self._rank32)
+        return out, -1 if bounds.finite else first_non_finite(out), bounds
 
-    def _gather_checked(self, X, index):
-        """``X[index]`` as a new (n, 3) array, and per block the first non-finite output row
-        (or -1)."""
+    def _gather_checked(self, X, index) -> tuple[np.ndarray, Box]:
+        """``X[index]`` as a new (n, 3) array, and its :class:`~meshsmooth.kernels.bounds.Box`."""
         X = _read_only(X)
         out = np.empty((self.n_vertices, 3))
-        first_bad = np.empty(n_blocks(self.n_vertices), dtype=np.int64)
+        parts = np.empty((n_blocks(self.n_vertices), 7))
         with launch(self.n_vertices):
-            _gather_checked(X, index, out, first_bad, BLOCK)
-        return out, first_bad
+            _gather_checked(X, index, out, parts, BLOCK)
+        return out, merge(parts)
 
     def __repr__(self) -> str:
         return (f"CompactTopology(n_vertices={self.n_vertices}, n_faces={self.n_faces}, "

@@ -492,7 +492,7 @@ class Smoother:
         """
         n = check_iterations(n)
         self._plan(n)
-        return self._yield_states(self._begin(V), n)
+        return self._yield_states(*self._begin(V), n)
 
     def run(self, V=None, n: int | str = 1) -> np.ndarray:
         """Positions after ``n`` iterations (a copy of ``V`` when ``n == 0``).
@@ -506,11 +506,12 @@ class Smoother:
             return self.run_auto(V)
         n = check_iterations(n)
         self._plan(n)
-        X = self._begin(V)
-        states = self._states(X, last=n)
+        X, start = self._begin(V)
+        guard = self._guard(X, start, strided=True)
+        states = self._states(X, guard=guard, unchecked=n)
         for _ in range(n):
             X = next(states)
-        return self._end(X, last=True)
+        return self._end(X, last=True, guard=guard)
 
     def run_auto(self, V=None, *, max_iterations: int | None = None) -> np.ndarray:
         """Positions after an automatically chosen number of iterations (and main parameter).
@@ -578,7 +579,7 @@ class Smoother:
         # use by a live iterate() generator
         replannable = self._topo is None
         self._plan(1)
-        X = self._begin(start.V)
+        X, start_box = self._begin(start.V)
         kernel_path = self._topo is not None and self.has_kernel()
         if kernel_path and not self._topo.identity:
             monitor.renumber(self._topo.to_internal)
@@ -586,7 +587,7 @@ class Smoother:
         # where the stop may fall back on it; otherwise a fall-back reruns the iterations.
         # The start is the monitor's own copy.
         previous, kept, criterion, buffer = None, -1, None, None
-        guard = stability.DivergenceGuard(self, X)
+        guard = self._guard(X, start_box)
         states = self._states(X, guard=guard)
         for t in range(1, cap + 1):
             if t == 1:
@@ -617,54 +618,67 @@ class Smoother:
                 return self.run(start.V, n)
         return self._end(X, last=True)
 
-    def _yield_states(self, X: np.ndarray, n: int) -> Iterator[np.ndarray]:
-        states = self._states(X)
+    def _yield_states(self, X: np.ndarray, start, n: int) -> Iterator[np.ndarray]:
+        guard = self._guard(X, start)
+        states = self._states(X, guard=guard, unchecked=True)
         for _ in range(n):
-            yield self._end(next(states))
+            yield self._end(next(states), guard=guard)
 
-    def _begin(self, V) -> np.ndarray:
-        """Start positions (default: the mesh's), validated, as a new array; in the internal
-        numbering on the kernel path (renumbering and finiteness check in one pass)."""
+    def _begin(self, V):
+        """Start positions (default: the mesh's), validated, as a new array, and their
+        :class:`~meshsmooth.kernels.bounds.Box` (None where no pass computed it); in the
+        internal numbering on the kernel path (renumbering, finiteness check and box in one
+        pass)."""
         if self._topo is None or not self.has_kernel():
-            return self.check_positions(V)
+            return self.check_positions(V), None
         if V is None or V is self.mesh.V:  # validated finite when the mesh was made
-            return self._topo.to_internal(self.mesh.V)
+            return self._topo.to_internal_checked(self.mesh.V)
         V = self.check_shape(V)
-        X, finite = self._topo.to_internal_checked(V)
-        if not finite:
+        X, start = self._topo.to_internal_checked(V)
+        if not start.finite:
             raise self.non_finite_input(V)
-        return X
+        return X, start
 
-    def _end(self, X: np.ndarray, *, last: bool = False) -> np.ndarray:
+    def _guard(self, X: np.ndarray, start, *, strided: bool = False) -> stability.DivergenceGuard:
+        """The divergence check of a run from :meth:`_begin`'s ``(X, start)``; ``strided``
+        (the schedule of a whole :meth:`run`) on the kernel path only."""
+        kernel_path = self._topo is not None and self.has_kernel()
+        return stability.DivergenceGuard(self, X, start=start, strided=strided and kernel_path)
+
+    def _end(self, X: np.ndarray, *, last: bool = False,
+             guard: stability.DivergenceGuard | None = None) -> np.ndarray:
         """A state of :meth:`_states` as a new array in the input numbering; ``last``: the
         final state of a run, which no later iteration overwrites, is handed over as it is
-        where the kernels keep the input numbering (checked, not copied)."""
+        where the kernels keep the input numbering (checked, not copied). ``guard``: the
+        check of the state, where :meth:`_states` left it to this pass (its box comes from
+        the mapping back)."""
         if self._topo is None or not self.has_kernel():
             return X  # a new array per iteration already
+        pending = guard is not None and guard.pending
         if last and self._topo.identity:
-            bad = first_non_finite(X)
-            if bad >= 0:
-                raise self._unstable(bad)
-            return X
-        Y, bad = self._topo.to_external_checked(X)
+            Y = X
+            if pending:
+                bounds = stability.box(X)
+                guard.verify(bounds)  # raises where X is not finite
+            bad = -1 if pending else first_non_finite(X)
+        else:
+            Y, bad, bounds = self._topo.to_external_checked(X)
+            if pending:
+                guard.verify(bounds)
         if bad >= 0:
             raise self._unstable(bad)
         return Y
 
-    def _states(self, X: np.ndarray, *, last: int | None = None,
-                guard: stability.DivergenceGuard | None = None) -> Iterator[np.ndarray]:
+    def _states(self, X: np.ndarray, *, guard: stability.DivergenceGuard,
+                unchecked: int | bool | None = None) -> Iterator[np.ndarray]:
         """Endless iterations from the :meth:`_begin` positions ``X`` (which they may
         overwrite); a yielded array may be overwritten by a later iteration.
 
-        ``last``: the count a :meth:`run` will take, whose intermediate states nobody sees;
-        the kernel path then checks divergence on the strided schedule of
-        :mod:`~meshsmooth.methods.stability` (and always at iteration ``last``). ``guard``:
-        the divergence check of a run that goes on from ``X`` (default: a new one, from
-        ``X``)."""
+        ``guard``: the divergence check of the run (strided for a whole :meth:`run`: the
+        schedule of :mod:`~meshsmooth.methods.stability`). ``unchecked``, on the kernel path:
+        an iteration (``True``: every one) that this generator only counts, whose check the
+        caller makes with the box of its pass mapping the state back (:meth:`_end`)."""
         kernel_path = self._topo is not None and self.has_kernel()
-        if guard is None:
-            guard = stability.DivergenceGuard(self, X,
-                                              strided=kernel_path and last is not None)
         if not kernel_path:
             fixed = self.fixed
             while True:
@@ -682,7 +696,11 @@ class Smoother:
             X = self._kernel_step(X, b if X is a else a, work)
             if kept is not None:
                 X[rows] = kept
-            yield guard.check(X, last=guard.iteration + 1 == last)
+            if unchecked is True or guard.iteration + 1 == unchecked:
+                guard.advance()
+            else:
+                guard.check(X)
+            yield X
 
     def __repr__(self) -> str:
         args = ", ".join(f"{k}={v!r}" for k, v in self.params.items())

@@ -318,9 +318,9 @@ class L0Smoother(Smoother):
         self._run = (Y.copy(), start, k + 1, reuse)
         return Y
 
-    def _states(self, X: np.ndarray, *, last: int | None = None) -> Iterator[np.ndarray]:
-        """The steps of a new run from ``X`` (which is ``p*``); each checked finite
-        (``last`` changes nothing)."""
+    def _states(self, X: np.ndarray, *, guard=None, unchecked=None) -> Iterator[np.ndarray]:
+        """The steps of a new run from ``X`` (which is ``p*``); each checked finite (the
+        run's ``guard`` and ``unchecked`` change nothing)."""
         start = X.copy()
         reuse = FactorReuse()
         for k in itertools.count():

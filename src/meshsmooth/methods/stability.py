@@ -22,14 +22,16 @@ Two safeguards keep an unstable run from ending in silently wrong coordinates:
   :class:`~meshsmooth.methods.base.SmoothingError` naming the method, the iteration and the
   stable range of its step parameters.
 
-The check is one pass over the positions (a compiled min/max), about a third of the cheapest
-kernel step (a uniform Laplacian pass over a 556k-vertex mesh). :meth:`Smoother.run` on the
-kernel path therefore checks every one of the first :data:`CHECKED_EVERY_UNTIL` iterations,
-then every :data:`CHECK_STRIDE`-th, and always the last: a divergence is caught within 8
-iterations (it is named "by iteration N", with the last iteration that was checked sound),
-and the result it returns has passed the check. Every other path (steps, :meth:`iterate`,
-the automatic stop, the numpy reference path) and the flows held to a box that never grows
-check every iteration.
+The check needs the bounding box of the positions and their finiteness
+(:mod:`meshsmooth.kernels.bounds`): one pass over them (a compiled min/max), about a third of
+the cheapest kernel step (a uniform Laplacian pass over a 556k-vertex mesh), or none where a
+pass that maps them into or out of the kernels' numbering computes it on the way (the start
+of a run, its result, every state :meth:`iterate` hands out). :meth:`Smoother.run` on the
+kernel path therefore checks every :data:`CHECK_STRIDE`-th iteration and always the last: a
+divergence is caught within 8 iterations (it is named "by iteration N", with the last
+iteration that was checked sound), and the result it returns has passed the check. Every
+other path (steps, :meth:`iterate`, the automatic stop, the numpy reference path) and the
+flows held to a box that never grows check every iteration.
 
 References
 ----------
@@ -44,12 +46,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from numba import prange
+from ..kernels.bounds import Box, box
 
-from ..kernels.jit import kernel, launch, serial_kernel
-
-__all__ = ["StableRange", "GROWTH_LIMIT", "COLLAPSED", "CHECKED_EVERY_UNTIL", "CHECK_STRIDE",
-           "check_parameters", "stable_ranges", "DivergenceGuard", "box"]
+__all__ = ["StableRange", "GROWTH_LIMIT", "COLLAPSED", "CHECK_STRIDE", "check_parameters",
+           "stable_ranges", "DivergenceGuard", "box"]
 
 #: Largest ratio of bounding box diagonals (positions / start positions) of a sound run.
 GROWTH_LIMIT = 1e3
@@ -57,10 +57,7 @@ GROWTH_LIMIT = 1e3
 #: Ratio of diagonals below which a shrinking flow counts as collapsed to a point.
 COLLAPSED = 1e-3
 
-#: A strided guard checks every iteration up to this one ...
-CHECKED_EVERY_UNTIL = 4
-
-#: ... and then every ``CHECK_STRIDE``-th (and the last of the run).
+#: A strided guard checks every ``CHECK_STRIDE``-th iteration (and the last of the run).
 CHECK_STRIDE = 8
 
 
@@ -135,56 +132,6 @@ def check_parameters(cls, params: dict, *, allow_unstable: bool = False) -> None
         raise ParameterError(f"{cls.name}: {message}; stable: {stable_ranges(cls)}{hint}")
 
 
-@serial_kernel
-def _box_rows(X, start, stop, out, b):
-    """Per-axis minima and maxima of ``X[start:stop]`` into ``out[b, :6]``, and in
-    ``out[b, 6]`` a sum that is 0 exactly when all those values are finite.
-
-    Branch-free, on scalars held in registers: ``x * 0`` is 0 for a finite ``x`` and NaN
-    for an infinite or NaN one.
-    """
-    lo0 = lo1 = lo2 = np.inf
-    hi0 = hi1 = hi2 = -np.inf
-    zero = 0.0
-    for i in range(start, stop):
-        x, y, z = X[i, 0], X[i, 1], X[i, 2]
-        lo0, hi0 = min(lo0, x), max(hi0, x)
-        lo1, hi1 = min(lo1, y), max(hi1, y)
-        lo2, hi2 = min(lo2, z), max(hi2, z)
-        zero += x * 0.0 + y * 0.0 + z * 0.0
-    out[b, 0], out[b, 1], out[b, 2] = lo0, lo1, lo2
-    out[b, 3], out[b, 4], out[b, 5] = hi0, hi1, hi2
-    out[b, 6] = zero
-
-
-@kernel
-def _box_blocks(X, block, out):
-    n = X.shape[0]
-    for b in prange(out.shape[0]):
-        _box_rows(X, b * block, min(n, (b + 1) * block), out, b)
-
-
-#: Rows per block of the parallel bounding box (min and max do not depend on the order).
-_BOX_BLOCK = 1 << 16
-
-
-def box(X: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
-    """``(lo, hi, finite)``: the bounding box of ``X`` (n, 3) and whether ``X`` is finite."""
-    X = np.asarray(X, dtype=np.float64)
-    if len(X) == 0:
-        return np.zeros(3), np.zeros(3), True
-    parts = np.empty((-(-len(X) // _BOX_BLOCK), 7))
-    with launch(len(X)):
-        _box_blocks(X, _BOX_BLOCK, parts)
-    # a NaN coordinate makes its block's sum NaN; min/max of the blocks skip nothing else
-    return parts[:, :3].min(axis=0), parts[:, 3:6].max(axis=0), bool((parts[:, 6] == 0).all())
-
-
-def _diagonal(lo, hi) -> float:
-    """Length of the box diagonal, in Python floats (no overflow warning: ``inf``)."""
-    return math.hypot(*(float(h) - float(l) for l, h in zip(lo, hi)))
-
-
 class DivergenceGuard:
     """The divergence check of one run of a smoother (see the module notes).
 
@@ -192,8 +139,11 @@ class DivergenceGuard:
     ----------
     smoother : Smoother
         For its name, weighting, class (stable ranges, ``box_never_grows``) and mesh.
-    X0 : (n, 3) float array
+    X0 : (n, 3) float array, optional
         Start positions (any vertex numbering: only their box is used).
+    start : Box, optional
+        Their :class:`~meshsmooth.kernels.bounds.Box`, where a pass over them already
+        computed it (instead of ``X0``).
     strided : bool
         Check only the iterations of the module notes' schedule (and those passed with
         ``last=True``); a flow whose box never grows is checked every iteration regardless.
@@ -211,22 +161,31 @@ class DivergenceGuard:
     meshsmooth.methods.base.SmoothingError: laplacian (uniform): diverged at iteration 2: ...
     """
 
-    def __init__(self, smoother, X0: np.ndarray, *, strided: bool = False):
+    def __init__(self, smoother, X0: np.ndarray | None = None, *, start: Box | None = None,
+                 strided: bool = False):
         self.smoother = smoother
         self.iteration = 0
         self.sound = 0  # the last iteration checked sound
-        lo, hi, _ = box(X0)
-        self.lo, self.hi = lo, hi
-        self.diagonal = _diagonal(lo, hi)
+        start = box(X0) if start is None else start
+        self.lo, self.hi = start.lo, start.hi
+        self.diagonal = start.diagonal
         self.monotone = bool(getattr(smoother, "box_never_grows", False))
         self.slack = smoother.mesh.mean_edge_length if self.monotone else 0.0
         self.strided = strided and not self.monotone
 
     def due(self, *, last: bool = False) -> bool:
         """Whether the iteration :meth:`check` counts next is checked."""
-        t = self.iteration + 1
-        return (not self.strided or last or t <= CHECKED_EVERY_UNTIL
-                or t % CHECK_STRIDE == 0)
+        return not self.strided or last or (self.iteration + 1) % CHECK_STRIDE == 0
+
+    @property
+    def pending(self) -> bool:
+        """Whether the last iteration counted is still unchecked."""
+        return self.sound < self.iteration
+
+    def advance(self) -> None:
+        """Count one iteration without checking it (its check may follow, by :meth:`verify`
+        with a box a later pass over its positions computes)."""
+        self.iteration += 1
 
     def check(self, X: np.ndarray, *, last: bool = False) -> np.ndarray:
         """Count one iteration and check its positions ``X`` (n, 3) when it is due (every
@@ -236,18 +195,28 @@ class DivergenceGuard:
         Raises
         ------
         SmoothingError
-            When ``X`` is not finite, its box diagonal exceeds :data:`GROWTH_LIMIT` times
-            that of the start, or (``box_never_grows``) its box left the previous one by
-            more than one mean edge length.
+            As :meth:`verify`.
         """
-        if not self.due(last=last):
-            self.iteration += 1
-            return X
-        self.iteration += 1
-        lo, hi, finite = box(X)
-        if not finite:
+        due = self.due(last=last)
+        self.advance()
+        if due:
+            self.verify(box(X))
+        return X
+
+    def verify(self, bounds: Box) -> None:
+        """Check the iteration counted last, whose positions have the box ``bounds``.
+
+        Raises
+        ------
+        SmoothingError
+            When the positions are not finite, their box diagonal exceeds
+            :data:`GROWTH_LIMIT` times that of the start, or (``box_never_grows``) their box
+            left the previous one by more than one mean edge length.
+        """
+        lo, hi = bounds.lo, bounds.hi
+        if not bounds.finite:
             raise self._error("a coordinate became non-finite")
-        diagonal = _diagonal(lo, hi)
+        diagonal = bounds.diagonal
         if diagonal > GROWTH_LIMIT * self.diagonal and diagonal > 0:
             raise self._error(
                 f"the bounding box diagonal grew to {diagonal / max(self.diagonal, 1e-300):.4g}"
@@ -263,7 +232,6 @@ class DivergenceGuard:
                 )
             self.lo, self.hi = lo, hi
         self.sound = self.iteration
-        return X
 
     def _error(self, what: str):
         from .base import SmoothingError
@@ -271,8 +239,9 @@ class DivergenceGuard:
         sm = self.smoother
         when = f"at iteration {self.iteration}"
         if self.iteration - self.sound > 1:  # iterations between checks went unchecked
-            when = (f"by iteration {self.iteration} (checked sound at iteration {self.sound}; "
-                    f"a long run is checked every {CHECK_STRIDE} iterations)")
+            since = f"at iteration {self.sound}" if self.sound else "at the start"
+            when = (f"by iteration {self.iteration} (checked sound {since}; a run is checked "
+                    f"every {CHECK_STRIDE} iterations and at its last)")
         return SmoothingError(
             f"{sm.name} ({sm.weights or 'no weights'}): diverged {when}: {what}; "
             f"stable range: {stable_ranges(type(sm))}"
