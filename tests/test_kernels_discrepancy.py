@@ -98,6 +98,20 @@ def test_normal_rms_equals_the_einsum_and_is_exact_for_a_normal_offset(mesh):
     assert monitor.displacement(mesh.V + c * normals) == pytest.approx(0.37, rel=1e-12)
 
 
+def test_normal_rms_takes_the_box_of_its_positions_in_the_same_pass(mesh):
+    """The box the divergence check of an automatic run reads from the D pass: numpy's
+    min/max, the same D bit for bit, and a non-finite coordinate seen."""
+    rng = np.random.default_rng(6)
+    X = mesh.V + rng.normal(scale=0.01, size=mesh.V.shape)
+    M = rng.normal(size=mesh.V.shape)
+    rms, bounds = normal_rms(X, mesh.V, M, bounds=True)
+    assert rms == normal_rms(X, mesh.V, M)
+    assert bounds.finite and np.array_equal(bounds.lo, X.min(axis=0))
+    assert np.array_equal(bounds.hi, X.max(axis=0))
+    X[-1, 0] = np.inf
+    assert not normal_rms(X, mesh.V, M, bounds=True)[1].finite
+
+
 def test_one_umbrella_pass_gives_both_the_residual_and_the_mean_edge_length(mesh):
     normals = _vertex_frame(mesh.V, mesh.F)[0]
     r, length = umbrella_pass(mesh.topology.vertex_rings, mesh.V, normals)

@@ -361,3 +361,13 @@ def test_box_of_many_blocks_is_numpys():
         Y = X.copy()
         Y[-2, 1] = bad
         assert not box(Y)[2]
+
+
+def test_an_automatic_run_checks_every_iteration_with_the_box_of_its_discrepancy_pass():
+    """The automatic stop's D pass gives the guard its box: a step that throws the mesh out
+    at the first iteration is refused there (not taken as a crossing of the target)."""
+    mesh = bumpy_grid()
+    sm = meshsmooth.smoother(mesh, "laplacian", lam=1e308, allow_unstable=True)
+    with pytest.raises(SmoothingError, match=r"^laplacian \(uniform\): diverged at iteration 1: "
+                                             r"the bounding box diagonal grew"):
+        sm.run(mesh.V, "auto")

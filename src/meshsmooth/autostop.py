@@ -349,6 +349,7 @@ class DiscrepancyMonitor:
         self._n = weighted_normals(normals, w, w.sum())
         self._history = [0.0]
         self.stop = None
+        self.bounds = None  # of the positions of the last update
 
     @property
     def history(self) -> list[float]:
@@ -379,8 +380,12 @@ class DiscrepancyMonitor:
 
     def update(self, V) -> str | None:
         """Record D after one more iteration; the criterion met, if any (the stop, which may
-        be the iteration before, is then :attr:`stop`)."""
-        self._history.append(self.displacement(V))
+        be the iteration before, is then :attr:`stop`). The bounding box of ``V``, taken in
+        the same pass, is then :attr:`bounds` (for the run's divergence check)."""
+        from .kernels.discrepancy import normal_rms
+
+        rms, self.bounds = normal_rms(V, self._V0, self._n, bounds=True)
+        self._history.append(rms / self.scale)
         self.stop = _decide_at(self._history, len(self._history) - 1, self.target,
                                self.plateau, PLATEAU_WINDOW, self.partial)
         return None if self.stop is None else self.stop[1]

@@ -36,6 +36,7 @@ import numpy as np
 from numba import prange
 
 from .averaging import _neighbour_sum
+from .bounds import box_rows, merge
 from .jit import BLOCK, kernel, launch, n_blocks, serial_kernel
 from ..numerics.sums import block_sums
 from .normals import _cross_at, store_unit
@@ -245,22 +246,31 @@ def mean_edge_length(rings: tuple[np.ndarray, np.ndarray], V: np.ndarray) -> flo
 
 
 @kernel(contract=False)
-def _normal_square_blocks(X, X0, M, block, sums):
+def _normal_square_blocks(X, X0, M, block, sums, parts):
     n = X.shape[0]
     for b in prange(len(sums)):
+        start, stop = b * block, min(n, (b + 1) * block)
         total = 0.0
-        for i in range(b * block, min(n, (b + 1) * block)):
+        for i in range(start, stop):
             s = ((X[i, 0] - X0[i, 0]) * M[i, 0] + (X[i, 1] - X0[i, 1]) * M[i, 1]
                  + (X[i, 2] - X0[i, 2]) * M[i, 2])
             total += s * s
         sums[b] = total
+        if len(parts):  # the block's bounds, from the rows just read
+            box_rows(X, start, stop, parts, b)
 
 
-def normal_rms(X: np.ndarray, X0: np.ndarray, M: np.ndarray) -> float:
-    """``sqrt(sum_i ((x_i - x0_i) . m_i)^2)`` for (n, 3) arrays ``X``, ``X0``, ``M``."""
+def normal_rms(X: np.ndarray, X0: np.ndarray, M: np.ndarray, *, bounds: bool = False):
+    """``sqrt(sum_i ((x_i - x0_i) . m_i)^2)`` for (n, 3) arrays ``X``, ``X0``, ``M``.
+
+    ``bounds``: also return the :class:`~meshsmooth.kernels.bounds.Box` of ``X``, taken in
+    the same pass (for the divergence check of the run the discrepancy follows).
+    """
     X = np.ascontiguousarray(X, dtype=np.float64)
     n = len(X)
     sums = np.empty(n_blocks(n))
+    parts = np.empty((len(sums) if bounds else 0, 7))
     with launch(n):
-        _normal_square_blocks(X, X0, M, BLOCK, sums)
-    return math.sqrt(block_sums(sums[:, None])[0])
+        _normal_square_blocks(X, X0, M, BLOCK, sums, parts)
+    rms = math.sqrt(block_sums(sums[:, None])[0])
+    return (rms, merge(parts)) if bounds else rms

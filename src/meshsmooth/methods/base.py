@@ -588,7 +588,7 @@ class Smoother:
         # The start is the monitor's own copy.
         previous, kept, criterion, buffer = None, -1, None, None
         guard = self._guard(X, start_box)
-        states = self._states(X, guard=guard)
+        states = self._states(X, guard=guard, unchecked=True)  # checked with the D pass's box
         for t in range(1, cap + 1):
             if t == 1:
                 previous, kept = monitor.start, 0
@@ -598,6 +598,7 @@ class Smoother:
                 previous, kept = buffer, t - 1
             X = next(states)
             criterion = monitor.update(X)
+            guard.verify(monitor.bounds)
             if criterion is not None:
                 break
             if kernel_path and replannable and self._replan(t):  # from the input numbering to the new one
@@ -606,7 +607,7 @@ class Smoother:
                 monitor.renumber(to_internal)
                 previous = None if previous is None else to_internal(previous)
                 buffer = None
-                states = self._states(X, guard=guard)
+                states = self._states(X, guard=guard, unchecked=True)
         self.auto_stop = monitor.result(criterion)
         n = self.auto_stop.iterations
         if criterion == "partial":  # x(0) + s (x(1) - x(0)): D meets the target
