@@ -224,3 +224,77 @@ def test_integer_rows_are_the_bytes_of_percent_formatting(row_format):
     with pytest.raises(ValueError, match="may not hold"):
         format_rows(values[:2], [p.encode() for p in row_format.split("%d")],
                     np.empty(8, np.uint8))
+
+
+def _loadtxt_rows(text: bytes):
+    """The reference: np.loadtxt's int64 rows, or None where it refuses the text."""
+    import io
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # "input contained no data"
+        try:
+            return np.loadtxt(io.BytesIO(text), dtype=np.int64, comments="#", ndmin=2)
+        except (ValueError, OverflowError):
+            return None
+
+
+@pytest.mark.parametrize("text", [
+    b"1 2 3\n4 5 6\n",
+    b" 1\t2  3 \r\n-4 +5 6 # a comment\n\n   # only a comment\n7 8 9",
+    b"1 2 3#x\n4 5 6\n",
+    b"999999999999999999 0 -999999999999999999\n",
+    b"1 2 3\n4 5\n",          # rows of two widths
+    b"1 2 3\n4 5 6 7\n",
+    b"1 2 3.0\n",             # not an integer word
+    b"1 2 3a\n", b"1 - 3\n", b"1 2 +\n", b"1 2 0x3\n",
+    b"\n\n# nothing\n",
+])
+def test_parsed_integer_rows_are_loadtxts_or_nothing(text):
+    """The compiled face-row parser gives np.loadtxt's values where loadtxt reads the text
+    and gives up where it does not (the caller's careful parser then names the line)."""
+    from meshsmooth.kernels.decimal_rows import parse_rows
+
+    want, got = _loadtxt_rows(text), parse_rows(text, 10)
+    if want is None or want.size == 0:
+        assert got is None
+    else:
+        assert got is not None and got.dtype == np.int64 and np.array_equal(got, want)
+
+
+def test_parsed_integer_rows_of_random_text_are_loadtxts():
+    from meshsmooth.kernels.decimal_rows import parse_rows
+
+    rng = np.random.default_rng(12)
+    values = rng.integers(-10**12, 10**12, size=(5000, 4))
+    values[::7] = rng.integers(0, 10, size=(len(values[::7]), 4))
+    gaps = [b" ", b"\t", b"  ", b" \t "]
+    lines = [b"".join(gaps[rng.integers(4)] + str(v).encode() for v in row)
+             + (b" # c" if i % 11 == 0 else b"") + (b"\r\n" if i % 5 == 0 else b"\n")
+             for i, row in enumerate(values)]
+    text = b"".join(lines)
+    assert np.array_equal(parse_rows(text, len(values)), _loadtxt_rows(text))
+    assert parse_rows(text, len(values) - 1) is None  # more rows than the caller expects
+
+
+def test_a_large_obj_reads_as_the_line_by_line_reader_reads_it(large_mesh, tmp_path):
+    """Beyond KERNELS_FROM faces the block reader parses face rows by the compiled pass: the
+    same mesh as the independent line-by-line reader, with relative (negative) indices, tabs,
+    comments and CRLF line ends among the face lines."""
+    from meshsmooth.io import obj
+
+    V, F = large_mesh
+    lines = [f"v {x!r} {y!r} {z!r}\n".encode() for x, y, z in V.tolist()]
+    n = len(V)
+    for i, (a, b, c) in enumerate((F + 1).tolist()):
+        if i % 3 == 0:
+            a, b, c = a - n - 1, b - n - 1, c - n - 1  # relative to the last vertex
+        gap = b"\t" if i % 7 == 0 else b" "
+        end = b" # note\r\n" if i % 13 == 0 else b"\n"
+        lines.append(b"f " + gap.join(str(k).encode() for k in (a, b, c)) + end)
+    data = b"".join(lines)
+    fast = obj._read_blocks(data)
+    careful = obj._read_lines(tmp_path / "m.obj", data)
+    assert fast is not None and len(fast.F) >= 100_000
+    assert np.array_equal(fast.V, careful.V) and np.array_equal(fast.F, careful.F)
+    assert np.array_equal(fast.F, F)

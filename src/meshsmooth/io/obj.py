@@ -32,7 +32,7 @@ import numpy as np
 
 from ..attributes import Attributes, vertex_normals
 from ..errors import MeshFormatError
-from ._common import RawMesh, decode_text, fan_triangulate, polygon_note, strip_bom
+from ._common import KERNELS_FROM, RawMesh, decode_text, fan_triangulate, polygon_note, strip_bom
 from ._text import COORD, Lines, float_tokens, write_rows
 
 __all__ = ["read", "write"]
@@ -56,8 +56,8 @@ def read(path, data: bytes) -> RawMesh:
 # -- fast path: whole blocks with numpy ----------------------------------------------------------
 def _read_blocks(data: bytes) -> RawMesh | None:
     """Parse with numpy, or return ``None`` when the file needs the line-by-line parse."""
-    if b"\\\n" in data or b"\\\r\n" in data:
-        return None
+    if data.find(b"\\") >= 0 and (b"\\\n" in data or b"\\\r\n" in data):
+        return None  # (one byte is found far faster than two)
     lines = Lines(data)
     first = lines.first_bytes()
     indented = np.flatnonzero((first == _SPACE) | (first == _TAB))
@@ -78,9 +78,9 @@ def _read_blocks(data: bytes) -> RawMesh | None:
     is_f = (first == ord("f")) & gap
     if not is_v.any() or not is_f.any():
         return None
-    blanked = np.frombuffer(bytearray(data), dtype=np.uint8)
-    blanked[lines.starts[is_v | is_f]] = _SPACE  # drop the keywords
-    text = blanked.tobytes()
+    blanked = bytearray(data)
+    np.frombuffer(blanked, dtype=np.uint8)[lines.starts[is_v | is_f]] = _SPACE  # no keywords
+    text = memoryview(blanked)  # joined without a copy of the whole
     v_lines, f_lines = np.flatnonzero(is_v), np.flatnonzero(is_f)
 
     V = _loadtxt(_join_lines(text, lines, is_v), np.float64)
@@ -92,7 +92,7 @@ def _read_blocks(data: bytes) -> RawMesh | None:
         face_text = _drop_after_slash(face_text)
         if face_text is None:
             return None
-    P = _loadtxt(face_text, np.int64)
+    P = _integer_rows(face_text, len(f_lines))
     if P is None or len(P) != len(f_lines) or P.shape[1] < 3 or (P == 0).any():
         return None
     if (P < 0).any():
@@ -124,7 +124,17 @@ def _loadtxt(block: bytes, dtype):
         return None
 
 
-def _join_lines(text: bytes, lines: Lines, mask: np.ndarray) -> bytes:
+def _integer_rows(block: bytes, rows: int):
+    """The ``rows`` rows of integers of ``block`` (``np.loadtxt``'s values; a compiled pass
+    for many rows), or ``None``."""
+    if rows < KERNELS_FROM:
+        return _loadtxt(block, np.int64)
+    from ..kernels.decimal_rows import parse_rows
+
+    return parse_rows(block, rows)
+
+
+def _join_lines(text, lines: Lines, mask: np.ndarray) -> bytes:
     """The lines selected by ``mask``, joined run by run."""
     edges = np.flatnonzero(np.diff(np.concatenate([[0], mask.astype(np.int8), [0]])))
     return b"\n".join(

@@ -1,9 +1,14 @@
-"""Rows of integers printed as decimal text in one compiled pass.
+"""Rows of integers as decimal text, printed and parsed in one compiled pass.
 
 The face lines of the text formats (OBJ ``f 1 2 3``, ``f 1//1 2//2 3//3``, OFF and ASCII PLY
 ``3 0 1 2``) are integers between fixed pieces of text; Python's ``%`` formatting takes about
 0.2 us per integer, this pass a few nanoseconds. The bytes are those of ``row_format %
 tuple(row)`` for each row, which is the reference the tests hold it to.
+
+:func:`parse_rows` reads such rows back (white-space separated integers, one row per line,
+comments after ``#``) about ten times faster than ``np.loadtxt``, with the same values, or
+gives up (``None``) on anything ``np.loadtxt(dtype=np.int64)`` would not read as it does, so
+that the caller's careful parser can name the line.
 """
 
 from __future__ import annotations
@@ -12,7 +17,7 @@ import numpy as np
 
 from .jit import serial_kernel
 
-__all__ = ["format_rows", "row_bytes_bound"]
+__all__ = ["format_rows", "row_bytes_bound", "parse_rows"]
 
 
 @serial_kernel
@@ -82,3 +87,92 @@ def format_rows(values: np.ndarray, pieces: list[bytes], out: np.ndarray) -> int
     text = np.frombuffer(b"".join(pieces), dtype=np.uint8)
     starts = np.cumsum([0] + [len(p) for p in pieces]).astype(np.int64)
     return int(_format_rows(values, text, starts, out))
+
+
+@serial_kernel
+def _row_width(text):
+    """Words on the first line of ``text`` that holds any before a ``#`` (0 for none)."""
+    width, blank, comment = 0, True, False
+    for c in text:
+        if c == 10:
+            if width > 0:
+                return width
+            blank, comment = True, False
+        elif comment:
+            continue
+        elif c == 35:
+            comment = True
+        elif c == 32 or c == 9 or c == 13:
+            blank = True
+        elif blank:
+            width += 1
+            blank = False
+    return width
+
+
+@serial_kernel
+def _parse_rows(text, out):
+    """The rows of ``text`` into ``out`` (m, k); the count of rows, or -1 when the text is
+    not m rows or fewer of k decimal int64 values (a word that is not an integer, a row of
+    another width, a value of more than 18 digits, more than m rows)."""
+    m, k = out.shape
+    n = len(text)
+    r = j = i = 0
+    while i < n:
+        c = text[i]
+        if c == 10:
+            if j > 0:  # lines without values (white space, a comment) hold no row
+                if j != k:
+                    return -1
+                r += 1
+                j = 0
+            i += 1
+            continue
+        if c == 32 or c == 9 or c == 13:
+            i += 1
+            continue
+        if c == 35:  # a comment, to the end of the line
+            while i < n and text[i] != 10:
+                i += 1
+            continue
+        negative = c == 45
+        if c == 45 or c == 43:
+            i += 1
+        value, digits = 0, 0
+        while i < n and 48 <= text[i] <= 57:
+            value = value * 10 + (text[i] - 48)
+            digits += 1
+            i += 1
+        if digits == 0 or digits > 18 or j >= k or r >= m:
+            return -1
+        if i < n and not (text[i] == 32 or text[i] == 9 or text[i] == 13 or text[i] == 10
+                          or text[i] == 35):
+            return -1  # "1.5", "2a", "3/4": not an integer word
+        out[r, j] = -value if negative else value
+        j += 1
+    if j > 0:  # a last line without a line break
+        if j != k:
+            return -1
+        r += 1
+    return r
+
+
+def parse_rows(text: bytes, max_rows: int) -> np.ndarray | None:
+    """The integer rows of ``text`` as an (m, k) int64 array, ``m <= max_rows``; ``None``
+    where the text is not such rows (module notes).
+
+    Examples
+    --------
+    >>> parse_rows(b" 1 2 3\\n4\\t5 -6 # a comment\\r\\n", 10)
+    array([[ 1,  2,  3],
+           [ 4,  5, -6]])
+    >>> parse_rows(b"1 2 3\\n4 5\\n", 10) is None  # rows of two widths
+    True
+    """
+    data = np.frombuffer(text, dtype=np.uint8)
+    width = _row_width(data)
+    if width == 0:
+        return None
+    out = np.empty((max_rows, width), dtype=np.int64)
+    rows = _parse_rows(data, out)
+    return None if rows < 0 else out[:rows]
