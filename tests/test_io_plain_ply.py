@@ -10,6 +10,8 @@ import pytest
 
 from meshsmooth.errors import MeshFormatError, MeshFormatWarning
 from meshsmooth.io import _common, load, loads, ply, ply_plain, save
+from meshsmooth.kernels import records
+from meshsmooth.kernels import records
 from meshsmooth.kernels.records import triangle_faces
 from meshsmooth.validation import first_bad_index, first_repeating_face
 
@@ -31,7 +33,7 @@ def large_mesh():
     V, F = np.asarray(models.get("blob").V), np.asarray(models.get("blob").F)
     for _ in range(2):
         V, F = _midpoint_subdivide(V, F)
-    assert len(F) >= _common.KERNELS_FROM and len(F) > ply_plain.BLOCK_RECORDS
+    assert len(F) >= _common.KERNELS_FROM and len(F) > records.FACE_BLOCK
     return V, F
 
 
@@ -87,6 +89,26 @@ def test_triangle_faces_stop_at_the_first_record_the_numpy_checks_refuse():
         assert got == (first[0] if first else -1)
         stop = got if got >= 0 else m
         assert np.array_equal(out[:stop], F[:stop])
+
+
+def test_triangle_faces_of_many_blocks_stop_at_the_first_bad_record_of_all():
+    """The records are decoded in parallel blocks: the first bad record of the whole array is
+    reported, whichever block finds one first, and every record before it is decoded."""
+    n, m = 1000, 3 * records.FACE_BLOCK + 5
+    rng = np.random.default_rng(3)
+    F = np.stack([rng.permutation(n)[:3] for _ in range(64)])[rng.integers(0, 64, size=m)]
+    raw = _records(F).view(np.uint8).reshape(m, 13)
+    out = np.empty((m, 3), np.int64)
+    assert triangle_faces(raw, n, out, signed=True) == -1 and np.array_equal(out, F)
+    late, early = 2 * records.FACE_BLOCK + 7, records.FACE_BLOCK + 3
+    for bad in (late, early):  # a repeated corner, then an index out of range
+        G = F.copy()
+        G[bad] = [5, 5, 6] if bad == late else [1, 2, n]
+        raw = _records(G).view(np.uint8).reshape(m, 13)
+        out = np.zeros((m, 3), np.int64)
+        assert triangle_faces(raw, n, out, signed=True) == bad
+        assert np.array_equal(out[:bad], F[:bad])
+        F = G
 
 
 def test_triangle_faces_refuse_records_of_another_size():

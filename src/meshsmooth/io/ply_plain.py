@@ -6,7 +6,7 @@ little endian, a ``vertex`` element of ``x y z`` only (all ``double`` or all ``f
 indices too) and nothing else.
 Its vertices are one block of the file, read with one ``readinto`` into the (n, 3) array the
 mesh keeps (``float`` ones into a float32 array, then converted once); its face records are
-read in blocks of :data:`BLOCK_RECORDS` into one reused buffer and decoded and checked in one
+read with one more ``readinto`` (13 bytes a face) and decoded and checked in one parallel
 pass (:func:`meshsmooth.kernels.records.triangle_faces`: counts of 3, indices in range,
 distinct corners) into the (m, 3) int64 array the mesh keeps. With the finite coordinates
 checked too, the mesh takes both arrays without another check or copy.
@@ -21,13 +21,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..validation import first_non_finite
 from ._common import BOM, KERNELS_FROM, RawMesh
 
-__all__ = ["read", "BLOCK_RECORDS", "HEAD_BYTES"]
-
-#: Face records decoded per block (13 bytes each: the buffer stays in the caches).
-BLOCK_RECORDS = 1 << 16
+__all__ = ["read", "HEAD_BYTES"]
 
 #: Bytes read first, in which the header must end for a file to be read here.
 HEAD_BYTES = 1 << 16
@@ -94,6 +90,7 @@ def read(path, fh, size: int) -> RawMesh | None:
     RawMesh or None
         With ``checked=True``: ``V`` (n, 3) float64 and ``F`` (m, 3) int64, in file order.
     """
+    from ..kernels.bounds import box
     from ..kernels.records import triangle_faces
     from .ply import _parse_header
 
@@ -118,14 +115,12 @@ def read(path, fh, size: int) -> RawMesh | None:
         return None
     if code != "f8":
         V = V.astype(np.float64)
-    if first_non_finite(V) >= 0:
+    if not box(V).finite:  # one parallel pass
+        return None
+    records = np.empty((m, _RECORD), dtype=np.uint8)
+    if not source.fill(memoryview(records).cast("B")):
         return None
     F = np.empty((m, 3), dtype=np.int64)
-    buffer = np.empty((min(m, BLOCK_RECORDS), _RECORD), dtype=np.uint8)
-    for start in range(0, m, len(buffer)):
-        block = buffer[: min(len(buffer), m - start)]
-        if not source.fill(memoryview(block).cast("B")):
-            return None
-        if triangle_faces(block, n, F[start : start + len(block)], signed=signed) >= 0:
-            return None
+    if triangle_faces(records, n, F, signed=signed) >= 0:
+        return None
     return RawMesh(V, F, checked=True)

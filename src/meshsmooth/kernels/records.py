@@ -25,7 +25,11 @@ from numba import prange
 from .facets import unit_normal
 from .jit import kernel, launch, serial_kernel
 
-__all__ = ["integer_columns", "stl_records", "triangle_faces", "triangle_records"]
+__all__ = ["integer_columns", "stl_records", "triangle_faces", "triangle_records",
+           "FACE_BLOCK"]
+
+#: Face records decoded per parallel block by :func:`triangle_faces`.
+FACE_BLOCK = 1 << 16
 
 
 @kernel
@@ -215,10 +219,19 @@ def _triangle_faces(raw, n, signed, out):
     return -1
 
 
+@kernel
+def _triangle_face_blocks(raw, n, signed, out, block, first):
+    m = raw.shape[0]
+    for b in prange(len(first)):
+        start, stop = b * block, min(m, (b + 1) * block)
+        r = _triangle_faces(raw[start:stop], n, signed, out[start:stop])
+        first[b] = -1 if r < 0 else start + r
+
+
 def triangle_faces(raw: np.ndarray, n: int, out: np.ndarray, *, signed: bool = True) -> int:
     """Decode binary little-endian PLY face records ``list uchar int vertex_indices`` and
-    check them, in one serial pass that stops at the first record that is not a valid
-    triangle.
+    check them, in parallel blocks of :data:`FACE_BLOCK` records, each of which stops at its
+    first record that is not a valid triangle.
 
     Parameters
     ----------
@@ -248,4 +261,8 @@ def triangle_faces(raw: np.ndarray, n: int, out: np.ndarray, *, signed: bool = T
     if raw.ndim != 2 or raw.shape[1] != 13 or out.shape != (len(raw), 3):
         raise ValueError(f"records {raw.shape} and output {out.shape} do not match (m, 13), "
                          "(m, 3)")
-    return int(_triangle_faces(raw, int(n), bool(signed), out))
+    first = np.empty(max(1, -(-len(raw) // FACE_BLOCK)), dtype=np.int64)
+    with launch(len(raw)):
+        _triangle_face_blocks(raw, int(n), bool(signed), out, FACE_BLOCK, first)
+    bad = first[first >= 0]
+    return int(bad[0]) if len(bad) else -1
