@@ -301,6 +301,21 @@ def one_shot(size: str, repeats: int, *, iterations=(1, 10, 100)) -> dict:
 
 
 # -- files --------------------------------------------------------------------------------------
+_NEW_FILE = ", new file"
+
+
+def _to_new_file(save, folder: Path, ext: str):
+    """A case that saves with ``save(path)`` to a file that does not exist yet (removed after,
+    in the timing: a fresh file costs one unlink, which writes nothing back)."""
+    count = iter(range(10**9))
+
+    def run():
+        path = folder / f"new-{next(count)}.{ext}"
+        save(path)
+        path.unlink()
+    return run
+
+
 def _io_peers(path: Path, ext: str, V, F):
     out = {}
     try:
@@ -310,6 +325,7 @@ def _io_peers(path: Path, ext: str, V, F):
             out["trimesh load, merging corners (process=True)"] = lambda: trimesh.load(path)
         tm = trimesh.Trimesh(np.array(V), np.array(F), process=False)
         out["trimesh save"] = lambda: tm.export(path.with_name(f"trimesh.{ext}"))
+        out["trimesh save" + _NEW_FILE] = _to_new_file(tm.export, path.parent, ext)
     except peers.PeerMissing:
         pass
     try:
@@ -323,6 +339,14 @@ def _io_peers(path: Path, ext: str, V, F):
     except peers.PeerMissing:
         pass
     return out
+
+
+def _operation(label: str) -> str:
+    """``load``, ``save`` or ``save, new file`` of a case label (``"trimesh load, merging
+    corners (process=True)"`` is a load)."""
+    if label.endswith(_NEW_FILE):
+        return label.split(" ")[1].rstrip(",") + _NEW_FILE
+    return label.split(" ")[1].rstrip(",")
 
 
 def io(size: str, repeats: int) -> dict:
@@ -347,21 +371,26 @@ def io(size: str, repeats: int) -> dict:
 
                 out = path.with_name(f"out.{ext}")
                 cases = {"meshsmooth load": (load, 1),
-                         "meshsmooth save": (lambda out=out: meshsmooth.save(mesh, out), 1)}
+                         "meshsmooth save": (lambda out=out: meshsmooth.save(mesh, out), 1),
+                         "meshsmooth save" + _NEW_FILE: (_to_new_file(
+                             lambda p: meshsmooth.save(mesh, p), path.parent, ext), 1)}
                 for label, fn in _io_peers(path, ext, V, F).items():
                     cases[label] = (fn, 1)
                 t = time_cases(cases, repeats=repeats)
-            for op in ("load", "save"):
-                sub = {k: v for k, v in t.items() if k.split(" ")[1].rstrip(",") == op}
-                rows += _rows(f"{op} {ext.upper()}{'' if ext == 'obj' else ' (binary)'}",
-                              mesh, sub, {}, f"meshsmooth {op}")
+            for op in ("load", "save", "save" + _NEW_FILE):
+                sub = {k: v for k, v in t.items() if _operation(k) == op}
+                verb, _, fresh = op.partition(",")
+                task = f"{verb} {ext.upper()}{'' if ext == 'obj' else ' (binary)'}"
+                rows += _rows(task + ("," + fresh if fresh else ""), mesh, sub, {},
+                              f"meshsmooth {op}")
                 for peer, goal in (("trimesh", 2), ("Open3D", 1)):
                     # STL: meshsmooth merges the corners, so its peer is trimesh's merging load
                     label = (f"{peer} load, merging corners (process=True)"
                              if (ext, op, peer) == ("stl", "load", "trimesh") else f"{peer} {op}")
                     if label in sub:
                         targets.append(_target(
-                            f"{op} {ext.upper()}: >= {goal}x {label}",
+                            f"{verb} {ext.upper()}{',' + fresh if fresh else ''}: >= {goal}x "
+                            f"{label}",
                             sub[label]["median_s"] / sub[f"meshsmooth {op}"]["median_s"], goal))
     return {"title": "Loading and saving", "rows": rows, "targets": targets, "notes": [
         "meshsmooth's load validates the file (finite coordinates, indices in range, no "
@@ -373,8 +402,15 @@ def io(size: str, repeats: int) -> dict:
         "Open3D's STL reader keeps the soup (one vertex per corner, as `process=False`).",
         "Binary PLY and STL records are read and written by the byte-moving kernels of "
         "`meshsmooth.kernels.records` (a plain binary PLY straight into the mesh's arrays, "
-        "`meshsmooth.io.ply_plain`); OBJ numbers are parsed by `numpy.loadtxt` and its face "
-        "lines printed by `meshsmooth.kernels.decimal_rows`."]}
+        "`meshsmooth.io.ply_plain`); OBJ coordinates are parsed by `numpy.loadtxt`, its face "
+        "lines parsed and printed by `meshsmooth.kernels.decimal_rows`.",
+        "`save` overwrites the file the previous run wrote, `save, new file` writes one that "
+        "does not exist yet. meshsmooth writes a temporary file and renames it over the "
+        "target (an interrupted save never leaves a partial file); on ext4 a rename over an "
+        "existing file makes the kernel allocate and start writing back the new file's "
+        "blocks before the rename returns (`auto_da_alloc`, which keeps a crash from leaving "
+        "an empty file), as trimesh's truncate-and-rewrite does when it closes: that "
+        "write-back, not the encoding, is most of an overwriting save of a large file."]}
 
 
 # -- the command line ------------------------------------------------------------------------
