@@ -503,6 +503,10 @@ def _cpu_hogs(count: int):
             p.wait()
 
 
+#: Runs of each case of the busy-machine section (at least).
+BUSY_REPEATS = 21
+
+
 def busy(size: str, repeats: int) -> dict:
     import numba
 
@@ -535,7 +539,8 @@ def busy(size: str, repeats: int) -> dict:
         with context:
             load = open("/proc/loadavg").read().split()[3] if os.path.exists("/proc/loadavg") \
                 else "n/a"
-            t = time_cases(cases, repeats=repeats)
+            # many interleaved runs: beside CPU-bound processes single runs vary 2x
+            t = time_cases(cases, repeats=max(repeats, BUSY_REPEATS))
         task = f"Taubin iteration (kernels), {label}"
         part = _rows(task, mesh, t, {}, "launch rule (default)")
         for r in part:
@@ -548,4 +553,4 @@ def busy(size: str, repeats: int) -> dict:
     return {"title": "Busy machine", "rows": rows, "targets": targets, "notes": [
         "The CPU-bound processes are plain Python loops, one per CPU of the affinity mask. "
         "`peer / meshsmooth` is relative to the default launch rule; the target allows 5 % "
-        "of noise."]}
+        f"of noise. Each case runs {BUSY_REPEATS} times at least, interleaved with the others."]}
