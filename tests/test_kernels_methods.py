@@ -275,7 +275,11 @@ def test_two_step_shared_mesh(shared_mesh):
     assert_matches(sm, bumpy(mesh, seed=22), n=2, rtol=1e-11)
 
 
-@pytest.mark.parametrize(("method", "weights"), EXPLICIT)
+#: The peer filters, numbered by the same rule as the uniform explicit filters.
+RENUMBERED_PEERS = [(m, None) for m in ("hc-laplacian", "simple", "laplacian-scale-dependent")]
+
+
+@pytest.mark.parametrize(("method", "weights"), EXPLICIT + RENUMBERED_PEERS)
 def test_the_renumbering_rule_changes_no_bit(method, weights):
     # a first call of few iterations keeps the input numbering, a longer one numbers the
     # vertices breadth-first, a series of steps (or a long run) by RCM: the results must not
@@ -286,16 +290,18 @@ def test_the_renumbering_rule_changes_no_bit(method, weights):
     V = bumpy(mesh, seed=18)
     few = meshsmooth.smoother(mesh, method, weights=weights)
     short = few.run(V, 2)
-    assert 2 < RENUMBER_AFTER[few.weights] and few._topo.reorder is None
+    rule = few._reordering_weights()  # a peer filter's: the uniform one
+    assert rule == (weights or "uniform")
+    assert 2 < RENUMBER_AFTER[rule] and few._topo.reorder is None
     passes = few.passes_per_iteration  # the rule counts passes: two per Taubin iteration
-    n = -(-2 * RENUMBER_AFTER[few.weights] // passes)
+    n = -(-2 * RENUMBER_AFTER[rule] // passes)
     many = meshsmooth.smoother(mesh, method, weights=weights)
     long = many.run(V, n)
     assert many._topo.reorder == "bfs" and not np.array_equal(many._topo.order,
                                                               np.arange(len(V)))
-    k = -(-2 * RCM_AFTER[few.weights] // passes)  # (recomputed cotangent weights diverge
-    assert reordering(few.weights, k, passes=passes) == "rcm-degree"  # on this grid by then)
-    assert reordering(few.weights, k - 1, passes=passes) == "bfs"
+    k = -(-2 * RCM_AFTER[rule] // passes)  # (recomputed cotangent weights diverge
+    assert reordering(rule, k, passes=passes) == "rcm-degree"  # on this grid by then)
+    assert reordering(rule, k - 1, passes=passes) == "bfs"
     stepped = meshsmooth.smoother(mesh, method, weights=weights)
     X = V
     for _ in range(2):
@@ -306,8 +312,9 @@ def test_the_renumbering_rule_changes_no_bit(method, weights):
     assert np.array_equal(list(few.iterate(V, 2))[-1], short)
 
 
-@pytest.mark.parametrize("weights", ["uniform", "cotangent"])
-def test_a_volume_constraint_changes_no_bit_with_the_numbering(weights):
+@pytest.mark.parametrize(("method", "weights"), [("laplacian", "uniform"),
+                                                 ("laplacian", "cotangent")])
+def test_a_volume_constraint_changes_no_bit_with_the_numbering(method, weights):
     # the enclosed volume is summed over the faces in their input order, whatever the
     # kernels' vertex numbering: a first call of 2 iterations (input numbering), of many
     # (renumbered) and a series of steps (RCM) give the same bits
@@ -315,7 +322,7 @@ def test_a_volume_constraint_changes_no_bit_with_the_numbering(weights):
     V = bumpy(mesh, seed=31)
     results, orders = [], []
     for first in (2, 30, None):
-        sm = meshsmooth.smoother(mesh, "laplacian", weights=weights, volume_constraint=True)
+        sm = meshsmooth.smoother(mesh, method, weights=weights, volume_constraint=True)
         if first is None:
             sm.step(V)
         else:
@@ -323,5 +330,23 @@ def test_a_volume_constraint_changes_no_bit_with_the_numbering(weights):
         orders.append(sm._topo.reorder)
         results.append(sm.run(V, 3))
     assert orders == [None, "bfs", "rcm-degree"]  # every numbering was taken
+    for other in results[1:]:
+        np.testing.assert_array_equal(other, results[0])
+
+
+def test_mutable_diffusion_keeps_one_numbering_whatever_the_first_call():
+    # its mean rate sums over the vertices in the kernels' order: a short first call, a long
+    # one and a series of steps all number by RCM, and give the same bits
+    mesh = meshsmooth.models.icosphere(4)
+    V = bumpy(mesh, seed=32)
+    results = []
+    for first in (2, 30, None):
+        sm = meshsmooth.smoother(mesh, "mutable-diffusion")
+        if first is None:
+            sm.step(V)
+        else:
+            sm.run(V, first)
+        assert sm._topo.reorder == "rcm-degree"
+        results.append(sm.run(V, 3))
     for other in results[1:]:
         np.testing.assert_array_equal(other, results[0])

@@ -19,7 +19,8 @@ degrees are regular. ``reorder="rcm-degree"`` also sorts the
 irregular blocks of :data:`~meshsmooth.kernels.jit.BLOCK` rows by degree
 (:func:`sort_blocks_by_degree`), for the loops over neighbours of the averaging passes; the
 explicit smoothers take it for long runs and series of steps
-(:func:`meshsmooth.methods.laplacian.reordering`), the peer filters always. :meth:`CompactTopology.to_internal` and
+(:func:`meshsmooth.methods.laplacian.reordering`; the peer filters by the same rule, mutable
+diffusion and windowed sinc always). :meth:`CompactTopology.to_internal` and
 :meth:`CompactTopology.to_external` map positions between the two numberings.
 
 The renumbering never changes a result bit of the averaging passes: every row lists its

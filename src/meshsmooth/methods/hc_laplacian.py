@@ -128,10 +128,14 @@ class HCLaplacianSmoother(UnweightedExplicitSmoother):
     stability_problem = staticmethod(stability_problem)
     stability_note = "beta >= 1/2 (any beta with variant=meshlab and alpha=0)"
 
+    passes_per_iteration = 2  # the Laplacian step, then the push back
+
     def _setup(self) -> None:
         super()._setup()
-        self._original = self._topo.to_internal(self.mesh.V)
         self._meshlab = self.params["variant"] == "meshlab"
+
+    def _numbered(self, topo) -> None:
+        self._original = topo.to_internal(self.mesh.V)
 
     def _kernel_step(self, X, out, work):
         return hc_iteration(X, self._original, self._topo, self.params["alpha"],

@@ -115,7 +115,54 @@ def renumbering_pays(weights: str, iterations: int | None, *, passes: int = 2) -
     return reordering(weights, iterations, passes=passes) is not None
 
 
-class ExplicitSmoother(Smoother):
+class RenumberingSmoother(Smoother):
+    """Base of the smoothers whose kernels' connectivity ``self._topo`` is built by their
+    first call, in the vertex numbering :func:`reordering` picks for its length (in
+    iterations of :attr:`passes_per_iteration` passes over the mesh), and renumbered by
+    :meth:`_replan` as an automatic run goes on. Subclasses compute what depends on the
+    numbering in :meth:`_numbered`."""
+
+    #: Passes over the mesh per iteration, for :func:`reordering`.
+    passes_per_iteration = 2
+    #: A numbering for every call instead of the rule (a method whose results depend on the
+    #: kernels' vertex order, through a whole-mesh sum in that order, keeps one).
+    numbering: str | None = None
+
+    def _reordering_weights(self) -> str:
+        """The weighting whose thresholds :func:`reordering` applies."""
+        return self.weights or "uniform"
+
+    def _numbered(self, topo) -> None:
+        """Precompute what depends on the numbering of ``topo``, the new ``self._topo``
+        (called each time one is built)."""
+
+    def _plan(self, iterations: int | None) -> None:
+        """Build ``self._topo``, the kernels' connectivity, once, for a first call of
+        ``iterations`` iterations (None: not known, as for steps), in the numbering of
+        :func:`reordering`."""
+        if self._topo is not None:
+            return
+        from ..kernels.connectivity import CompactTopology
+
+        reorder = self.numbering or reordering(self._reordering_weights(), iterations,
+                                               passes=self.passes_per_iteration)
+        self._topo = CompactTopology(self.mesh.topology, fixed=self.fixed, reorder=reorder)
+        self._numbered(self._topo)
+
+    def _replan(self, iterations: int) -> bool:
+        """Renumber an input-numbered ``self._topo`` once a run has gone on for
+        ``iterations`` iterations, where :func:`renumbering_pays` for a first call of that
+        many (an automatic run, whose length is not known in advance)."""
+        if self._topo is None or not self._topo.identity or self.numbering or \
+                not renumbering_pays(self._reordering_weights(), iterations,
+                                     passes=self.passes_per_iteration):
+            return False
+        self._topo = None
+        self._plan(iterations)
+        return not self._topo.identity
+
+
+class ExplicitSmoother(RenumberingSmoother):
     """Base of the explicit filters built on the averaging Laplacian (Laplacian, Taubin,
     bilaplacian).
 
@@ -143,34 +190,11 @@ class ExplicitSmoother(Smoother):
         self._frozen = None  # scipy operator of the reference path, built on first use
         self._weights_at = None  # self._topo is built by the first call (_plan)
 
-    def _plan(self, iterations: int | None) -> None:
-        """Build ``self._topo``, the kernels' connectivity, once, for a first call of
-        ``iterations`` iterations (None: not known, as for steps), in the numbering of
-        :func:`reordering`."""
-        if self._topo is not None:
-            return
-        from ..kernels.connectivity import CompactTopology
-
-        topo = CompactTopology(self.mesh.topology, fixed=self.fixed,
-                               reorder=reordering(self.weights, iterations,
-                                                  passes=self.passes_per_iteration))
+    def _numbered(self, topo) -> None:
         if self.weights != "uniform" and self.params["freeze_weights"]:
             from ..kernels.frozen import FrozenWeights
 
             self._weights_at = FrozenWeights(topo, self.weights, topo.to_internal(self.mesh.V))
-        self._topo = topo
-
-    def _replan(self, iterations: int) -> bool:
-        """Renumber an input-numbered ``self._topo`` once a run has gone on for
-        ``iterations`` iterations, where :func:`renumbering_pays` for a first call of that
-        many (an automatic run, whose length is not known in advance)."""
-        if self._topo is None or not self._topo.identity or \
-                not renumbering_pays(self.weights, iterations,
-                                     passes=self.passes_per_iteration):
-            return False
-        self._topo = None
-        self._plan(iterations)
-        return not self._topo.identity
 
     def _build(self, V: np.ndarray) -> sp.csr_matrix:
         return averaging_laplacian(V, self.mesh.topology, self.weights, fixed=self.fixed)
@@ -184,17 +208,14 @@ class ExplicitSmoother(Smoother):
         return self._build(V)
 
 
-class UnweightedExplicitSmoother(Smoother):
+class UnweightedExplicitSmoother(RenumberingSmoother):
     """Base of the explicit filters with their own fixed weights (no ``weights`` choice):
-    the filters of the peer libraries. ``_setup`` builds the kernels' ``self._topo`` once,
-    numbered by reverse Cuthill–McKee with irregular blocks sorted by degree; subclasses implement :meth:`_kernel_step` and a
-    :meth:`reference_step` that builds its operators itself."""
+    the filters of the peer libraries, numbered as the uniform filters are
+    (:class:`RenumberingSmoother`); subclasses implement :meth:`_kernel_step`, a
+    :meth:`reference_step` that builds its operators itself and, for what needs the
+    kernels' numbering, :meth:`_numbered`."""
 
-    def _setup(self) -> None:
-        from ..kernels.connectivity import CompactTopology
-
-        self._topo = CompactTopology(self.mesh.topology, fixed=self.fixed,
-                                     reorder="rcm-degree")
+    passes_per_iteration = 1
 
 
 class LaplacianSmoother(ExplicitSmoother):

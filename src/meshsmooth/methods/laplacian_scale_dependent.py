@@ -105,7 +105,9 @@ class ScaleDependentLaplacianSmoother(UnweightedExplicitSmoother):
         h = self.mesh.mean_edge_length
         self.step_size = self.params["delta"] * h * h
         self._floor = _LENGTH_FLOOR * max(h, np.finfo(float).tiny)
-        self._counts = edge_face_counts(self._topo)
+
+    def _numbered(self, topo) -> None:
+        self._counts = edge_face_counts(topo)
 
     def _kernel_step(self, X, out, work):
         return scale_dependent_step(X, self._topo, self._counts, self.step_size, self._floor,

@@ -46,7 +46,7 @@ from . import stability
 from .base import FIX_BOUNDARY, Param, positive
 from .laplacian import UnweightedExplicitSmoother
 from .style import PlotStyle
-from .volume import VOLUME_CONSTRAINT, NormalVolumeConstraint
+from .volume import VOLUME_CONSTRAINT, NormalVolumeConstraint, check_encloses_volume
 
 __all__ = ["vertex_normals", "mutable_diffusion", "MutableDiffusionSmoother"]
 
@@ -113,13 +113,21 @@ class MutableDiffusionSmoother(UnweightedExplicitSmoother):
     )
 
     style = PlotStyle("v", "\u25bd", "mutable diffusion", "#e377c2")
+    #: The mean rate is a sum over the vertices in the kernels' order: one numbering for
+    #: every call, so that a result does not depend on the length of the first call.
+    numbering = "rcm-degree"
 
     def _setup(self) -> None:
         super()._setup()
         mesh = self.mesh
         self._normals_ext = vertex_normals(mesh.V, mesh.F)
-        self._normals = self._topo.to_internal(self._normals_ext)
         self._floor = self.params["rate_floor"] * mesh.bbox_diagonal
+        if self.params["volume_constraint"]:
+            check_encloses_volume(self)  # now, not at the first iteration
+
+    def _numbered(self, topo) -> None:
+        mesh = self.mesh
+        self._normals = topo.to_internal(self._normals_ext)
         self._volume = None
         if self.params["volume_constraint"]:
             first = self._diffuse(self._topo.to_internal(mesh.V), None, None)
@@ -141,6 +149,7 @@ class MutableDiffusionSmoother(UnweightedExplicitSmoother):
         L = averaging_laplacian(self.mesh.V, topology, "uniform", fixed=~movable)
         Y = mutable_diffusion(V, L, self._normals_ext, self.params["lam"], self._floor,
                               movable)
-        if self._volume is None:
+        if not self.params["volume_constraint"]:
             return Y
+        self._plan(1)  # the constraint's slope is taken on the kernels' first step
         return self._volume.reference(Y, self.mesh.F, movable, self._normals_ext)

@@ -51,9 +51,8 @@ class SimpleSmoother(UnweightedExplicitSmoother):
 
     style = PlotStyle("*", "\u2217", "simple averaging", "#7f7f7f")
 
-    def _setup(self) -> None:
-        super()._setup()
-        self._inverse_count = simple_inverse_count(self._topo)
+    def _numbered(self, topo) -> None:
+        self._inverse_count = simple_inverse_count(topo)
 
     def _kernel_step(self, X, out, work):
         return simple_step(X, self._topo, self._inverse_count, out=out)

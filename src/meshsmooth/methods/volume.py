@@ -33,8 +33,8 @@ import numpy as np
 from ..kernels.peer_filters import add_along, scale_rows, volume_moments
 from .base import Param, ParameterError, SmoothingError
 
-__all__ = ["VOLUME_CONSTRAINT", "cone_volume", "reference_point", "VolumeConstraint",
-           "NormalVolumeConstraint"]
+__all__ = ["VOLUME_CONSTRAINT", "cone_volume", "reference_point", "check_encloses_volume",
+           "VolumeConstraint", "NormalVolumeConstraint"]
 
 VOLUME_CONSTRAINT = Param(
     "volume_constraint", False,
@@ -75,6 +75,12 @@ def _input_volume(smoother) -> tuple[float, np.ndarray, np.ndarray]:
             f"one encloses {volume:.3g}"
         )
     return volume, centre, r
+
+
+def check_encloses_volume(smoother) -> None:
+    """Refuse, with a :class:`~meshsmooth.methods.base.ParameterError`, a smoother whose mesh
+    encloses no volume to keep (as building its constraint would, later)."""
+    _input_volume(smoother)
 
 
 class VolumeConstraint:
