@@ -101,29 +101,37 @@ def _store_row(out, r, x0, x1, x2):
 
 
 @serial_kernel(inline="always")
-def _finish_row(out, r, Y, base, use_base, lam, s0, s1, s2, ws):
-    """``out[r] = base[r] + lam * (s / ws - Y[r])`` (``lam * (...)`` without base); the
-    displacement is zero where ``ws`` is not positive (a zero row of ``L``)."""
+def finish_values(y0, y1, y2, b0, b1, b2, use_base, lam, s0, s1, s2, ws):
+    """The output row ``b + lam * (s / ws - y)`` (``lam * (...)`` without base) from scalars;
+    the displacement is zero where ``ws`` is not positive (a zero row of ``L``), and with a
+    base the row is then ``b`` itself, bit for bit.
+
+    Scalars only: a row loop that writes its own output does not pay, per row, for the
+    reference counting of arrays passed to an inlined helper."""
     d0 = 0.0
     d1 = 0.0
     d2 = 0.0
     if ws > 0:
         inv = 1.0 / ws
-        d0 = lam * (s0 * inv - Y[r, 0])
-        d1 = lam * (s1 * inv - Y[r, 1])
-        d2 = lam * (s2 * inv - Y[r, 2])
+        d0 = lam * (s0 * inv - y0)
+        d1 = lam * (s1 * inv - y1)
+        d2 = lam * (s2 * inv - y2)
     if use_base and ws > 0:
-        out[r, 0] = base[r, 0] + d0
-        out[r, 1] = base[r, 1] + d1
-        out[r, 2] = base[r, 2] + d2
-    elif use_base:  # a zero row of L: the base itself, bit for bit
-        out[r, 0] = base[r, 0]
-        out[r, 1] = base[r, 1]
-        out[r, 2] = base[r, 2]
-    else:
-        out[r, 0] = d0
-        out[r, 1] = d1
-        out[r, 2] = d2
+        return b0 + d0, b1 + d1, b2 + d2
+    if use_base:
+        return b0, b1, b2
+    return d0, d1, d2
+
+
+@serial_kernel(inline="always")
+def _finish_row(out, r, Y, base, use_base, lam, s0, s1, s2, ws):
+    """``out[r] = base[r] + lam * (s / ws - Y[r])`` (``lam * (...)`` without base):
+    :func:`finish_values` of row ``r``."""
+    o0, o1, o2 = finish_values(Y[r, 0], Y[r, 1], Y[r, 2], base[r, 0], base[r, 1],
+                               base[r, 2], use_base, lam, s0, s1, s2, ws)
+    out[r, 0] = o0
+    out[r, 1] = o1
+    out[r, 2] = o2
 
 
 # -- uniform ------------------------------------------------------------------------------

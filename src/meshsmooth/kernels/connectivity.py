@@ -416,6 +416,15 @@ class CompactTopology:
         indptr, _ = self.vertex_faces
         return indptr, next_corners(self.vertex_faces, self.faces)
 
+    @cached_property
+    def face_window(self):
+        """:class:`~meshsmooth.kernels.cotangent.FaceWindow`: the faces in the order of their
+        smallest vertex and the ring index of every (vertex, face) pair, for the pass with
+        recomputed cotangent weights."""
+        from .cotangent import FaceWindow
+
+        return FaceWindow(self)
+
     # -- positions -----------------------------------------------------------------------
     def to_internal(self, V: np.ndarray) -> np.ndarray:
         """Positions (n, 3) in original numbering -> a new array in internal numbering."""
