@@ -264,19 +264,23 @@ def test_a_short_automatic_run_keeps_the_input_numbering_and_a_long_one_is_renum
 def test_an_automatic_run_keeps_a_numbering_an_earlier_call_chose():
     # a live iterate() generator works in the numbering its smoother had when it started:
     # an automatic run on the same smoother must not renumber under it
+    # (a Laplacian flow with cotangent weights: one pass per iteration, so that a first
+    # call of 3 iterations still keeps the input numbering; small steps, so that the
+    # automatic run goes on for longer)
     noisy = ms.add_noise(ms.models.get("cad-part"), sigma=0.3, seed=1)
-    sm = ms.smoother(noisy, "taubin", weights="cotangent")
-    states = sm.iterate(noisy.V, 4)
+    sm = ms.smoother(noisy, "laplacian", weights="cotangent", lam=0.2)
+    states = sm.iterate(noisy.V, 3)
     first = next(states)
     assert sm._topo.identity  # a short first call: the input numbering
     sm.run(noisy.V, "auto")
     from meshsmooth.methods.laplacian import renumbering_pays
 
     # long enough that a fresh smoother would have renumbered
-    assert renumbering_pays("cotangent", sm.auto_stop.iterations - 1)
+    assert renumbering_pays("cotangent", sm.auto_stop.iterations - 1, passes=1)
     assert sm._topo.identity
     rest = list(states)
-    fresh = list(ms.smoother(noisy, "taubin", weights="cotangent").iterate(noisy.V, 4))
+    fresh = list(ms.smoother(noisy, "laplacian", weights="cotangent", lam=0.2)
+                 .iterate(noisy.V, 3))
     np.testing.assert_array_equal(first, fresh[0])
     for a, b in zip(rest, fresh[1:]):
         np.testing.assert_array_equal(a, b)

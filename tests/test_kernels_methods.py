@@ -285,8 +285,8 @@ def test_the_renumbering_rule_changes_no_bit(method, weights):
     mesh = grid_mesh(100, 90, jitter=0.3, seed=17)
     V = bumpy(mesh, seed=18)
     few = meshsmooth.smoother(mesh, method, weights=weights)
-    short = few.run(V, 2)
-    assert 2 < RENUMBER_AFTER[few.weights] and few._topo.reorder is None
+    short = few.run(V, 1)
+    assert 1 < RENUMBER_AFTER[few.weights] and few._topo.reorder is None
     passes = few.passes_per_iteration  # the rule counts passes: two per Taubin iteration
     n = -(-2 * RENUMBER_AFTER[few.weights] // passes)
     many = meshsmooth.smoother(mesh, method, weights=weights)
@@ -297,13 +297,11 @@ def test_the_renumbering_rule_changes_no_bit(method, weights):
     assert reordering(few.weights, k, passes=passes) == "rcm-degree"  # on this grid by then)
     assert reordering(few.weights, k - 1, passes=passes) == "bfs"
     stepped = meshsmooth.smoother(mesh, method, weights=weights)
-    X = V
-    for _ in range(2):
-        X = stepped.step(X)
+    X = stepped.step(V)
     assert stepped._topo.reorder == "rcm-degree"
     assert np.array_equal(short, X)
     assert np.array_equal(few.run(V, n), long)
-    assert np.array_equal(list(few.iterate(V, 2))[-1], short)
+    assert np.array_equal(list(few.iterate(V, 1))[-1], short)
 
 
 @pytest.mark.parametrize("weights", ["uniform", "cotangent"])

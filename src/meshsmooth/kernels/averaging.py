@@ -13,7 +13,8 @@ with the weights ``w_ij`` evaluated on the fly from positions ``P`` (the current
   corners of the face not at ``i``), with the guards of :mod:`meshsmooth.operators`: the
   floored corner cotangent, and a uniform row where the weight sum is not above ``1e-8``
   times the sum of the absolute per-corner contributions; the pass itself is
-  :func:`meshsmooth.kernels.cotangent.cotangent_pass` (staged loops, vectorized cotangents).
+  :func:`meshsmooth.kernels.cotangent.cotangent_pass` (each face's cotangents once per pass,
+  in a window of faces that stays in cache).
 
 Fixed and unreferenced vertices get ``out_i = base_i`` (a zero row of ``L``). With
 ``base = y`` the pass is the explicit step ``y + lam L y``; without a base it is

@@ -77,8 +77,13 @@ def laplacian_step(V: np.ndarray, L: sp.spmatrix, lam: float) -> np.ndarray:
 #: but a whole 10-iteration uniform Taubin call on one thread took as long renumbered as
 #: not (the numbering +27 ms, the iterations -24 ms of CPU), hence 12 for uniform weights.
 #: Inverse-distance weights keep the former threshold (the benchmark's row also times the
-#: face tables, which they never read, and its saving was within the noise).
-RENUMBER_AFTER = {"uniform": 12, "inverse-distance": 12, "cotangent": 8}
+#: face tables, which they never read, and its saving was within the noise). Recomputed
+#: cotangent weights take their faces through a window that only a local numbering keeps
+#: small (:mod:`meshsmooth.kernels.cotangent`): in the input numbering of the benchmark mesh
+#: a pass took 51 against 15.7 ms of CPU breadth-first (one thread, 556k vertices), so the
+#: renumbering (about 0.1 s with the positions mapped in and out) pays from the second
+#: iteration.
+RENUMBER_AFTER = {"uniform": 12, "inverse-distance": 12, "cotangent": 2}
 
 #: Taubin iterations of one call from which the reverse Cuthill–McKee numbering with
 #: irregular blocks sorted by degree (:mod:`meshsmooth.kernels.connectivity`) is taken
