@@ -115,20 +115,21 @@ def renumbering_payback(size: str, repeats: int) -> list[dict]:
     topo, fixed = mesh.topology, mesh.topology.boundary_vertices
     topo.vertex_faces  # noqa: B018 - shared by both builds, outside the timing
 
-    def build(reorder, weighted):
+    def build(reorder, weights):
         def run():
             c = CompactTopology(topo, fixed=fixed, reorder=reorder)
-            if weighted:
+            if weights == "cotangent":  # the face window of the recomputed weights' pass
+                c.face_window  # noqa: B018
+            elif weights != "uniform":
                 c.vertex_corners  # noqa: B018
         return run
 
     rows = []
     for w in ("uniform", "inverse-distance", "cotangent"):
-        weighted = w != "uniform"
         k = 10
         cases = {}
         for reorder in (None, "bfs", "rcm-degree"):
-            cases[f"build, {reorder}"] = (build(reorder, weighted), 1)
+            cases[f"build, {reorder}"] = (build(reorder, w), 1)
             cases[f"iteration, {reorder}"] = (_kernel_taubin(mesh, V, w, k, reorder=reorder)[0], k)
         t = time_cases(cases, repeats=repeats)
         for reorder, label in (("bfs", "breadth-first"), ("rcm-degree", "RCM, blocks by degree")):
