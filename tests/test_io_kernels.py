@@ -248,6 +248,7 @@ def _loadtxt_rows(text: bytes):
     b"1 2 3\n4 5 6 7\n",
     b"1 2 3.0\n",             # not an integer word
     b"1 2 3a\n", b"1 - 3\n", b"1 2 +\n", b"1 2 0x3\n",
+    b"1 2\r3\n", b"1 2 3\r4 5 6\n",  # a carriage return inside a line
     b"\n\n# nothing\n",
 ])
 def test_parsed_integer_rows_are_loadtxts_or_nothing(text):
@@ -275,6 +276,15 @@ def test_parsed_integer_rows_of_random_text_are_loadtxts():
     text = b"".join(lines)
     assert np.array_equal(parse_rows(text, len(values)), _loadtxt_rows(text))
     assert parse_rows(text, len(values) - 1) is None  # more rows than the caller expects
+
+
+def test_a_wide_first_row_reserves_no_more_than_the_text_holds():
+    """A polygon of 4000 corners before a million triangles: the parser gives up (rows of two
+    widths) without reserving a million rows of 4000 values."""
+    from meshsmooth.kernels.decimal_rows import parse_rows
+
+    text = b" ".join(b"%d" % i for i in range(1, 4001)) + b"\n" + b"1 2 3\n" * 1_000_000
+    assert parse_rows(text, 1_000_001) is None
 
 
 def test_a_large_obj_reads_as_the_line_by_line_reader_reads_it(large_mesh, tmp_path):

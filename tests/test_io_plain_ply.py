@@ -11,7 +11,6 @@ import pytest
 from meshsmooth.errors import MeshFormatError, MeshFormatWarning
 from meshsmooth.io import _common, load, loads, ply, ply_plain, save
 from meshsmooth.kernels import records
-from meshsmooth.kernels import records
 from meshsmooth.kernels.records import triangle_faces
 from meshsmooth.validation import first_bad_index, first_repeating_face
 

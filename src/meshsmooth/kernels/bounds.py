@@ -2,10 +2,12 @@
 
 The divergence check of every smoothing run (:mod:`meshsmooth.methods.stability`) needs the
 bounding box of the positions and whether they are all finite. :func:`box` computes both in
-one parallel pass; the gathers of :class:`~meshsmooth.kernels.connectivity.CompactTopology`
-that map positions into and out of the kernels' numbering compute the same per-block values
-while they copy (:func:`box_rows` on each block just written, :func:`merge`), so that the first and the last state
-of a run are checked without a pass of their own.
+one parallel pass; the copies and gathers of
+:class:`~meshsmooth.kernels.connectivity.CompactTopology` that map positions into and out of
+the kernels' numbering, and the automatic stop's discrepancy pass, compute the same
+per-block values on the way (:func:`box_rows` on each block just read or written,
+:func:`merge`), so that the states a run passes over anyway are checked without a pass of
+their own.
 
 Minima and maxima do not depend on the order in which they are taken: the result is the
 same on any number of threads and in any vertex numbering.

@@ -39,7 +39,7 @@ import numpy as np
 from numba import prange
 
 from ..validation import first_non_finite
-from .bounds import Box, box, box_rows, merge
+from .bounds import Box, box_rows, merge
 from .jit import BLOCK, kernel, launch, n_blocks, serial_kernel
 
 __all__ = ["CompactTopology", "REORDERINGS", "breadth_first", "gather_rows", "next_corners",
@@ -70,6 +70,19 @@ def _gather_checked(X, index, out, parts, block):
             out[v, 0] = X[i, 0]
             out[v, 1] = X[i, 1]
             out[v, 2] = X[i, 2]
+        box_rows(out, start, stop, parts, b)
+
+
+@kernel
+def _copy_checked(X, out, parts, block):
+    """``out = X``, and per block of ``out`` its bounds and finiteness into ``parts``."""
+    n = len(X)
+    for b in prange(len(parts)):
+        start, stop = b * block, min(n, (b + 1) * block)
+        for v in range(start, stop):
+            out[v, 0] = X[v, 0]
+            out[v, 1] = X[v, 1]
+            out[v, 2] = X[v, 2]
         box_rows(out, start, stop, parts, b)
 
 
@@ -445,10 +458,7 @@ class CompactTopology:
             Of ``V`` (any numbering has the same); ``bounds.finite``: whether every
             coordinate of ``V`` is finite.
         """
-        if self.identity:
-            out = np.array(V, dtype=np.float64, order="C")
-            return out, box(out)
-        return self._gather_checked(V, self._order32)
+        return self._gather_checked(V, None if self.identity else self._order32)
 
     def to_external(self, X: np.ndarray) -> np.ndarray:
         """Positions (n, 3) in internal numbering -> a new array in original numbering."""
@@ -473,20 +483,20 @@ class CompactTopology:
         bounds : Box
             Of ``X``.
         """
-        if self.identity:
-            out = np.array(X, dtype=np.float64, order="C")
-            bounds = box(out)
-        else:
-            out, bounds = self._gather_checked(X, self._rank32)
+        out, bounds = self._gather_checked(X, None if self.identity else self._rank32)
         return out, -1 if bounds.finite else first_non_finite(out), bounds
 
     def _gather_checked(self, X, index) -> tuple[np.ndarray, Box]:
-        """``X[index]`` as a new (n, 3) array, and its :class:`~meshsmooth.kernels.bounds.Box`."""
+        """``X[index]`` (``X`` where ``index`` is None) as a new (n, 3) array, and its
+        :class:`~meshsmooth.kernels.bounds.Box`, in one pass."""
         X = _read_only(X)
         out = np.empty((self.n_vertices, 3))
         parts = np.empty((n_blocks(self.n_vertices), 7))
         with launch(self.n_vertices):
-            _gather_checked(X, index, out, parts, BLOCK)
+            if index is None:
+                _copy_checked(X, out, parts, BLOCK)
+            else:
+                _gather_checked(X, index, out, parts, BLOCK)
         return out, merge(parts)
 
     def __repr__(self) -> str:

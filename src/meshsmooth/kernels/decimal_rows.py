@@ -102,7 +102,7 @@ def _row_width(text):
             continue
         elif c == 35:
             comment = True
-        elif c == 32 or c == 9 or c == 13:
+        elif c == 32 or c == 9 or c == 13:  # (a lone "\r" is refused by the parse)
             blank = True
         elif blank:
             width += 1
@@ -128,6 +128,8 @@ def _parse_rows(text, out):
                 j = 0
             i += 1
             continue
+        if c == 13 and i + 1 < n and text[i + 1] != 10:
+            return -1  # a carriage return inside a line: loadtxt refuses it
         if c == 32 or c == 9 or c == 13:
             i += 1
             continue
@@ -147,7 +149,7 @@ def _parse_rows(text, out):
             return -1
         if i < n and not (text[i] == 32 or text[i] == 9 or text[i] == 13 or text[i] == 10
                           or text[i] == 35):
-            return -1  # "1.5", "2a", "3/4": not an integer word
+            return -1  # "1.5", "2a", "3/4": not an integer word (a "\r" is seen above)
         out[r, j] = -value if negative else value
         j += 1
     if j > 0:  # a last line without a line break
@@ -173,6 +175,9 @@ def parse_rows(text: bytes, max_rows: int) -> np.ndarray | None:
     width = _row_width(data)
     if width == 0:
         return None
-    out = np.empty((max_rows, width), dtype=np.int64)
-    rows = _parse_rows(data, out)
-    return None if rows < 0 else out[:rows]
+    # no more rows than the text can hold (a word and a blank are two bytes at least): a
+    # wide first row (a polygon) must not reserve max_rows rows of its width
+    rows = min(max_rows, (len(data) // 2 + 1) // width + 1)
+    out = np.empty((rows, width), dtype=np.int64)
+    parsed = _parse_rows(data, out)
+    return None if parsed < 0 else out[:parsed]

@@ -617,7 +617,7 @@ class Smoother:
                 X = previous if n > 0 else previous.copy()  # not the monitor's start
             else:
                 return self.run(start.V, n)
-        return self._end(X, last=True)
+        return self._end(X, last=True, guard=guard)  # every state verified: no second check
 
     def _yield_states(self, X: np.ndarray, start, n: int) -> Iterator[np.ndarray]:
         guard = self._guard(X, start)
@@ -659,9 +659,9 @@ class Smoother:
         if last and self._topo.identity:
             Y = X
             if pending:
-                bounds = stability.box(X)
-                guard.verify(bounds)  # raises where X is not finite
-            bad = -1 if pending else first_non_finite(X)
+                guard.verify(stability.box(X))  # raises where X is not finite
+            # a guard's state is verified (finite) by now; without one, check it here
+            bad = -1 if guard is not None else first_non_finite(X)
         else:
             Y, bad, bounds = self._topo.to_external_checked(X)
             if pending:
@@ -678,7 +678,8 @@ class Smoother:
         ``guard``: the divergence check of the run (strided for a whole :meth:`run`: the
         schedule of :mod:`~meshsmooth.methods.stability`). ``unchecked``, on the kernel path:
         an iteration (``True``: every one) that this generator only counts, whose check the
-        caller makes with the box of its pass mapping the state back (:meth:`_end`)."""
+        caller makes with the box of a pass it makes over the state anyway (mapping it back,
+        :meth:`_end`; the automatic stop's discrepancy)."""
         kernel_path = self._topo is not None and self.has_kernel()
         if not kernel_path:
             fixed = self.fixed

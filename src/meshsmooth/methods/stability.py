@@ -24,9 +24,11 @@ Two safeguards keep an unstable run from ending in silently wrong coordinates:
 
 The check needs the bounding box of the positions and their finiteness
 (:mod:`meshsmooth.kernels.bounds`): one pass over them (a compiled min/max), about a third of
-the cheapest kernel step (a uniform Laplacian pass over a 556k-vertex mesh), or none where a
-pass that maps them into or out of the kernels' numbering computes it on the way (the start
-of a run, its result, every state :meth:`iterate` hands out). :meth:`Smoother.run` on the
+the cheapest kernel step (a uniform Laplacian pass over a 556k-vertex mesh), or none of its
+own where a pass the run makes anyway computes it on the way: the copy or gather into and
+out of the kernels' numbering (the start of a run, its result, every state :meth:`iterate`
+hands out), the automatic stop's discrepancy, or the finiteness check of a result kept in
+the input numbering. :meth:`Smoother.run` on the
 kernel path therefore checks every :data:`CHECK_STRIDE`-th iteration and always the last: a
 divergence is caught within 8 iterations (it is named "by iteration N", with the last
 iteration that was checked sound), and the result it returns has passed the check. Every
