@@ -105,10 +105,8 @@ def _store_row(out, r, x0, x1, x2):
 def finish_values(y0, y1, y2, b0, b1, b2, use_base, lam, s0, s1, s2, ws):
     """The output row ``b + lam * (s / ws - y)`` (``lam * (...)`` without base) from scalars;
     the displacement is zero where ``ws`` is not positive (a zero row of ``L``), and with a
-    base the row is then ``b`` itself, bit for bit.
-
-    Scalars only: a row loop that writes its own output does not pay, per row, for the
-    reference counting of arrays passed to an inlined helper."""
+    base the row is then ``b`` itself, bit for bit (:func:`_finish_row` applies it to a
+    row)."""
     d0 = 0.0
     d1 = 0.0
     d2 = 0.0

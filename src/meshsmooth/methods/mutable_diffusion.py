@@ -130,7 +130,7 @@ class MutableDiffusionSmoother(UnweightedExplicitSmoother):
         self._normals = topo.to_internal(self._normals_ext)
         self._volume = None
         if self.params["volume_constraint"]:
-            first = self._diffuse(self._topo.to_internal(mesh.V), None, None)
+            first = self._diffuse(topo.to_internal(mesh.V), None, None)
             areas = 0.5 * np.linalg.norm(face_cross_products(mesh.V, mesh.F), axis=1)
             eps = 0.01 * float(np.sqrt(areas.max())) if len(areas) else 0.0
             self._volume = NormalVolumeConstraint(self, self._normals, first, eps)
