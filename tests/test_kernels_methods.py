@@ -348,3 +348,19 @@ def test_mutable_diffusion_keeps_one_numbering_whatever_the_first_call():
         results.append(sm.run(V, 3))
     for other in results[1:]:
         np.testing.assert_array_equal(other, results[0])
+
+
+def test_frozen_weights_are_numbered_by_the_uniform_rule():
+    # a frozen pass reads one stored weight per half-edge, at the uniform pass's speed: a
+    # 2-iteration cotangent call renumbers when the weights are recomputed, not when frozen
+    from meshsmooth.methods.laplacian import RENUMBER_AFTER
+
+    mesh = meshsmooth.models.icosphere(3)
+    V = bumpy(mesh, seed=33)
+    assert RENUMBER_AFTER["cotangent"] <= 2 < RENUMBER_AFTER["uniform"]
+    orders = {}
+    for frozen in (False, True):
+        sm = meshsmooth.smoother(mesh, "taubin", weights="cotangent", freeze_weights=frozen)
+        sm.run(V, 2)
+        orders[frozen] = sm._topo.reorder
+    assert orders == {False: "bfs", True: None}

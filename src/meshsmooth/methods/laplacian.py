@@ -195,6 +195,11 @@ class ExplicitSmoother(RenumberingSmoother):
         self._frozen = None  # scipy operator of the reference path, built on first use
         self._weights_at = None  # self._topo is built by the first call (_plan)
 
+    def _reordering_weights(self) -> str:
+        """Frozen weights take the uniform thresholds: their pass reads one stored weight per
+        half-edge and runs at the uniform pass's speed (the benchmark's cotangent rows)."""
+        return "uniform" if self.params["freeze_weights"] else self.weights
+
     def _numbered(self, topo) -> None:
         if self.weights != "uniform" and self.params["freeze_weights"]:
             from ..kernels.frozen import FrozenWeights
