@@ -47,6 +47,10 @@ __all__ = ["CompactTopology", "REORDERINGS", "breadth_first", "gather_rows", "ne
 
 REORDERINGS = (None, "bfs", "rcm", "rcm-degree")
 
+#: The empty index of :func:`_gather_checked` that makes it a copy (the gathers' own dtype:
+#: one compiled specialization for both).
+_NO_INDEX = np.empty(0, dtype=np.uint32)
+
 
 @kernel
 def _gather_rows(X, index, out):
@@ -60,29 +64,18 @@ def _gather_rows(X, index, out):
 
 @kernel
 def _gather_checked(X, index, out, parts, block):
-    """``out[v] = X[index[v]]``, and per block of ``out`` its bounds and finiteness into
-    ``parts`` (:func:`~meshsmooth.kernels.bounds.box_rows`, on the rows just written)."""
-    n = len(index)
+    """``out[v] = X[index[v]]`` (``X[v]`` for an empty ``index``: a copy), and per block of
+    ``out`` its bounds and finiteness into ``parts``
+    (:func:`~meshsmooth.kernels.bounds.box_rows`, on the rows just written)."""
+    n = len(out)
+    copy = len(index) == 0
     for b in prange(len(parts)):
         start, stop = b * block, min(n, (b + 1) * block)
         for v in range(start, stop):
-            i = index[v]
+            i = v if copy else index[v]
             out[v, 0] = X[i, 0]
             out[v, 1] = X[i, 1]
             out[v, 2] = X[i, 2]
-        box_rows(out, start, stop, parts, b)
-
-
-@kernel
-def _copy_checked(X, out, parts, block):
-    """``out = X``, and per block of ``out`` its bounds and finiteness into ``parts``."""
-    n = len(X)
-    for b in prange(len(parts)):
-        start, stop = b * block, min(n, (b + 1) * block)
-        for v in range(start, stop):
-            out[v, 0] = X[v, 0]
-            out[v, 1] = X[v, 1]
-            out[v, 2] = X[v, 2]
         box_rows(out, start, stop, parts, b)
 
 
@@ -493,10 +486,7 @@ class CompactTopology:
         out = np.empty((self.n_vertices, 3))
         parts = np.empty((n_blocks(self.n_vertices), 7))
         with launch(self.n_vertices):
-            if index is None:
-                _copy_checked(X, out, parts, BLOCK)
-            else:
-                _gather_checked(X, index, out, parts, BLOCK)
+            _gather_checked(X, _NO_INDEX if index is None else index, out, parts, BLOCK)
         return out, merge(parts)
 
     def __repr__(self) -> str:

@@ -127,7 +127,8 @@ class RenumberingSmoother(Smoother):
     :meth:`_replan` as an automatic run goes on. Subclasses compute what depends on the
     numbering in :meth:`_numbered`."""
 
-    #: Passes over the mesh per iteration, for :func:`reordering`.
+    #: Passes over the mesh per iteration, for :func:`reordering` (Taubin and the bilaplacian
+    #: make two; the Laplacian and most peer filters set one).
     passes_per_iteration = 2
     #: A numbering for every call instead of the rule (a method whose results depend on the
     #: kernels' vertex order, through a whole-mesh sum in that order, keeps one).
@@ -187,9 +188,6 @@ class ExplicitSmoother(RenumberingSmoother):
     default_weights = "uniform"
     parameters = (FREEZE_WEIGHTS,)
     takes_feature_angle = True
-    #: Averaging passes over the mesh per iteration (Taubin's and the bilaplacian's two),
-    #: for :func:`reordering`.
-    passes_per_iteration = 2
 
     def _setup(self) -> None:
         self._frozen = None  # scipy operator of the reference path, built on first use
