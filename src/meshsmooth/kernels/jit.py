@@ -28,8 +28,13 @@ than one. Hence, unless the user chose otherwise:
 
 * the ``omp`` threading layer is preferred (``tbb``, then ``workqueue`` where it is missing):
   a pass on one thread then runs on the calling thread, with no hand-over to a worker;
-* ``OMP_WAIT_POLICY=PASSIVE`` (set when this module is imported, if unset): idle worker
-  threads sleep instead of spinning on the cores the other processes need;
+* OpenMP's own wait policy (``OMP_WAIT_POLICY`` is left as the user set it): an idle
+  worker spins for a moment, then sleeps, so that the passes of one run, launched back to
+  back, find it awake, and a busy machine, where the launches run on the calling thread
+  (below), does not wake it. ``PASSIVE`` (sleep at once, the choice until 2026-12-17) cost
+  about 0.13 ms per uniform Laplacian pass at 556k vertices on a quiet machine (1.77–1.91
+  against 1.64–1.76 ms an iteration, three alternating processes each) and gained nothing
+  beside CPU-bound processes (the ``busy`` benchmark);
 * every launch (:func:`launch`) picks its thread count: one below :data:`SERIAL_BELOW` items
   (waking threads costs more than it saves), else numba's count capped by the CPUs this
   process may run on (``os.sched_getaffinity``) minus the tasks of other processes running
@@ -67,7 +72,6 @@ if not {"NUMBA_THREADING_LAYER", "NUMBA_THREADING_LAYER_PRIORITY"} & set(os.envi
     # before the first parallel launch loads a layer; the variable survives numba's reloads
     os.environ["NUMBA_THREADING_LAYER_PRIORITY"] = _LAYERS
     numba.config.THREADING_LAYER_PRIORITY = _LAYERS.split()
-os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # read when the omp layer is loaded
 
 __all__ = ["kernel", "serial_kernel", "launch", "launch_threads", "available_cpus",
            "LAUNCH_LOCK", "SERIAL_BELOW", "BLOCK", "ADAPT_THREADS", "LOAD_PERIOD", "n_blocks"]
