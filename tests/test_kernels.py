@@ -347,6 +347,37 @@ def test_checked_gathers_renumber_and_give_numpys_box_and_the_first_bad_vertex(r
         assert bad == mesh.n_vertices // 2 and not back.finite  # the first, input numbering
 
 
+@pytest.mark.parametrize("weights", WEIGHTS)
+def test_passes_asked_for_boxes_give_numpys_box_of_their_result_and_the_same_result(weights):
+    """The box a pass takes on the rows it writes (uniform weights) or in a pass of its own
+    (the others) is numpy's min/max of the result, over many blocks; the result is bit for
+    bit that of the pass without it; a non-finite row in any block is seen."""
+    from meshsmooth.kernels.bounds import block_parts, merge
+
+    mesh = grid_mesh(120, 90, jitter=0.3, seed=2)  # 10.9k vertices: three blocks
+    topo = CompactTopology(mesh.topology, fixed=fixed_mask(mesh), reorder="bfs")
+    X = topo.to_internal(bumpy(mesh, seed=5))
+    steps = {
+        "step": lambda **kw: av.averaging_step(X, topo, weights, 0.6, **kw),
+        "lam L": lambda **kw: av.laplacian_pass(X, topo, weights, 0.6, **kw),
+        "taubin": lambda **kw: av.taubin_iteration(X, topo, weights, 0.6, -0.65, **kw),
+        "bilaplacian": lambda **kw: av.bilaplacian_step(X, topo, weights, 0.3, **kw),
+    }
+    for name, step in steps.items():
+        parts = block_parts(len(X))
+        Y = step(parts=parts)
+        assert np.array_equal(Y, step()), name
+        lo, hi, finite = merge(parts)
+        assert len(parts) == 3 and finite, name
+        assert np.array_equal(lo, Y.min(axis=0)) and np.array_equal(hi, Y.max(axis=0)), name
+    for bad in (np.nan, np.inf):
+        W = X.copy()
+        W[len(X) - 2, 1] = bad  # in the last, partial block; spreads to its neighbours
+        parts = block_parts(len(X))
+        av.averaging_step(W, topo, weights, 0.6, parts=parts)
+        assert not merge(parts).finite
+
+
 def test_mean_edge_length_counts_each_edge_once_whatever_the_numbering():
     mesh = defective_mesh()
     V = bumpy(mesh, seed=9)

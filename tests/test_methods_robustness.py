@@ -124,3 +124,27 @@ def test_variants_beyond_the_defaults_are_finite(case, method, params):
         assert np.isfinite(V).all()
         unreferenced = ~mesh.topology.referenced_vertices
         np.testing.assert_array_equal(V[unreferenced], mesh.V[unreferenced])
+
+
+KEEPING = [(name, cls) for name, cls in registry.methods().items() if cls.kernel_keeps_fixed]
+
+
+@pytest.mark.parametrize(("name", "cls"), KEEPING, ids=[n for n, _ in KEEPING])
+def test_kernels_said_to_keep_fixed_rows_keep_them_exactly(name, cls):
+    """A method whose kernels declare that they write fixed rows as they were
+    (``kernel_keeps_fixed``: the engine then does not put them back) leaves the boundary, a
+    set of chosen vertices and the unreferenced ones bit for bit in place, with every
+    weighting and option, over a run long enough for the strided check (20 iterations)."""
+    assert KEEPING and "laplacian" in dict(KEEPING)
+    mesh = with_unreferenced_vertices()
+    chosen = np.zeros(mesh.n_vertices, dtype=bool)
+    chosen[::7] = True
+    fixed = chosen | mesh.topology.boundary_vertices | ~mesh.topology.referenced_vertices
+    options = [{}] + [{flag: True} for flag in ("volume_constraint", "freeze_weights")
+                      if any(p.name == flag for p in cls.parameters)]
+    for weights in cls.weightings or (None,):
+        for extra in options:
+            sm = meshsmooth.smoother(mesh, name, weights=weights, fixed=chosen, **extra)
+            V = sm.run(mesh.V, 20)
+            np.testing.assert_array_equal(V[fixed], mesh.V[fixed], err_msg=f"{weights} {extra}")
+            assert np.abs(V[~fixed] - mesh.V[~fixed]).max() > 0

@@ -40,6 +40,7 @@ import numpy as np
 from numba import prange
 
 from ..operators import _COT_FLOOR, _LENGTH_FLOOR, _ROW_SUM_FLOOR, WEIGHTS, averaging_laplacian
+from .bounds import box_blocks, box_rows
 from .connectivity import CompactTopology
 from .jit import BLOCK, kernel, launch, n_blocks, serial_kernel
 
@@ -54,6 +55,9 @@ __all__ = [
 ]
 
 # -- shared pieces ------------------------------------------------------------------------
+#: The ``parts`` argument of the uniform passes that asks for no bounding boxes.
+_NO_PARTS = np.empty((0, 7))
+
 @serial_kernel(inline="always")
 def _neighbour_sum(indices, a, b, Y):
     """Sum of ``Y[indices[a:b]]`` in order, as three scalars.
@@ -180,21 +184,29 @@ def _uniform_step_rows(start, stop, indptr, indices, inverse_degree, Y, lam, out
         out[r, 2] = y2
 
 
+# ``parts``: an empty array, or one row per block that receives the block's bounding box
+# (:func:`~meshsmooth.kernels.bounds.box_rows`, on the rows just written, still in cache): the
+# divergence check of the iterations that are checked, without a pass of its own
 @kernel
-def _uniform_pass(indptr, indices, inverse_degree, Y, lam, base, use_base, out):
+def _uniform_pass(indptr, indices, inverse_degree, Y, lam, base, use_base, out, parts):
     n = len(indptr) - 1
     for b in prange((n + BLOCK - 1) // BLOCK):
-        _uniform_rows(b * BLOCK, min(n, (b + 1) * BLOCK), indptr, indices, inverse_degree, Y,
-                      lam, base, use_base, out)
+        start, stop = b * BLOCK, min(n, (b + 1) * BLOCK)
+        _uniform_rows(start, stop, indptr, indices, inverse_degree, Y, lam, base, use_base,
+                      out)
+        if len(parts):
+            box_rows(out, start, stop, parts, b)
 
 
 @kernel
-def _uniform_step(indptr, indices, inverse_degree, Y, lam, out):
+def _uniform_step(indptr, indices, inverse_degree, Y, lam, out, parts):
     """``_uniform_pass`` with ``base = Y``: the explicit step, its common case."""
     n = len(indptr) - 1
     for b in prange((n + BLOCK - 1) // BLOCK):
-        _uniform_step_rows(b * BLOCK, min(n, (b + 1) * BLOCK), indptr, indices,
-                           inverse_degree, Y, lam, out)
+        start, stop = b * BLOCK, min(n, (b + 1) * BLOCK)
+        _uniform_step_rows(start, stop, indptr, indices, inverse_degree, Y, lam, out)
+        if len(parts):
+            box_rows(out, start, stop, parts, b)
 
 
 # -- inverse distance ---------------------------------------------------------------------
@@ -326,7 +338,7 @@ def mean_edge_length(P: np.ndarray, topo: CompactTopology) -> float:
 
 
 def laplacian_pass(Y, topo: CompactTopology, weights: str, lam: float, *, P=None, base=None,
-                   out=None) -> np.ndarray:
+                   out=None, parts=None) -> np.ndarray:
     """``base + lam * L(P) Y`` (or ``lam * L(P) Y`` without ``base``), internal numbering.
 
     Parameters
@@ -343,6 +355,12 @@ def laplacian_pass(Y, topo: CompactTopology, weights: str, lam: float, *, P=None
     base : (n, 3) float64 array, optional
     out : (n, 3) float64 array, optional
         Where to write (must not be ``Y``, ``P`` or ``base``); a new array by default.
+    parts : (n_blocks(n), 7) float64 array, optional
+        Receives the per-block bounding boxes of the result, for the divergence check
+        (:func:`~meshsmooth.kernels.bounds.block_parts` makes one,
+        :func:`~meshsmooth.kernels.bounds.merge` reads it): computed by the pass itself on
+        the rows it has just written for uniform weights, by a pass of their own for the
+        others.
 
     Returns
     -------
@@ -350,7 +368,27 @@ def laplacian_pass(Y, topo: CompactTopology, weights: str, lam: float, *, P=None
         Rows of fixed and unreferenced vertices are ``base`` (or zero).
     """
     _check_weights(weights)
-    if weights != "uniform" and P is not None and not isinstance(P, np.ndarray):
+    if weights != "uniform":
+        out = _weighted_pass(Y, topo, weights, lam, P, base, out)
+        if parts is not None:
+            box_blocks(out, parts)
+        return out
+    if out is None:
+        out = np.empty_like(Y)
+    lam = float(lam)
+    parts = _NO_PARTS if parts is None else parts
+    with launch(topo.n_vertices):
+        if base is Y:
+            _uniform_step(topo.indptr, topo.indices, topo.inverse_degree, Y, lam, out, parts)
+        else:
+            _uniform_pass(topo.indptr, topo.indices, topo.inverse_degree, Y, lam,
+                          Y if base is None else base, base is not None, out, parts)
+    return out
+
+
+def _weighted_pass(Y, topo: CompactTopology, weights: str, lam: float, P, base, out):
+    """:func:`laplacian_pass` for inverse-distance and cotangent weights."""
+    if P is not None and not isinstance(P, np.ndarray):
         from .frozen import frozen_pass
 
         return frozen_pass(Y, topo, P, lam, base=base, out=out)
@@ -360,14 +398,7 @@ def laplacian_pass(Y, topo: CompactTopology, weights: str, lam: float, *, P=None
     if out is None:
         out = np.empty_like(Y)
     lam = float(lam)
-    if weights == "uniform" and base is Y:
-        with launch(topo.n_vertices):
-            _uniform_step(topo.indptr, topo.indices, topo.inverse_degree, Y, lam, out)
-    elif weights == "uniform":
-        with launch(topo.n_vertices):
-            _uniform_pass(topo.indptr, topo.indices, topo.inverse_degree, Y, lam, b, use_base,
-                          out)
-    elif weights == "inverse-distance":
+    if weights == "inverse-distance":
         h = mean_edge_length(P, topo)
         floor = _LENGTH_FLOOR * max(h, np.finfo(float).tiny)
         with launch(topo.n_vertices):
@@ -382,35 +413,36 @@ def laplacian_pass(Y, topo: CompactTopology, weights: str, lam: float, *, P=None
 
 
 def averaging_step(X, topo: CompactTopology, weights: str, lam: float, *, weights_at=None,
-                   out=None):
+                   out=None, parts=None):
     """One explicit step ``X + lam * L X``, internal numbering.
 
     ``L`` takes its weights from ``weights_at`` (n, 3) when given (frozen weights), else from
-    ``X``.
+    ``X``; ``parts``: as :func:`laplacian_pass`, the boxes of the result.
     """
-    return laplacian_pass(X, topo, weights, lam, P=weights_at, base=X, out=out)
+    return laplacian_pass(X, topo, weights, lam, P=weights_at, base=X, out=out, parts=parts)
 
 
 def taubin_iteration(X, topo: CompactTopology, weights: str, lam: float, mu: float, *,
-                     weights_at=None, work=None, out=None):
+                     weights_at=None, work=None, out=None, parts=None):
     """One lambda|mu iteration: a ``lam`` step then a ``mu`` step, weights recomputed from
     the current positions before each (or taken from ``weights_at``); internal numbering.
 
     ``work`` and ``out`` are optional (n, 3) buffers, distinct from each other and from
     ``weights_at``; ``work`` must not be ``X``, ``out`` may be (the mu step reads only the
-    lambda step's output).
+    lambda step's output). ``parts``: as :func:`laplacian_pass`, the boxes of the result.
     """
     Y = averaging_step(X, topo, weights, lam, weights_at=weights_at, out=work)
-    return averaging_step(Y, topo, weights, mu, weights_at=weights_at, out=out)
+    return averaging_step(Y, topo, weights, mu, weights_at=weights_at, out=out, parts=parts)
 
 
 def bilaplacian_step(X, topo: CompactTopology, weights: str, lam: float, *, weights_at=None,
-                     work=None, out=None):
+                     work=None, out=None, parts=None):
     """One bilaplacian step ``X - lam * L (L X)``, ``L`` from the weights at ``X`` (or at
-    ``weights_at``); the inner ``L X`` is zero at fixed vertices; internal numbering."""
+    ``weights_at``); the inner ``L X`` is zero at fixed vertices; internal numbering.
+    ``parts``: as :func:`laplacian_pass`, the boxes of the result."""
     P = X if weights_at is None else weights_at
     D = laplacian_pass(X, topo, weights, 1.0, P=P, out=work)
-    return laplacian_pass(D, topo, weights, -lam, P=P, base=X, out=out)
+    return laplacian_pass(D, topo, weights, -lam, P=P, base=X, out=out, parts=parts)
 
 
 # -- references (original numbering) -----------------------------------------------------------

@@ -21,9 +21,9 @@ from typing import NamedTuple
 import numpy as np
 from numba import prange
 
-from .jit import kernel, launch, serial_kernel
+from .jit import BLOCK, kernel, launch, n_blocks, serial_kernel
 
-__all__ = ["Box", "box", "merge", "box_rows", "BOX_BLOCK"]
+__all__ = ["Box", "box", "merge", "box_rows", "block_parts", "box_blocks", "BOX_BLOCK"]
 
 #: Rows per block of :func:`box` (small enough that two threads share the blocks evenly).
 BOX_BLOCK = 1 << 14
@@ -82,6 +82,20 @@ def merge(parts: np.ndarray) -> Box:
     # a NaN coordinate makes its block's sum NaN; min/max of the blocks skip nothing else
     return Box(parts[:, :3].min(axis=0), parts[:, 3:6].max(axis=0),
                bool((parts[:, 6] == 0).all()))
+
+
+def block_parts(n_rows: int) -> np.ndarray:
+    """An uninitialized (:func:`~meshsmooth.kernels.jit.n_blocks`, 7) array for the per-block
+    bounds of ``n_rows`` positions in blocks of :data:`~meshsmooth.kernels.jit.BLOCK` rows,
+    the blocks of the parallel passes (which fill it on the way, :func:`box_rows`)."""
+    return np.empty((n_blocks(n_rows), 7))
+
+
+def box_blocks(X: np.ndarray, parts: np.ndarray) -> None:
+    """Fill ``parts`` (:func:`block_parts` of ``len(X)``) with the per-block bounds of the
+    C-contiguous float64 positions ``X`` (n, 3), in a pass of their own."""
+    with launch(len(X)):
+        _box_blocks(X, BLOCK, parts)
 
 
 def box(X: np.ndarray) -> Box:

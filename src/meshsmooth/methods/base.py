@@ -25,6 +25,7 @@ from typing import Any, Callable, ClassVar, Iterator
 import numpy as np
 
 from ..errors import MeshsmoothError, MeshValidationError, UnknownNameError
+from ..kernels.bounds import block_parts, merge
 from ..mesh import as_mesh
 from ..validation import first_non_finite
 from . import stability
@@ -301,6 +302,14 @@ class Smoother:
     takes_feature_angle: ClassVar[bool] = False
     #: the weightings a default comparison runs (default: only :attr:`default_weights`)
     study_weightings: ClassVar[tuple | None] = None
+    #: whether :meth:`_kernel_step` takes ``parts=``, a
+    #: :func:`~meshsmooth.kernels.bounds.block_parts` array it fills with the bounding boxes
+    #: of the state it returns (computed by its last pass on the way), so that the iterations
+    #: a run checks need no pass of their own
+    kernel_bounds: ClassVar[bool] = False
+    #: whether :meth:`_kernel_step` writes the rows of the fixed vertices exactly as they were
+    #: (the engine otherwise puts them back after each iteration, a gather per iteration)
+    kernel_keeps_fixed: ClassVar[bool] = False
 
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)
@@ -415,7 +424,8 @@ class Smoother:
     def _kernel_step(self, X: np.ndarray, out: np.ndarray, work: np.ndarray) -> np.ndarray:
         """One iteration on internal positions ``X`` (n, 3) of ``self._topo``; returns the
         new positions, written into ``out`` or into ``X`` (the engine owns all three arrays;
-        ``work`` is scratch)."""
+        ``work`` is scratch). With :attr:`kernel_bounds`, also takes ``parts=`` (None or an
+        array to fill with the boxes of the result)."""
         raise NotImplementedError
 
     def reference_step(self, V: np.ndarray) -> np.ndarray:
@@ -691,15 +701,27 @@ class Smoother:
                     raise self._unstable(int(np.flatnonzero(~finite)[0]))
                 X = guard.check(Y)
                 yield X
-        rows = np.flatnonzero(self._topo.movable == 0)
+        rows = [] if self.kernel_keeps_fixed else np.flatnonzero(self._topo.movable == 0)
         kept = X[rows] if len(rows) else None
         a, b, work = X, np.empty_like(X), np.empty_like(X)  # pages untouched until written
+        parts = block_parts(len(X)) if self.kernel_bounds else None
         while True:
-            X = self._kernel_step(X, b if X is a else a, work)
+            out = b if X is a else a
+            checked = not (unchecked is True or guard.iteration + 1 == unchecked)
+            if checked and parts is not None and guard.due():
+                # the step's last pass takes the box on the way (of the fixed rows as it wrote
+                # them: a method that does not keep them puts back finite start positions)
+                X = self._kernel_step(X, out, work, parts=parts)
+                bounds = merge(parts)
+            else:
+                X, bounds = self._kernel_step(X, out, work), None
             if kept is not None:
                 X[rows] = kept
-            if unchecked is True or guard.iteration + 1 == unchecked:
+            if not checked:
                 guard.advance()
+            elif bounds is not None:
+                guard.advance()
+                guard.verify(bounds)
             else:
                 guard.check(X)
             yield X

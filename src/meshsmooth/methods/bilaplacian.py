@@ -67,9 +67,10 @@ class BilaplacianSmoother(ExplicitSmoother):
     )
     style = PlotStyle("^", "\u25b3", "bilaplacian", "#d62728")
 
-    def _kernel_step(self, X, out, work):
+    def _kernel_step(self, X, out, work, parts=None):
         return kernel_bilaplacian_step(X, self._topo, self.weights, self.params["lam"],
-                                       weights_at=self._weights_at, work=work, out=out)
+                                       weights_at=self._weights_at, work=work, out=out,
+                                       parts=parts)
 
     def reference_step(self, V: np.ndarray) -> np.ndarray:
         return bilaplacian_step(V, self.operator(V), self.params["lam"])

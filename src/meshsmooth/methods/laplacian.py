@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..kernels.averaging import averaging_step
+from ..kernels.bounds import box_blocks
 from ..operators import WEIGHTS, averaging_laplacian
 from . import stability
 from .base import Param, Smoother, positive
@@ -188,6 +189,8 @@ class ExplicitSmoother(RenumberingSmoother):
     default_weights = "uniform"
     parameters = (FREEZE_WEIGHTS,)
     takes_feature_angle = True
+    kernel_bounds = True  # the last pass of a step takes the box of its result
+    kernel_keeps_fixed = True  # fixed rows are copied from the pass's base (the positions)
 
     def _setup(self) -> None:
         self._frozen = None  # scipy operator of the reference path, built on first use
@@ -251,10 +254,15 @@ class LaplacianSmoother(ExplicitSmoother):
         super()._setup()
         self._volume = VolumeConstraint(self) if self.params["volume_constraint"] else None
 
-    def _kernel_step(self, X, out, work):
-        Y = averaging_step(X, self._topo, self.weights, self.params["lam"],
-                           weights_at=self._weights_at, out=out)
-        return Y if self._volume is None else self._volume.apply(Y)
+    def _kernel_step(self, X, out, work, parts=None):
+        if self._volume is None:
+            return averaging_step(X, self._topo, self.weights, self.params["lam"],
+                                  weights_at=self._weights_at, out=out, parts=parts)
+        Y = self._volume.apply(averaging_step(X, self._topo, self.weights, self.params["lam"],
+                                              weights_at=self._weights_at, out=out))
+        if parts is not None:  # the box of the rescaled positions
+            box_blocks(Y, parts)
+        return Y
 
     def reference_step(self, V: np.ndarray) -> np.ndarray:
         Y = laplacian_step(V, self.operator(V), self.params["lam"])

@@ -27,11 +27,15 @@ The check needs the bounding box of the positions and their finiteness
 the cheapest kernel step (a uniform Laplacian pass over a 556k-vertex mesh), or none of its
 own where a pass the run makes anyway computes it on the way: the copy or gather into and
 out of the kernels' numbering (the start of a run, its result, every state :meth:`iterate`
-hands out), the automatic stop's discrepancy, or the finiteness check of a result kept in
-the input numbering. :meth:`Smoother.run` on the
-kernel path therefore checks every :data:`CHECK_STRIDE`-th iteration and always the last: a
-divergence is caught within 8 iterations (it is named "by iteration N", with the last
-iteration that was checked sound), and the result it returns has passed the check. Every
+hands out), the automatic stop's discrepancy, the finiteness check of a result kept in
+the input numbering, or the last pass of an iteration (the uniform averaging passes,
+``kernel_bounds`` of :class:`~meshsmooth.methods.base.Smoother`: on rows still in cache, at
+about two thirds of the cost of a pass of its own). :meth:`Smoother.run` on the kernel path
+checks every :data:`CHECK_STRIDE`-th iteration and always the last: a divergence is caught
+within 16 iterations (it is named "by iteration N", with the last iteration that was
+checked sound), and the result it returns has passed the check. Sixteen iterations of an
+explicit filter cannot overflow a sound start: a uniform pass with step ``lam`` grows the
+positions by at most ``1 + 2 |lam|`` a pass. Every
 other path (steps, :meth:`iterate`, the automatic stop, the numpy reference path) and the
 flows held to a box that never grows check every iteration.
 
@@ -60,7 +64,7 @@ GROWTH_LIMIT = 1e3
 COLLAPSED = 1e-3
 
 #: A strided guard checks every ``CHECK_STRIDE``-th iteration (and the last of the run).
-CHECK_STRIDE = 8
+CHECK_STRIDE = 16
 
 
 @dataclass(frozen=True)

@@ -117,12 +117,12 @@ class TaubinSmoother(ExplicitSmoother):
     study_weightings = WEIGHTS  # the paper picks the best weighting per model
     style = PlotStyle("s", "\u25a1", "Taubin \u03bb|\u03bc", "#2ca02c")
 
-    def _kernel_step(self, X, out, work):
+    def _kernel_step(self, X, out, work, parts=None):
         # the mu step reads only the lambda step's output (in ``out``): it writes over X, so
         # that an iteration touches two position arrays instead of three
         return taubin_iteration(X, self._topo, self.weights, self.params["lam"],
                                 self.params["mu"], weights_at=self._weights_at, work=out,
-                                out=X)
+                                out=X, parts=parts)
 
     def reference_step(self, V: np.ndarray) -> np.ndarray:
         return taubin_step(V, self.operator, self.params["lam"], self.params["mu"])
