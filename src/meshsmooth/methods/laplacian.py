@@ -227,6 +227,7 @@ class UnweightedExplicitSmoother(RenumberingSmoother):
     kernels' numbering, :meth:`_numbered`."""
 
     passes_per_iteration = 1
+    kernel_keeps_fixed = True  # the kernels of meshsmooth.kernels.peer_filters copy them
 
 
 class LaplacianSmoother(ExplicitSmoother):
