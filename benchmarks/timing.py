@@ -17,6 +17,12 @@ import numpy as np
 __all__ = ["time_cases", "copy_bandwidth", "machine", "load_average"]
 
 
+#: Calls shorter than this (seconds, the warm-up run) are cheap: they run at least
+#: :data:`CHEAP_REPEATS` times.
+CHEAP_S = 0.25
+CHEAP_REPEATS = 15
+
+
 def time_cases(cases: dict, *, repeats: int = 5, failed: dict | None = None,
                expected: tuple = (), clock=time.perf_counter) -> dict:
     """Time callables side by side.
@@ -27,7 +33,10 @@ def time_cases(cases: dict, *, repeats: int = 5, failed: dict | None = None,
         label -> ``(callable, units)``: a callable taking no argument that does ``units``
         units of work (iterations); times are divided by ``units``.
     repeats : int
-        Timed runs of each case (at least 5), after one warm-up run.
+        Timed runs of each case (at least 5), after one warm-up run; a case whose warm-up
+        took less than :data:`CHEAP_S` runs at least :data:`CHEAP_REPEATS` times (a median
+        of five short runs is at the mercy of one burst of load on a shared machine), the
+        extra runs interleaved with those of the other cheap cases.
     failed : dict, optional
         Receives label -> message of the cases whose warm-up run raised one of the
         ``expected`` exception types; those cases are left out of the timing.
@@ -44,8 +53,9 @@ def time_cases(cases: dict, *, repeats: int = 5, failed: dict | None = None,
         label -> {"median_s", "min_s", "runs"} (seconds per unit of work).
     """
     repeats = max(5, int(repeats))
-    labels = []
+    labels, wanted = [], {}
     for label, (fn, _) in cases.items():
+        t0 = time.perf_counter()
         try:
             fn()
         except expected as exc:
@@ -54,9 +64,13 @@ def time_cases(cases: dict, *, repeats: int = 5, failed: dict | None = None,
             failed[label] = str(exc)
             continue
         labels.append(label)
+        cheap = time.perf_counter() - t0 < CHEAP_S
+        wanted[label] = max(repeats, CHEAP_REPEATS) if cheap else repeats
     samples = {label: [] for label in labels}
-    for r in range(repeats):
+    for r in range(max(wanted.values(), default=0)):
         for label in labels if r % 2 == 0 else labels[::-1]:
+            if r >= wanted[label]:
+                continue
             fn, units = cases[label]
             t0 = clock()
             fn()

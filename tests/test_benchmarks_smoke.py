@@ -11,6 +11,7 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -149,12 +150,36 @@ def test_denoisers_have_an_iteration_row_a_default_run_row_and_a_target(report):
                    for r in rows)
 
 
+def test_cheap_cases_run_more_often_interleaved_with_each_other(monkeypatch):
+    """Cases whose warm-up is shorter than CHEAP_S run CHEAP_REPEATS times, the others
+    ``repeats`` times; each round runs every case still due, alternating the order."""
+    from benchmarks import timing
+
+    monkeypatch.setattr(timing, "CHEAP_S", 0.005)
+    order = []
+
+    def case(label, seconds):
+        def run():
+            order.append(label)
+            time.sleep(seconds)
+        return run
+
+    cases = {"slow": (case("slow", 0.01), 1), "a": (case("a", 0), 1), "b": (case("b", 0), 2)}
+    t = timing.time_cases(cases, repeats=5)
+    assert {k: v["runs"] for k, v in t.items()} == {"slow": 5, "a": timing.CHEAP_REPEATS,
+                                                     "b": timing.CHEAP_REPEATS}
+    timed = order[3:]  # after the warm-ups
+    assert timed[:6] == ["slow", "a", "b", "b", "a", "slow"]
+    assert timed[15:19] == ["b", "a", "a", "b"] and "slow" not in timed[15:]  # then cheap only
+    assert t["slow"]["min_s"] >= 0.01 and t["b"]["median_s"] < t["slow"]["median_s"] / 2
+
+
 def test_a_diverging_case_is_reported_not_timed():
     """A case whose warm-up run stops with an expected error leaves the timing (it runs no
     more) and gets a row with the error's first clause; the peers' ratios are left blank
     when it was meshsmooth's own case; other errors still end the benchmark."""
     from benchmarks.smoothing import _rows
-    from benchmarks.timing import time_cases
+    from benchmarks.timing import CHEAP_REPEATS, time_cases
     from meshsmooth.methods.base import SmoothingError
 
     calls = {"ours": 0, "peer": 0}
@@ -170,8 +195,8 @@ def test_a_diverging_case_is_reported_not_timed():
     cases = {"ours": (diverging, 1), "peer": (peer, 1)}
     diverged = {}
     t = time_cases(cases, repeats=5, failed=diverged, expected=(SmoothingError,))
-    assert list(t) == ["peer"] and t["peer"]["runs"] == 5
-    assert calls == {"ours": 1, "peer": 6}  # one warm-up each, no trial run
+    assert list(t) == ["peer"] and t["peer"]["runs"] == CHEAP_REPEATS  # a cheap case
+    assert calls == {"ours": 1, "peer": 1 + CHEAP_REPEATS}  # one warm-up each, no trial run
     with pytest.raises(SmoothingError):
         time_cases(cases, repeats=5)
 
