@@ -229,11 +229,45 @@ def test_planar_grid_is_a_fixed_point_of_uniform_steps_on_a_regular_grid():
     np.testing.assert_allclose(out, mesh.V, atol=1e-15)
 
 
+def numpy_mean_edge_length(mesh) -> float:
+    """The reference: numpy's norm of every unique edge of the numbered edge list."""
+    E = mesh.topology.edges
+    return float(np.linalg.norm(mesh.V[E[:, 1]] - mesh.V[E[:, 0]], axis=1).mean())
+
+
 def test_mean_edge_length_matches_mesh():
     mesh = defective_mesh()
     topo = CompactTopology(mesh.topology)
     h = av.mean_edge_length(topo.to_internal(mesh.V), topo)
     assert abs(h - mesh.mean_edge_length) <= RTOL * mesh.mean_edge_length
+
+
+def test_mesh_mean_edge_length_from_rings_is_numpys_whatever_the_threads(monkeypatch):
+    """Mesh.mean_edge_length (one pass over the vertex rings) equals the numpy mean over the
+    edge list on a mesh with a fin (non-manifold edge), a zero-length edge and unreferenced
+    vertices, and on one of several blocks on one thread and on all; NaN without edges."""
+    from meshsmooth.kernels import jit
+    from meshsmooth.kernels.edge_lengths import mean_ring_edge_length
+
+    mesh = defective_mesh()
+    assert abs(mesh.mean_edge_length - numpy_mean_edge_length(mesh)) <= \
+        RTOL * numpy_mean_edge_length(mesh)
+    monkeypatch.setattr(jit, "SERIAL_BELOW", 0)
+    monkeypatch.setattr(jit, "ADAPT_THREADS", False)
+    big = grid_mesh(100, 90, jitter=0.3, seed=5)
+    rings, V = big.topology.vertex_rings, bumpy(big, seed=3)
+    before = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        one = mean_ring_edge_length(*rings, V)
+        numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+        many = mean_ring_edge_length(*rings, V)
+    finally:
+        numba.set_num_threads(before)
+    reference = numpy_mean_edge_length(big.with_vertices(V))
+    assert one == many and abs(one - reference) <= RTOL * reference
+    assert np.isnan(mean_ring_edge_length(np.zeros(4, dtype=np.int32),
+                                          np.zeros(0, dtype=np.int32), np.zeros((3, 3))))
 
 
 def test_cotangent_fallback_row_is_uniform():

@@ -144,8 +144,11 @@ class Mesh:
 
     @cached_property
     def mean_edge_length(self) -> float:
-        """Mean length of the unique edges."""
-        return float(geometry.edge_lengths(self.V, self.topology.edges).mean())
+        """Mean length of the unique edges (NaN without edges), from the vertex rings
+        (:mod:`meshsmooth.kernels.edge_lengths`: no edge list built)."""
+        from .kernels.edge_lengths import mean_ring_edge_length
+
+        return mean_ring_edge_length(*self.topology.vertex_rings, self.V)
 
     @property
     def bbox_diagonal(self) -> float:
