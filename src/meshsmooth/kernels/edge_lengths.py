@@ -20,9 +20,25 @@ import math
 import numpy as np
 from numba import prange
 
-from .jit import BLOCK, kernel, launch, n_blocks
+from .jit import BLOCK, kernel, launch, n_blocks, serial_kernel
 
-__all__ = ["mean_ring_edge_length"]
+__all__ = ["mean_ring_edge_length", "add_upper_lengths"]
+
+
+@serial_kernel(inline="always")
+def add_upper_lengths(indptr, indices, V, i, total):
+    """``total`` plus the lengths of the edges ``(i, j)`` of row ``i`` with ``j > i``, added
+    one by one in row order, and the number of those edges."""
+    c = 0
+    for k in range(indptr[i], indptr[i + 1]):
+        j = indices[k]
+        if j > i:
+            d0 = V[i, 0] - V[j, 0]
+            d1 = V[i, 1] - V[j, 1]
+            d2 = V[i, 2] - V[j, 2]
+            total += math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+            c += 1
+    return total, c
 
 
 @kernel
@@ -34,14 +50,8 @@ def _ring_length_blocks(indptr, indices, V, block, sums, counts):
         s = 0.0
         c = 0
         for i in range(b * block, min(n, (b + 1) * block)):
-            for k in range(indptr[i], indptr[i + 1]):
-                j = indices[k]
-                if j > i:
-                    dx = V[j, 0] - V[i, 0]
-                    dy = V[j, 1] - V[i, 1]
-                    dz = V[j, 2] - V[i, 2]
-                    s += math.sqrt(dx * dx + dy * dy + dz * dz)
-                    c += 1
+            s, added = add_upper_lengths(indptr, indices, V, i, s)
+            c += added
         sums[b] = s
         counts[b] = c
 
