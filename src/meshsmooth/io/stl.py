@@ -302,25 +302,33 @@ def problems(V: np.ndarray, F: np.ndarray, *, binary: bool = True) -> str | None
 
 
 def _unit_normals(V: np.ndarray, F: np.ndarray) -> np.ndarray:
-    """Unit face normals that stay finite for any finite coordinates (zero when degenerate)."""
-    P = V[F]
+    """Unit face normals that stay finite for any finite coordinates (zero when degenerate).
+
+    Computed on the coordinates of all faces at a time, (3, m) arrays: numpy's reductions
+    along rows of three and its fancy indexing of rows are several times slower than the
+    arithmetic itself.
+    """
+    Vt = np.ascontiguousarray(V.T)
+    p0, p1, p2 = (Vt.take(F[:, c], axis=1) for c in range(3))
     with np.errstate(over="ignore", invalid="ignore"):
-        e1, e2 = P[:, 1] - P[:, 0], P[:, 2] - P[:, 0]
-        scale = np.maximum(np.abs(e1).max(axis=1), np.abs(e2).max(axis=1))
+        e1, e2 = p1 - p0, p2 - p0
+        scale = np.maximum(np.abs(e1).max(axis=0), np.abs(e2).max(axis=0))
         scale[~(np.isfinite(scale) & (scale > 0))] = 1.0
-        c = np.cross(e1 / scale[:, None], e2 / scale[:, None])
-        length = np.linalg.norm(c, axis=1)
-        normals = c / np.where(length > 0, length, 1.0)[:, None]
-    normals[~np.isfinite(normals).all(axis=1)] = 0.0
-    return normals
+        (u0, u1, u2), (v0, v1, v2) = e1 / scale, e2 / scale
+        c = np.array([u1 * v2 - u2 * v1, u2 * v0 - u0 * v2, u0 * v1 - u1 * v0])  # np.cross's
+        length = np.sqrt(c[0] * c[0] + c[1] * c[1] + c[2] * c[2])
+        c /= np.where(length > 0, length, 1.0)
+    c[:, ~np.isfinite(c).all(axis=0)] = 0.0
+    return c.T
 
 
 def binary_records(V: np.ndarray, V32: np.ndarray, F: np.ndarray) -> np.ndarray:
     """The facet records of a binary STL filled field by field with numpy: the reference of
     :func:`meshsmooth.kernels.records.stl_records`, and the writer of small files."""
     rec = np.zeros(len(F), dtype=_RECORD)
-    rec["normal"] = _unit_normals(V, F)
-    rec["corners"] = V32[F]
+    raw = rec.view(np.uint8).reshape(len(F), _RECORD.itemsize)  # bytes: no unaligned fields
+    raw[:, :12] = np.ascontiguousarray(_unit_normals(V, F), dtype="<f4").view(np.uint8)
+    raw[:, 12:48] = V32.take(F.ravel(), axis=0).reshape(len(F), 9).view(np.uint8)
     return rec
 
 
