@@ -33,8 +33,8 @@ def time_cases(cases: dict, *, repeats: int = 5, failed: dict | None = None,
         label -> ``(callable, units)``: a callable taking no argument that does ``units``
         units of work (iterations); times are divided by ``units``.
     repeats : int
-        Timed runs of each case (at least 5), after one warm-up run; a case whose warm-up
-        took less than :data:`CHEAP_S` runs at least :data:`CHEAP_REPEATS` times (a median
+        Timed runs of each case (at least 5), after one warm-up run; a case whose first
+        timed run took less than :data:`CHEAP_S` runs at least :data:`CHEAP_REPEATS` times (a median
         of five short runs is at the mercy of one burst of load on a shared machine), the
         extra runs interleaved with those of the other cheap cases.
     failed : dict, optional
@@ -53,9 +53,8 @@ def time_cases(cases: dict, *, repeats: int = 5, failed: dict | None = None,
         label -> {"median_s", "min_s", "runs"} (seconds per unit of work).
     """
     repeats = max(5, int(repeats))
-    labels, wanted = [], {}
+    labels = []
     for label, (fn, _) in cases.items():
-        t0 = time.perf_counter()
         try:
             fn()
         except expected as exc:
@@ -64,17 +63,20 @@ def time_cases(cases: dict, *, repeats: int = 5, failed: dict | None = None,
             failed[label] = str(exc)
             continue
         labels.append(label)
-        cheap = time.perf_counter() - t0 < CHEAP_S
-        wanted[label] = max(repeats, CHEAP_REPEATS) if cheap else repeats
     samples = {label: [] for label in labels}
-    for r in range(max(wanted.values(), default=0)):
+    wanted = dict.fromkeys(labels, repeats)  # the cheap ones' count, once the first round ran
+    r = 0
+    while r < max(wanted.values(), default=0):
         for label in labels if r % 2 == 0 else labels[::-1]:
             if r >= wanted[label]:
                 continue
             fn, units = cases[label]
-            t0 = clock()
+            t0, w0 = clock(), time.perf_counter()
             fn()
             samples[label].append((clock() - t0) / units)
+            if r == 0 and time.perf_counter() - w0 < CHEAP_S:
+                wanted[label] = max(repeats, CHEAP_REPEATS)
+        r += 1
     return {label: {"median_s": statistics.median(t), "min_s": min(t), "runs": len(t)}
             for label, t in samples.items()}
 

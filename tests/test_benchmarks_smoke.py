@@ -151,7 +151,7 @@ def test_denoisers_have_an_iteration_row_a_default_run_row_and_a_target(report):
 
 
 def test_cheap_cases_run_more_often_interleaved_with_each_other(monkeypatch):
-    """Cases whose warm-up is shorter than CHEAP_S run CHEAP_REPEATS times, the others
+    """Cases whose first timed run is shorter than CHEAP_S run CHEAP_REPEATS times, the others
     ``repeats`` times; each round runs every case still due, alternating the order."""
     from benchmarks import timing
 
