@@ -285,3 +285,24 @@ def test_mcf_factor_falls_back_to_pivoting_and_reports_singular_systems():
     np.testing.assert_allclose(mcf.factor(needs_pivoting)(rhs), [[1.0], [1.0]], atol=1e-15)
     with pytest.raises(SmoothingError, match="mcf: the implicit system is singular"):
         mcf.factor(sp.csc_matrix(np.array([[1.0, 1.0], [1.0, 1.0]])))(rhs)
+
+
+def test_smooth_of_arrays_reads_them_in_place_and_returns_new_positions(bumpy):
+    """smooth(V, F) validates and reads the caller's arrays without copying them, and leaves
+    them, their flags and their values as they were; its result shares no memory with them
+    and equals smoothing the Mesh (which copies); bad input is refused as Mesh refuses it."""
+    V, F = np.array(bumpy.V), np.array(bumpy.F)
+    V0, F0 = V.copy(), F.copy()
+    out = meshsmooth.smooth(V, F, method="taubin", iterations=3)
+    assert V.flags.writeable and F.flags.writeable
+    assert np.array_equal(V, V0) and np.array_equal(F, F0)
+    assert not np.shares_memory(out, V) and out.flags.writeable
+    assert np.array_equal(out, meshsmooth.smooth(Mesh(V, F), method="taubin", iterations=3).V)
+    out[:] = 0.0  # the caller owns the result
+    assert np.array_equal(V, V0)
+    F[0, 1] = F[0, 0]
+    with pytest.raises(MeshValidationError, match=r"^face 0 .* repeats a vertex"):
+        meshsmooth.smooth(V, F, method="taubin", iterations=3)
+    V[3, 1] = np.nan
+    with pytest.raises(MeshValidationError, match=r"^vertex 3 has a non-finite coordinate"):
+        meshsmooth.smooth(V, F0, method="taubin", iterations=3)

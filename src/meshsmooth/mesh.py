@@ -99,6 +99,15 @@ class Mesh:
         self.attributes = attributes
 
     @classmethod
+    def _reading(cls, vertices, faces) -> "Mesh":
+        """A mesh validated as :class:`Mesh` validates, over read-only views of the arrays
+        where they already are C-contiguous float64 and int64 (no copy): for a caller that
+        keeps neither the mesh nor anything of it once it returns (``smooth(V, F)``, which
+        returns new positions)."""
+        V, F = validate_arrays(vertices, faces, face_checks=first_invalid_face, copy=False)
+        return cls._from_checked(V, F)
+
+    @classmethod
     def _from_checked(cls, V: np.ndarray, F: np.ndarray,
                       topology: Topology | None = None,
                       attributes: Attributes | None = None) -> "Mesh":

@@ -15,7 +15,8 @@ __all__ = ["validate_arrays", "first_non_finite", "first_invalid_face", "first_b
            "first_repeating_face"]
 
 
-def validate_arrays(vertices, faces, *, face_checks=None) -> tuple[np.ndarray, np.ndarray]:
+def validate_arrays(vertices, faces, *, face_checks=None,
+                    copy: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """Check and convert vertex and face arrays.
 
     Parameters
@@ -28,12 +29,17 @@ def validate_arrays(vertices, faces, *, face_checks=None) -> tuple[np.ndarray, n
         ``(F, n) -> (bad_index, repeating)`` as :func:`first_invalid_face` (its default)
         answers it: :class:`~meshsmooth.mesh.Mesh` passes one that runs a compiled pass on
         large meshes.
+    copy : bool
+        False: an input that already is a C-contiguous float64 (int64) array comes back as a
+        read-only view of it instead of a copy (for a caller that only reads it while it
+        runs and keeps nothing of it).
 
     Returns
     -------
     V : (n, 3) float64 array
     F : (m, 3) int64 array
-        New arrays (the inputs are never modified or aliased).
+        New arrays (the inputs are never modified or aliased), or with ``copy=False``
+        possibly read-only views.
 
     Raises
     ------
@@ -43,7 +49,7 @@ def validate_arrays(vertices, faces, *, face_checks=None) -> tuple[np.ndarray, n
         element.
     """
     try:
-        V = np.array(vertices, dtype=np.float64, copy=True)
+        V = np.array(vertices, dtype=np.float64, copy=True if copy else None, order="C")
     except (TypeError, ValueError) as exc:
         raise MeshValidationError(f"vertices are not numeric: {exc}") from None
     if V.ndim != 2 or V.shape[1] != 3:
@@ -64,7 +70,10 @@ def validate_arrays(vertices, faces, *, face_checks=None) -> tuple[np.ndarray, n
             F_in = F_in.astype(np.int64)
         else:
             raise MeshValidationError(f"faces must hold integer indices, got dtype {F_in.dtype}")
-    F = np.array(F_in, dtype=np.int64, copy=True)
+    F = np.array(F_in, dtype=np.int64, copy=True if copy else None, order="C")
+    if not copy:  # views: the caller's own arrays keep their flags
+        V, F = V.view(), F.view()
+        V.flags.writeable = F.flags.writeable = False
     f, repeat = (face_checks or first_invalid_face)(F, len(V))
     if f >= 0:
         if (F[f] < 0).any():

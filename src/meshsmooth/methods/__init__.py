@@ -140,7 +140,7 @@ def smooth(mesh_or_V, F=None, *, method: str, iterations: int | str,
                 f"{type(mesh_or_V).__module__}.{type(mesh_or_V).__qualname__}; a mesh "
                 f"object must be {peers.ACCEPTED})"
             )
-        mesh = Mesh(mesh_or_V, F)
+        mesh = Mesh._reading(mesh_or_V, F)  # only the new positions leave this call
     sm = smoother(mesh, method, weights=weights, **params)
     V = sm.run(mesh.V, iterations)  # a new array, checked finite: the mesh takes it as it is
     out = (peers.like(mesh_or_V, Mesh._from_checked(V, mesh.F, mesh.topology, mesh.attributes))
