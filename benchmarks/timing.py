@@ -17,7 +17,7 @@ import numpy as np
 __all__ = ["time_cases", "copy_bandwidth", "machine", "load_average"]
 
 
-#: Calls shorter than this (seconds, the warm-up run) are cheap: they run at least
+#: Calls shorter than this (seconds, their first timed run) are cheap: they run at least
 #: :data:`CHEAP_REPEATS` times.
 CHEAP_S = 0.25
 CHEAP_REPEATS = 15

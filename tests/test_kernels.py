@@ -243,11 +243,12 @@ def test_mean_edge_length_matches_mesh():
 
 
 def test_mesh_mean_edge_length_from_rings_is_numpys_whatever_the_threads(monkeypatch):
-    """Mesh.mean_edge_length (one pass over the vertex rings) equals the numpy mean over the
-    edge list on a mesh with a fin (non-manifold edge), a zero-length edge and unreferenced
-    vertices, and on one of several blocks on one thread and on all; NaN without edges."""
+    """Mesh.mean_edge_length (one pass over the vertex rings, the automatic stop's) equals the
+    numpy mean over the edge list on a mesh with a fin (non-manifold edge), a zero-length
+    edge and unreferenced vertices, and on one of several blocks on one thread and on all;
+    NaN without edges."""
     from meshsmooth.kernels import jit
-    from meshsmooth.kernels.edge_lengths import mean_ring_edge_length
+    from meshsmooth.kernels.discrepancy import mean_edge_length
 
     mesh = defective_mesh()
     assert abs(mesh.mean_edge_length - numpy_mean_edge_length(mesh)) <= \
@@ -259,15 +260,16 @@ def test_mesh_mean_edge_length_from_rings_is_numpys_whatever_the_threads(monkeyp
     before = numba.get_num_threads()
     try:
         numba.set_num_threads(1)
-        one = mean_ring_edge_length(*rings, V)
+        one = mean_edge_length(rings, V)
         numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
-        many = mean_ring_edge_length(*rings, V)
+        many = mean_edge_length(rings, V)
     finally:
         numba.set_num_threads(before)
-    reference = numpy_mean_edge_length(big.with_vertices(V))
-    assert one == many and abs(one - reference) <= RTOL * reference
-    assert np.isnan(mean_ring_edge_length(np.zeros(4, dtype=np.int32),
-                                          np.zeros(0, dtype=np.int32), np.zeros((3, 3))))
+    moved = big.with_vertices(V)
+    assert one == many == moved.mean_edge_length
+    assert abs(one - numpy_mean_edge_length(moved)) <= RTOL * one
+    assert np.isnan(mean_edge_length((np.zeros(4, dtype=np.int32), np.zeros(0, dtype=np.int32)),
+                                     np.zeros((3, 3))))
 
 
 def test_cotangent_fallback_row_is_uniform():
@@ -382,20 +384,29 @@ def test_checked_gathers_renumber_and_give_numpys_box_and_the_first_bad_vertex(r
 
 
 @pytest.mark.parametrize("weights", WEIGHTS)
-def test_passes_asked_for_boxes_give_numpys_box_of_their_result_and_the_same_result(weights):
+def test_passes_asked_for_boxes_give_numpys_box_of_their_result_and_the_same_result(
+        weights, monkeypatch):
     """The box a pass takes on the rows it writes (uniform weights) or in a pass of its own
-    (the others) is numpy's min/max of the result, over many blocks; the result is bit for
-    bit that of the pass without it; a non-finite row in any block is seen."""
+    (the others, frozen weights too) is numpy's min/max of the result, over several blocks
+    on all threads; the result is bit for bit that of the pass without it; a non-finite row
+    in any block is seen."""
+    from meshsmooth.kernels import jit
     from meshsmooth.kernels.bounds import block_parts, merge
+    from meshsmooth.kernels.frozen import FrozenWeights
 
+    monkeypatch.setattr(jit, "SERIAL_BELOW", 0)  # every launch on all threads
+    monkeypatch.setattr(jit, "ADAPT_THREADS", False)
     mesh = grid_mesh(120, 90, jitter=0.3, seed=2)  # 10.9k vertices: three blocks
     topo = CompactTopology(mesh.topology, fixed=fixed_mask(mesh), reorder="bfs")
     X = topo.to_internal(bumpy(mesh, seed=5))
+    frozen = None if weights == "uniform" else FrozenWeights(topo, weights, X)
     steps = {
         "step": lambda **kw: av.averaging_step(X, topo, weights, 0.6, **kw),
         "lam L": lambda **kw: av.laplacian_pass(X, topo, weights, 0.6, **kw),
         "taubin": lambda **kw: av.taubin_iteration(X, topo, weights, 0.6, -0.65, **kw),
         "bilaplacian": lambda **kw: av.bilaplacian_step(X, topo, weights, 0.3, **kw),
+        "frozen step": lambda **kw: av.averaging_step(X, topo, weights, 0.6,
+                                                      weights_at=frozen, **kw),
     }
     for name, step in steps.items():
         parts = block_parts(len(X))
@@ -404,12 +415,14 @@ def test_passes_asked_for_boxes_give_numpys_box_of_their_result_and_the_same_res
         lo, hi, finite = merge(parts)
         assert len(parts) == 3 and finite, name
         assert np.array_equal(lo, Y.min(axis=0)) and np.array_equal(hi, Y.max(axis=0)), name
-    for bad in (np.nan, np.inf):
-        W = X.copy()
-        W[len(X) - 2, 1] = bad  # in the last, partial block; spreads to its neighbours
-        parts = block_parts(len(X))
-        av.averaging_step(W, topo, weights, 0.6, parts=parts)
-        assert not merge(parts).finite
+    for row in (5, jit.BLOCK + 7, len(X) - 2):  # one in each block
+        for bad in (np.nan, np.inf):
+            W = X.copy()
+            W[row, 1] = bad  # spreads to the row's neighbours, in the same block or the next
+            parts = block_parts(len(X))
+            av.averaging_step(W, topo, weights, 0.6, parts=parts)
+            assert not merge(parts).finite
+    assert len(block_parts(0)) == 0 and merge(block_parts(0)).finite
 
 
 def test_mean_edge_length_counts_each_edge_once_whatever_the_numbering():

@@ -306,3 +306,25 @@ def test_smooth_of_arrays_reads_them_in_place_and_returns_new_positions(bumpy):
     V[3, 1] = np.nan
     with pytest.raises(MeshValidationError, match=r"^vertex 3 has a non-finite coordinate"):
         meshsmooth.smooth(V, F0, method="taubin", iterations=3)
+
+
+def test_kernel_promises_belong_to_the_class_that_defines_the_kernel_step(bumpy):
+    """kernel_bounds and kernel_keeps_fixed describe the _kernel_step of the class that
+    sets them: a subclass with its own _kernel_step (the documented three-argument one)
+    starts from False and runs past the strided checks; one without inherits them."""
+    from meshsmooth.kernels.averaging import averaging_step
+    from meshsmooth.methods.laplacian import LaplacianSmoother
+
+    class OwnStep(LaplacianSmoother):
+        def _kernel_step(self, X, out, work):
+            return averaging_step(X, self._topo, self.weights, self.params["lam"], out=out)
+
+    class SameStep(LaplacianSmoother):
+        pass
+
+    assert LaplacianSmoother.kernel_bounds and LaplacianSmoother.kernel_keeps_fixed
+    assert not OwnStep.kernel_bounds and not OwnStep.kernel_keeps_fixed
+    assert SameStep.kernel_bounds and SameStep.kernel_keeps_fixed
+    want = LaplacianSmoother(bumpy).run(bumpy.V, 33)
+    for cls in (OwnStep, SameStep):
+        np.testing.assert_array_equal(cls(bumpy).run(bumpy.V, 33), want)

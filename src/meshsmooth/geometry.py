@@ -113,10 +113,10 @@ def edge_lengths(V: np.ndarray, edges: np.ndarray) -> np.ndarray:
 def mean_edge_length(V: np.ndarray, F: np.ndarray) -> float:
     """Mean length of the unique edges of the mesh (as
     :attr:`meshsmooth.mesh.Mesh.mean_edge_length`)."""
-    from .kernels.edge_lengths import mean_ring_edge_length
+    from .kernels.discrepancy import mean_edge_length as ring_mean
     from .topology import Topology
 
-    return mean_ring_edge_length(*Topology(np.asarray(F), len(V)).vertex_rings, V)
+    return ring_mean(Topology(np.asarray(F), len(V)).vertex_rings, V)
 
 
 def bbox_diagonal(V: np.ndarray) -> float:

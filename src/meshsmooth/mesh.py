@@ -153,11 +153,12 @@ class Mesh:
 
     @cached_property
     def mean_edge_length(self) -> float:
-        """Mean length of the unique edges (NaN without edges), from the vertex rings
-        (:mod:`meshsmooth.kernels.edge_lengths`: no edge list built)."""
-        from .kernels.edge_lengths import mean_ring_edge_length
+        """Mean length of the unique edges (NaN without edges), in one compiled pass over the
+        vertex rings (:func:`meshsmooth.kernels.discrepancy.mean_edge_length`, the scale of
+        the automatic stop: no edge list built)."""
+        from .kernels.discrepancy import mean_edge_length
 
-        return mean_ring_edge_length(*self.topology.vertex_rings, self.V)
+        return mean_edge_length(self.topology.vertex_rings, self.V)
 
     @property
     def bbox_diagonal(self) -> float:

@@ -302,7 +302,8 @@ def problems(V: np.ndarray, F: np.ndarray, *, binary: bool = True) -> str | None
 
 
 def _unit_normals(V: np.ndarray, F: np.ndarray) -> np.ndarray:
-    """Unit face normals that stay finite for any finite coordinates (zero when degenerate).
+    """Unit face normals (m, 3) that stay finite for any finite coordinates (zero when
+    degenerate), as a transposed view of a (3, m) array (not C-contiguous).
 
     Computed on the coordinates of all faces at a time, (3, m) arrays: numpy's reductions
     along rows of three and its fancy indexing of rows are several times slower than the
@@ -323,12 +324,15 @@ def _unit_normals(V: np.ndarray, F: np.ndarray) -> np.ndarray:
 
 
 def binary_records(V: np.ndarray, V32: np.ndarray, F: np.ndarray) -> np.ndarray:
-    """The facet records of a binary STL filled field by field with numpy: the reference of
-    :func:`meshsmooth.kernels.records.stl_records`, and the writer of small files."""
+    """The facet records of a binary STL built with numpy, their bytes written column by
+    column (little-endian float32 normals and corners, a zero attribute; no unaligned
+    structured fields): the reference of :func:`meshsmooth.kernels.records.stl_records`,
+    and the writer of small files."""
     rec = np.zeros(len(F), dtype=_RECORD)
-    raw = rec.view(np.uint8).reshape(len(F), _RECORD.itemsize)  # bytes: no unaligned fields
+    raw = rec.view(np.uint8).reshape(len(F), _RECORD.itemsize)
     raw[:, :12] = np.ascontiguousarray(_unit_normals(V, F), dtype="<f4").view(np.uint8)
-    raw[:, 12:48] = V32.take(F.ravel(), axis=0).reshape(len(F), 9).view(np.uint8)
+    corners = V32.astype("<f4", copy=False).take(F.ravel(), axis=0)
+    raw[:, 12:48] = corners.reshape(len(F), 9).view(np.uint8)
     return rec
 
 

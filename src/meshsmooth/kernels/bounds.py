@@ -21,7 +21,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import prange
 
-from .jit import BLOCK, kernel, launch, n_blocks, serial_kernel
+from .jit import BLOCK, kernel, launch, serial_kernel
 
 __all__ = ["Box", "box", "merge", "box_rows", "block_parts", "box_blocks", "BOX_BLOCK"]
 
@@ -85,10 +85,11 @@ def merge(parts: np.ndarray) -> Box:
 
 
 def block_parts(n_rows: int) -> np.ndarray:
-    """An uninitialized (:func:`~meshsmooth.kernels.jit.n_blocks`, 7) array for the per-block
-    bounds of ``n_rows`` positions in blocks of :data:`~meshsmooth.kernels.jit.BLOCK` rows,
-    the blocks of the parallel passes (which fill it on the way, :func:`box_rows`)."""
-    return np.empty((n_blocks(n_rows), 7))
+    """An uninitialized (blocks, 7) array for the per-block bounds of ``n_rows`` positions in
+    blocks of :data:`~meshsmooth.kernels.jit.BLOCK` rows, the blocks of the parallel passes
+    (which fill it on the way, :func:`box_rows`); no rows: no blocks (:func:`merge` then
+    gives the origin, as :func:`box` does)."""
+    return np.empty((-(-int(n_rows) // BLOCK), 7))
 
 
 def box_blocks(X: np.ndarray, parts: np.ndarray) -> None:

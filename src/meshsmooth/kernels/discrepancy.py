@@ -37,7 +37,6 @@ from numba import prange
 
 from .averaging import _neighbour_sum
 from .bounds import box_rows, merge
-from .edge_lengths import add_upper_lengths
 from .jit import BLOCK, kernel, launch, n_blocks, serial_kernel
 from ..numerics.sums import block_sums
 from .normals import _cross_at, store_unit
@@ -125,7 +124,13 @@ def _umbrella_blocks(indptr, indices, V, normals, sum_normals, double_area, area
                 out[i] = ((V[i, 0] - s0 / d) * normals[i, 0]
                           + (V[i, 1] - s1 / d) * normals[i, 1]
                           + (V[i, 2] - s2 / d) * normals[i, 2])
-            total, _ = add_upper_lengths(indptr, indices, V, i, total)
+            for k in range(a, e):
+                j = indices[k]
+                if j > i:
+                    d0 = V[i, 0] - V[j, 0]
+                    d1 = V[i, 1] - V[j, 1]
+                    d2 = V[i, 2] - V[j, 2]
+                    total += math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
         sums[b] = total
 
 

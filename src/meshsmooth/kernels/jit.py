@@ -28,8 +28,9 @@ than one. Hence, unless the user chose otherwise:
 
 * the ``omp`` threading layer is preferred (``tbb``, then ``workqueue`` where it is missing):
   a pass on one thread then runs on the calling thread, with no hand-over to a worker;
-* OpenMP's own wait policy (``OMP_WAIT_POLICY`` is left as the user set it): an idle
-  worker spins for a moment, then sleeps, so that the passes of one run, launched back to
+* OpenMP's own wait policy (``OMP_WAIT_POLICY`` is left as the user set it): with GNU
+  OpenMP (libgomp, the omp layer's runtime on Linux wheels and here) an idle worker spins
+  for a moment, then sleeps, so that the passes of one run, launched back to
   back, find it awake, and a busy machine, where the launches run on the calling thread
   (below), does not wake it. ``PASSIVE`` (sleep at once, the choice until 2026-12-17) cost
   about 0.13 ms per uniform Laplacian pass at 556k vertices on a quiet machine (1.77–1.91

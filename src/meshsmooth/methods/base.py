@@ -305,7 +305,9 @@ class Smoother:
     #: whether :meth:`_kernel_step` takes ``parts=``, a
     #: :func:`~meshsmooth.kernels.bounds.block_parts` array it fills with the bounding boxes
     #: of the state it returns (computed by its last pass on the way), so that the iterations
-    #: a run checks need no pass of their own
+    #: a run checks need no pass of their own. Like :attr:`kernel_keeps_fixed`, it describes
+    #: the ``_kernel_step`` of the class that sets it: a subclass that defines its own
+    #: ``_kernel_step`` starts again from False.
     kernel_bounds: ClassVar[bool] = False
     #: whether :meth:`_kernel_step` writes the rows of the fixed vertices exactly as they were
     #: (the engine otherwise puts them back after each iteration, a gather per iteration)
@@ -313,6 +315,10 @@ class Smoother:
 
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)
+        if "_kernel_step" in cls.__dict__:  # the promises are about this _kernel_step
+            for flag in ("kernel_bounds", "kernel_keeps_fixed"):
+                if flag not in cls.__dict__:
+                    setattr(cls, flag, False)
         cls.parameters = _merged_parameters(cls)
         if cls.__dict__.get("auto_parameter") is not None:
             _check_auto_parameter(cls)
@@ -704,13 +710,13 @@ class Smoother:
         rows = [] if self.kernel_keeps_fixed else np.flatnonzero(self._topo.movable == 0)
         kept = X[rows] if len(rows) else None
         a, b, work = X, np.empty_like(X), np.empty_like(X)  # pages untouched until written
-        parts = block_parts(len(X)) if self.kernel_bounds else None
+        # the kernel's box is that of the state only where no row is put back after it
+        parts = block_parts(len(X)) if self.kernel_bounds and kept is None else None
         while True:
             out = b if X is a else a
             checked = not (unchecked is True or guard.iteration + 1 == unchecked)
             if checked and parts is not None and guard.due():
-                # the step's last pass takes the box on the way (of the fixed rows as it wrote
-                # them: a method that does not keep them puts back finite start positions)
+                # the step's last pass takes the box on the way
                 X = self._kernel_step(X, out, work, parts=parts)
                 bounds = merge(parts)
             else:

@@ -137,6 +137,8 @@ class HCLaplacianSmoother(UnweightedExplicitSmoother):
     def _numbered(self, topo) -> None:
         self._original = topo.to_internal(self.mesh.V)
 
+    kernel_keeps_fixed = True  # the kernels of kernels.peer_filters copy fixed rows
+
     def _kernel_step(self, X, out, work):
         return hc_iteration(X, self._original, self._topo, self.params["alpha"],
                             self.params["beta"], meshlab=self._meshlab, work=work, out=out)

@@ -189,8 +189,6 @@ class ExplicitSmoother(RenumberingSmoother):
     default_weights = "uniform"
     parameters = (FREEZE_WEIGHTS,)
     takes_feature_angle = True
-    kernel_bounds = True  # the last pass of a step takes the box of its result
-    kernel_keeps_fixed = True  # fixed rows are copied from the pass's base (the positions)
 
     def _setup(self) -> None:
         self._frozen = None  # scipy operator of the reference path, built on first use
@@ -227,7 +225,6 @@ class UnweightedExplicitSmoother(RenumberingSmoother):
     kernels' numbering, :meth:`_numbered`."""
 
     passes_per_iteration = 1
-    kernel_keeps_fixed = True  # the kernels of meshsmooth.kernels.peer_filters copy them
 
 
 class LaplacianSmoother(ExplicitSmoother):
@@ -254,6 +251,10 @@ class LaplacianSmoother(ExplicitSmoother):
     def _setup(self) -> None:
         super()._setup()
         self._volume = VolumeConstraint(self) if self.params["volume_constraint"] else None
+
+    # the averaging passes copy fixed rows from their base and take the box of their
+    # result on the way (Smoother.kernel_keeps_fixed, kernel_bounds)
+    kernel_keeps_fixed = kernel_bounds = True
 
     def _kernel_step(self, X, out, work, parts=None):
         if self._volume is None:

@@ -33,9 +33,9 @@ the input numbering, or the last pass of an iteration (the uniform averaging pas
 about two thirds of the cost of a pass of its own). :meth:`Smoother.run` on the kernel path
 checks every :data:`CHECK_STRIDE`-th iteration and always the last: a divergence is caught
 within 16 iterations (it is named "by iteration N", with the last iteration that was
-checked sound), and the result it returns has passed the check. Sixteen iterations of an
-explicit filter cannot overflow a sound start: a uniform pass with step ``lam`` grows the
-positions by at most ``1 + 2 |lam|`` a pass. Every
+checked sound), and the result it returns has passed the check. (A uniform pass with a
+step ``lam`` in its stable range does not enlarge the positions; a run that overflows
+between two checks is still stopped, as "a coordinate became non-finite".) Every
 other path (steps, :meth:`iterate`, the automatic stop, the numpy reference path) and the
 flows held to a box that never grows check every iteration.
 

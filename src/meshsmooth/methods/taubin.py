@@ -117,6 +117,10 @@ class TaubinSmoother(ExplicitSmoother):
     study_weightings = WEIGHTS  # the paper picks the best weighting per model
     style = PlotStyle("s", "\u25a1", "Taubin \u03bb|\u03bc", "#2ca02c")
 
+    # the averaging passes copy fixed rows from their base and take the box of their
+    # result on the way (Smoother.kernel_keeps_fixed, kernel_bounds)
+    kernel_keeps_fixed = kernel_bounds = True
+
     def _kernel_step(self, X, out, work, parts=None):
         # the mu step reads only the lambda step's output (in ``out``): it writes over X, so
         # that an iteration touches two position arrays instead of three
