@@ -83,8 +83,13 @@ def laplacian_step(V: np.ndarray, L: sp.spmatrix, lam: float) -> np.ndarray:
 #: small (:mod:`meshsmooth.kernels.cotangent`): in the input numbering of the benchmark mesh
 #: a pass took 51 against 15.7 ms of CPU breadth-first (one thread, 556k vertices), so the
 #: renumbering (about 0.1 s with the positions mapped in and out) pays from the second
-#: iteration.
-RENUMBER_AFTER = {"uniform": 12, "inverse-distance": 12, "cotangent": 2}
+#: iteration. Frozen (inverse-distance or cotangent) weights, ``"frozen"``: their pass reads
+#: one stored weight per half-edge beside the neighbours' positions, and the input
+#: numbering slows it more than the uniform one: a 10-iteration Taubin run at 556k took
+#: 9.7 ms an iteration in the input numbering against 6.1 breadth-first (5.8 and ~5 for
+#: uniform weights, the ``one-shot`` section's cotangent rows), so the breadth-first
+#: numbering (~21 ms) pays after about 6 iterations.
+RENUMBER_AFTER = {"uniform": 12, "frozen": 6, "inverse-distance": 12, "cotangent": 2}
 
 #: Taubin iterations of one call from which the reverse Cuthill–McKee numbering with
 #: irregular blocks sorted by degree (:mod:`meshsmooth.kernels.connectivity`) is taken
@@ -93,7 +98,7 @@ RENUMBER_AFTER = {"uniform": 12, "inverse-distance": 12, "cotangent": 2}
 #: of a uniform pass on a scanned mesh), 13 ms more per inverse-distance iteration; long
 #: runs and series of steps (a count not known in advance, as in the comparison curves)
 #: take it.
-RCM_AFTER = {"uniform": 200, "inverse-distance": 25, "cotangent": 100}
+RCM_AFTER = {"uniform": 200, "frozen": 200, "inverse-distance": 25, "cotangent": 100}
 
 
 def reordering(weights: str, iterations: int | None, *, passes: int = 2) -> str | None:
@@ -195,9 +200,11 @@ class ExplicitSmoother(RenumberingSmoother):
         self._weights_at = None  # self._topo is built by the first call (_plan)
 
     def _reordering_weights(self) -> str:
-        """Frozen weights take the uniform thresholds: their pass reads one stored weight per
-        half-edge and runs at the uniform pass's speed (the benchmark's cotangent rows)."""
-        return "uniform" if self.params["freeze_weights"] else self.weights
+        """Frozen weights take their own thresholds (``"frozen"`` of :data:`RENUMBER_AFTER`):
+        their pass reads one stored weight per half-edge and no faces."""
+        if self.weights != "uniform" and self.params["freeze_weights"]:
+            return "frozen"
+        return self.weights
 
     def _numbered(self, topo) -> None:
         if self.weights != "uniform" and self.params["freeze_weights"]:
