@@ -353,21 +353,21 @@ def test_mutable_diffusion_keeps_one_numbering_whatever_the_first_call():
 def test_frozen_weights_are_numbered_by_their_own_rule():
     # a frozen pass reads one stored weight per half-edge and no faces: a 2-iteration
     # cotangent call renumbers when the weights are recomputed, not when frozen; frozen
-    # weights renumber from RENUMBER_AFTER["frozen"] iterations, before uniform ones
+    # weights renumber from RENUMBER_AFTER["frozen"] iterations (their face tables with
+    # them), later than uniform ones
     from meshsmooth.methods.laplacian import RENUMBER_AFTER
 
     mesh = meshsmooth.models.icosphere(3)
     V = bumpy(mesh, seed=33)
-    assert RENUMBER_AFTER["cotangent"] <= 2 < RENUMBER_AFTER["frozen"] < RENUMBER_AFTER["uniform"]
+    assert RENUMBER_AFTER["cotangent"] <= 2 < RENUMBER_AFTER["uniform"] < RENUMBER_AFTER["frozen"]
     orders = {}
+    k = RENUMBER_AFTER["frozen"]
     for weights, frozen, n in (("cotangent", False, 2), ("cotangent", True, 2),
-                               ("cotangent", True, RENUMBER_AFTER["frozen"]),
-                               ("inverse-distance", True, RENUMBER_AFTER["frozen"]),
-                               ("uniform", True, RENUMBER_AFTER["frozen"])):
+                               ("cotangent", True, k - 1), ("cotangent", True, k),
+                               ("inverse-distance", True, k), ("uniform", True, k - 1)):
         sm = meshsmooth.smoother(mesh, "taubin", weights=weights, freeze_weights=frozen)
         sm.run(V, n)
         orders[weights, frozen, n] = sm._topo.reorder
-    k = RENUMBER_AFTER["frozen"]
     assert orders == {("cotangent", False, 2): "bfs", ("cotangent", True, 2): None,
-                      ("cotangent", True, k): "bfs", ("inverse-distance", True, k): "bfs",
-                      ("uniform", True, k): None}
+                      ("cotangent", True, k - 1): None, ("cotangent", True, k): "bfs",
+                      ("inverse-distance", True, k): "bfs", ("uniform", True, k - 1): "bfs"}

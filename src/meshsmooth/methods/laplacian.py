@@ -84,12 +84,13 @@ def laplacian_step(V: np.ndarray, L: sp.spmatrix, lam: float) -> np.ndarray:
 #: a pass took 51 against 15.7 ms of CPU breadth-first (one thread, 556k vertices), so the
 #: renumbering (about 0.1 s with the positions mapped in and out) pays from the second
 #: iteration. Frozen (inverse-distance or cotangent) weights, ``"frozen"``: their pass reads
-#: one stored weight per half-edge beside the neighbours' positions, and the input
-#: numbering slows it more than the uniform one: a 10-iteration Taubin run at 556k took
-#: 9.7 ms an iteration in the input numbering against 6.1 breadth-first (5.8 and ~5 for
-#: uniform weights, the ``one-shot`` section's cotangent rows), so the breadth-first
-#: numbering (~21 ms) pays after about 6 iterations.
-RENUMBER_AFTER = {"uniform": 12, "frozen": 6, "inverse-distance": 12, "cotangent": 2}
+#: one stored weight per half-edge, and the input numbering slows it more than the uniform
+#: one (at 556k, 9.7 ms a Taubin iteration against 6.1 breadth-first, the ``one-shot``
+#: section's cotangent rows), but renumbered they also renumber the face tables their
+#: weights are computed from: a one-shot 10-iteration frozen cotangent call took 409–446 ms
+#: renumbered against 273–290 in the input numbering (in-process), so the numbering pays
+#: after about 40 iterations.
+RENUMBER_AFTER = {"uniform": 12, "frozen": 40, "inverse-distance": 12, "cotangent": 2}
 
 #: Taubin iterations of one call from which the reverse Cuthill–McKee numbering with
 #: irregular blocks sorted by degree (:mod:`meshsmooth.kernels.connectivity`) is taken
