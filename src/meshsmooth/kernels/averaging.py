@@ -42,7 +42,7 @@ from numba import prange
 from ..operators import _COT_FLOOR, _LENGTH_FLOOR, _ROW_SUM_FLOOR, WEIGHTS, averaging_laplacian
 from .bounds import box_blocks, box_rows
 from .connectivity import CompactTopology
-from .jit import BLOCK, kernel, launch, n_blocks, serial_kernel
+from .jit import BLOCK, kernel, launch, serial_kernel
 
 __all__ = [
     "laplacian_pass",
@@ -355,7 +355,7 @@ def laplacian_pass(Y, topo: CompactTopology, weights: str, lam: float, *, P=None
     base : (n, 3) float64 array, optional
     out : (n, 3) float64 array, optional
         Where to write (must not be ``Y``, ``P`` or ``base``); a new array by default.
-    parts : (n_blocks(n), 7) float64 array, optional
+    parts : (blocks, 7) float64 array, optional
         Receives the per-block bounding boxes of the result, for the divergence check
         (:func:`~meshsmooth.kernels.bounds.block_parts` makes one,
         :func:`~meshsmooth.kernels.bounds.merge` reads it): computed by the pass itself on

@@ -23,10 +23,7 @@ from numba import prange
 
 from .jit import BLOCK, kernel, launch, serial_kernel
 
-__all__ = ["Box", "box", "merge", "box_rows", "block_parts", "box_blocks", "BOX_BLOCK"]
-
-#: Rows per block of :func:`box` (small enough that two threads share the blocks evenly).
-BOX_BLOCK = 1 << 14
+__all__ = ["Box", "box", "merge", "box_rows", "block_parts", "box_blocks"]
 
 
 class Box(NamedTuple):
@@ -111,9 +108,6 @@ def box(X: np.ndarray) -> Box:
     False
     """
     X = np.ascontiguousarray(X, dtype=np.float64)
-    if len(X) == 0:
-        return merge(np.empty((0, 7)))
-    parts = np.empty((-(-len(X) // BOX_BLOCK), 7))
-    with launch(len(X)):
-        _box_blocks(X, BOX_BLOCK, parts)
+    parts = block_parts(len(X))
+    box_blocks(X, parts)
     return merge(parts)

@@ -32,15 +32,14 @@ the numbering: it keeps plain ``"rcm"``.)
 
 from __future__ import annotations
 
-import math
 from functools import cached_property
 
 import numpy as np
 from numba import prange
 
 from ..validation import first_non_finite
-from .bounds import Box, box_rows, merge
-from .jit import BLOCK, kernel, launch, n_blocks, serial_kernel
+from .bounds import Box, block_parts, box_rows, merge
+from .jit import BLOCK, kernel, launch, serial_kernel
 
 __all__ = ["CompactTopology", "REORDERINGS", "breadth_first", "gather_rows", "next_corners",
            "sort_blocks_by_degree"]
@@ -484,7 +483,7 @@ class CompactTopology:
         :class:`~meshsmooth.kernels.bounds.Box`, in one pass."""
         X = _read_only(X)
         out = np.empty((self.n_vertices, 3))
-        parts = np.empty((n_blocks(self.n_vertices), 7))
+        parts = block_parts(self.n_vertices)
         with launch(self.n_vertices):
             _gather_checked(X, _NO_INDEX if index is None else index, out, parts, BLOCK)
         return out, merge(parts)

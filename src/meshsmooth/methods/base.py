@@ -715,21 +715,18 @@ class Smoother:
         while True:
             out = b if X is a else a
             checked = not (unchecked is True or guard.iteration + 1 == unchecked)
-            if checked and parts is not None and guard.due():
-                # the step's last pass takes the box on the way
-                X = self._kernel_step(X, out, work, parts=parts)
-                bounds = merge(parts)
-            else:
-                X, bounds = self._kernel_step(X, out, work), None
+            fused = checked and parts is not None and guard.due()  # the box on the way
+            X = (self._kernel_step(X, out, work, parts=parts) if fused
+                 else self._kernel_step(X, out, work))
             if kept is not None:
                 X[rows] = kept
-            if not checked:
+            if fused:
                 guard.advance()
-            elif bounds is not None:
-                guard.advance()
-                guard.verify(bounds)
-            else:
+                guard.verify(merge(parts))
+            elif checked:
                 guard.check(X)
+            else:
+                guard.advance()
             yield X
 
     def __repr__(self) -> str:
