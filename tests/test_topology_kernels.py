@@ -15,6 +15,8 @@ import scipy.sparse as sp
 from conftest import grid_mesh
 
 from meshsmooth import Mesh, models
+from meshsmooth.kernels import jit
+from meshsmooth.kernels.connectivity import faces_by_smallest_vertex
 from meshsmooth.kernels.incidence import (edge_structure, face_ring_csr, vertex_face_csr,
                                          vertex_rings)
 
@@ -114,6 +116,38 @@ def test_kernels_equal_the_sort_based_build(name):
     F, n = MESHES[name]
     F = np.asarray(F, dtype=np.int64)
     assert_same(build(F, n), reference(F, n))
+
+
+def face_order_reference(F, rank):
+    """The faces by smallest renumbered vertex, ties in input order: a stable argsort."""
+    order = np.argsort(rank[F].min(axis=1), kind="stable")
+    inverse = np.empty(len(F), dtype=np.int64)
+    inverse[order] = np.arange(len(F))
+    return order, inverse, rank[F[order]].astype(np.uint32)
+
+
+@pytest.mark.parametrize("threads", [1, "all"])
+@pytest.mark.parametrize("name", ["icosphere", "grid, faces flipped", "duplicated face",
+                                  "random 3", "blob, shuffled"])
+def test_counting_sorts_in_chunks_equal_the_stable_sorts(name, threads, monkeypatch):
+    # each thread sorts its own chunk of faces into its own slots: the result must be the
+    # one stable sort, whatever the number of chunks (every launch on all threads here)
+    import numba
+
+    monkeypatch.setattr(jit, "SERIAL_BELOW", 0)
+    monkeypatch.setattr(jit, "ADAPT_THREADS", False)
+    F, n = MESHES[name]
+    F = np.asarray(F, dtype=np.int64)
+    rank = np.random.default_rng(3).permutation(n).astype(np.int64)
+    before = numba.get_num_threads()
+    numba.set_num_threads(1 if threads == 1 else numba.config.NUMBA_NUM_THREADS)
+    try:
+        got = {"vf": vertex_face_csr(F, n), "order": faces_by_smallest_vertex(F, rank),
+               "identity": faces_by_smallest_vertex(F, np.arange(n, dtype=np.int64))}
+    finally:
+        numba.set_num_threads(before)
+    assert_same(got, {"vf": reference(F, n)["vf"], "order": face_order_reference(F, rank),
+                      "identity": face_order_reference(F, np.arange(n))})
 
 
 def test_topology_exposes_the_kernel_build_as_scipy_matrices():

@@ -34,15 +34,17 @@ from __future__ import annotations
 
 from functools import cached_property
 
+import numba
 import numpy as np
 from numba import prange
 
 from ..validation import first_non_finite
 from .bounds import Box, block_parts, box_rows, merge
+from .incidence import chunk_starts
 from .jit import BLOCK, kernel, launch, serial_kernel
 
-__all__ = ["CompactTopology", "REORDERINGS", "breadth_first", "gather_rows", "next_corners",
-           "sort_blocks_by_degree"]
+__all__ = ["CompactTopology", "REORDERINGS", "breadth_first", "faces_by_smallest_vertex",
+           "gather_rows", "next_corners", "sort_blocks_by_degree"]
 
 REORDERINGS = (None, "bfs", "rcm", "rcm-degree")
 
@@ -105,6 +107,72 @@ def _renumber_csr(indptr, indices, order, rank, out_indptr, out_indices):
         o = out_indptr[r]
         for k in range(indptr[v + 1] - a):
             out_indices[o + k] = rank[indices[a + k]]
+
+
+@kernel
+def _count_smallest(F, rank, counts):
+    """``counts[t, o + 1]``: the faces of chunk ``t`` whose smallest internal vertex is ``o``
+    (the chunks split the faces into ``len(counts)`` consecutive runs)."""
+    P = counts.shape[0]
+    m = F.shape[0]
+    for t in prange(P):
+        for f in range(m * t // P, m * (t + 1) // P):
+            counts[t, min(rank[F[f, 0]], rank[F[f, 1]], rank[F[f, 2]]) + 1] += 1
+
+
+@kernel
+def _scatter_by_smallest(F, rank, pos, face_order, face_rank, faces):
+    """Each face to its place in the order of smallest internal vertex, from the slots
+    ``pos[t, o + 1]`` of chunk ``t``: ``face_order[p]`` its original index, ``face_rank`` the
+    inverse, ``faces[p]`` its internal vertex ids."""
+    P = pos.shape[0]
+    m = F.shape[0]
+    for t in prange(P):
+        for f in range(m * t // P, m * (t + 1) // P):
+            a = rank[F[f, 0]]
+            b = rank[F[f, 1]]
+            c = rank[F[f, 2]]
+            o = min(a, b, c)
+            p = pos[t, o + 1]
+            pos[t, o + 1] = p + 1
+            face_order[p] = f
+            face_rank[f] = p
+            faces[p, 0] = a
+            faces[p, 1] = b
+            faces[p, 2] = c
+
+
+def faces_by_smallest_vertex(F: np.ndarray, rank: np.ndarray):
+    """The faces renumbered through ``rank`` and ordered by their smallest internal vertex,
+    ties in original order: what ``np.argsort(rank[F].min(axis=1), kind="stable")`` and two
+    gathers give, in one counting sort (two passes over the faces, one chunk per thread).
+
+    Parameters
+    ----------
+    F : (m, 3) int array
+        Faces, original vertex ids.
+    rank : (n,) int64 array
+        Internal index of each original vertex.
+
+    Returns
+    -------
+    face_order : (m,) int64 array
+        Original index of each internal face.
+    face_rank : (m,) int64 array
+        Internal index of each original face.
+    faces : (m, 3) uint32 array
+        Internal faces: internal vertex ids, original corner order.
+    """
+    F = np.ascontiguousarray(F, dtype=np.int64)
+    m = len(F)
+    face_order, face_rank = np.empty(m, dtype=np.int64), np.empty(m, dtype=np.int64)
+    faces = np.empty((m, 3), dtype=np.uint32)
+    with launch(m):
+        pos = np.zeros((numba.get_num_threads(), len(rank) + 1), dtype=np.int64)
+        _count_smallest(F, rank, pos)
+        chunk_starts(pos, np.empty(len(rank) + 1, dtype=np.int64))
+        _scatter_by_smallest(F, rank, pos, face_order, face_rank, faces)
+    return face_order, face_rank, faces
 
 
 @kernel
@@ -366,14 +434,13 @@ class CompactTopology:
     @cached_property
     def _face_data(self):
         F = self.topology.faces
-        if self.identity:
-            face_order = np.arange(len(F), dtype=np.int64)
-        else:
-            face_order = np.argsort(self.rank[F].min(axis=1), kind="stable")
-        face_rank = np.empty(len(F), dtype=np.int64)
-        face_rank[face_order] = np.arange(len(F), dtype=np.int64)
-        faces = self.rank[F[face_order]].astype(np.uint32)
+        m = len(F)
         vf_indptr, vf = self.topology.vertex_faces  # faces by increasing original index
+        if self.identity:
+            return (np.arange(m, dtype=np.int64), np.arange(m, dtype=np.int64),
+                    F.astype(np.uint32),
+                    vf_indptr.astype(_pointer_dtype(len(vf))), vf.astype(np.uint32))
+        face_order, face_rank, faces = faces_by_smallest_vertex(F, self.rank)
         vf_indptr, vf_faces = _renumbered(vf_indptr, vf, self.order, face_rank)
         return face_order, face_rank, faces, vf_indptr, vf_faces
 

@@ -28,7 +28,7 @@ from numba import prange
 from .jit import kernel, launch, serial_kernel
 
 __all__ = ["edge_structure", "vertex_rings", "vertex_face_csr", "face_ring_csr",
-           "MAX_HALFEDGES"]
+           "chunk_starts", "MAX_HALFEDGES"]
 
 
 @serial_kernel
@@ -182,22 +182,24 @@ def edge_structure(faces: np.ndarray, n_vertices: int):
 
 
 @kernel
-def _count_corners(F, counts):
-    """``counts[t, v + 1]``: twice the corners at vertex ``v`` among the faces of chunk ``t``
-    (the chunks split the faces into ``len(counts)`` consecutive runs)."""
+def _count_corners(F, counts, items):
+    """``counts[t, v + 1]``: ``items`` times the corners at vertex ``v`` among the faces of
+    chunk ``t`` (the chunks split the faces into ``len(counts)`` consecutive runs)."""
     P = counts.shape[0]
     m = F.shape[0]
     for t in prange(P):
         for f in range(m * t // P, m * (t + 1) // P):
-            counts[t, F[f, 0] + 1] += 2
-            counts[t, F[f, 1] + 1] += 2
-            counts[t, F[f, 2] + 1] += 2
+            counts[t, F[f, 0] + 1] += items
+            counts[t, F[f, 1] + 1] += items
+            counts[t, F[f, 2] + 1] += items
 
 
 @serial_kernel
-def _chunk_starts(counts, start):
-    """Bucket pointers ``start`` (n + 1,), and ``counts`` turned into the first slot of each
-    chunk in each bucket (the chunks in order: the sort is stable)."""
+def chunk_starts(counts, start):
+    """The prefix sum of a counting sort done in chunks: ``counts[t, v + 1]``, the items of
+    chunk ``t`` in bucket ``v`` (P, n + 1), become the first slot of chunk ``t`` in bucket
+    ``v``, and ``start`` (n + 1,) the bucket pointers (the chunks in order within each
+    bucket: the sort is stable)."""
     P = counts.shape[0]
     n = counts.shape[1] - 1
     start[0] = 0
@@ -351,8 +353,8 @@ def vertex_rings(faces: np.ndarray, n_vertices: int):
     with launch(n):
         # the counting sort in one chunk of faces per thread, each with its own slots
         pos = np.zeros((numba.get_num_threads(), n + 1), dtype=np.int32)
-        _count_corners(F, pos)
-        _chunk_starts(pos, start)
+        _count_corners(F, pos, 2)
+        chunk_starts(pos, start)
         _scatter_corners(F, pos, items)
         del pos
         _unique_buckets(start, items, degree, boundary)
@@ -364,25 +366,23 @@ def vertex_rings(faces: np.ndarray, n_vertices: int):
     return indptr, indices, boundary
 
 
-@serial_kernel
-def _vertex_faces(F, n, indptr, out):
+@kernel
+def _scatter_faces(F, pos, out):
+    """Every face into the buckets of its three vertices, from the slots ``pos[t, v + 1]``
+    of chunk ``t``."""
+    P = pos.shape[0]
     m = F.shape[0]
-    indptr[:] = 0
-    for f in range(m):
-        for c in range(3):
-            indptr[F[f, c] + 1] += 1
-    for v in range(n):
-        indptr[v + 1] += indptr[v]
-    pos = indptr[:-1].copy()
-    for f in range(m):
-        for c in range(3):
-            v = F[f, c]
-            out[pos[v]] = f
-            pos[v] += 1
+    for t in prange(P):
+        for f in range(m * t // P, m * (t + 1) // P):
+            for c in range(3):
+                v = F[f, c]
+                out[pos[t, v + 1]] = f
+                pos[t, v + 1] += 1
 
 
 def vertex_face_csr(faces: np.ndarray, n_vertices: int):
-    """Faces at each vertex (counting sort of the corners by vertex).
+    """Faces at each vertex (counting sort of the corners by vertex, one chunk of faces per
+    thread).
 
     Parameters
     ----------
@@ -397,9 +397,14 @@ def vertex_face_csr(faces: np.ndarray, n_vertices: int):
         used ``v`` twice would be listed twice; validated faces never do).
     """
     F = np.ascontiguousarray(faces, dtype=np.int64)
-    indptr = np.empty(int(n_vertices) + 1, dtype=np.int64)
+    n = int(n_vertices)
+    indptr = np.empty(n + 1, dtype=np.int64)
     out = np.empty(F.size, dtype=np.int64)
-    _vertex_faces(F, int(n_vertices), indptr, out)
+    with launch(n):  # the counting sort of vertex_rings, one face per corner
+        pos = np.zeros((numba.get_num_threads(), n + 1), dtype=np.int64)
+        _count_corners(F, pos, 1)
+        chunk_starts(pos, indptr)
+        _scatter_faces(F, pos, out)
     return indptr, out
 
 
