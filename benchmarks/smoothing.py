@@ -170,7 +170,10 @@ def weighted(size: str, repeats: int = 5) -> dict:
     """Taubin with inverse-distance and cotangent weights recomputed at every step."""
     mesh = subdivided(size, levels(size)["main"])
     V = noisy(mesh)
-    k_fast, k_slow = (5, 2) if size == "full" else (3, 1)
+    # 25 iterations: a run long enough for the smoother to renumber its vertices as the
+    # kernel rows do (meshsmooth.methods.laplacian.reordering; shorter runs keep the input
+    # numbering, where renumbering would not pay for itself)
+    k_fast, k_slow = (25, 2) if size == "full" else (3, 1)
     rows, targets = [], []
     peer_cases, missing = _peer_cases(peers.WEIGHTED_PEERS, V, mesh.F, LAM, MU, k_slow,
                                       units=k_slow)
