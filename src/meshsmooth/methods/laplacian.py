@@ -87,9 +87,10 @@ def laplacian_step(V: np.ndarray, L: sp.spmatrix, lam: float) -> np.ndarray:
 #: one stored weight per half-edge, and the input numbering slows it more than the uniform
 #: one (at 556k, 9.7 ms a Taubin iteration against 6.1 breadth-first, the ``one-shot``
 #: section's cotangent rows), but renumbered they also renumber the face tables their
-#: weights are computed from: a one-shot 10-iteration frozen cotangent call took 409–446 ms
-#: renumbered against 273–290 in the input numbering (in-process), so the numbering pays
-#: after about 40 iterations.
+#: weights are computed from: with the face tables built by counting sorts, a one-shot
+#: frozen cotangent call took 246–273 ms renumbered against 210–223 in the input numbering
+#: at 10 iterations, 289–342 against 272–278 at 20 and 336–359 against 335–346 at 30
+#: (in-process, interleaved, 11 runs each), so the numbering pays after 30 to 40 iterations.
 RENUMBER_AFTER = {"uniform": 12, "frozen": 40, "inverse-distance": 12, "cotangent": 2}
 
 #: Taubin iterations of one call from which the reverse Cuthill–McKee numbering with
