@@ -190,6 +190,33 @@ def test_problems_in_large_files_are_named_as_the_general_reader_names_them(larg
         assert str(exc.value) == message, name  # one source of errors
 
 
+@pytest.mark.parametrize("case", ["double", "float", "range", "nan", "truncated", "shrunk"])
+def test_a_file_is_read_through_its_mapping_as_bytes_in_memory_are(large_mesh, tmp_path,
+                                                                   case):
+    # a file with a descriptor is mapped, bytes in memory are read with readinto: one mesh
+    V, F = large_mesh
+    G, W = F.copy(), V.copy()
+    G[-1, 2] = len(V) if case == "range" else G[-1, 2]
+    W[1234, 1] = np.nan if case == "nan" else W[1234, 1]
+    data = _ply_bytes(W, G, vertex="float" if case == "float" else "double")
+    size = len(data)
+    if case in ("truncated", "shrunk"):
+        data = data[:-7]
+        size = len(data) if case == "truncated" else size  # "shrunk": since its size was read
+    path = tmp_path / "m.ply"
+    path.write_bytes(data)
+    with open(path, "rb") as fh, ply_plain._mapped(fh) as mapped:
+        assert mapped is not None  # this platform maps files
+    with open(path, "rb") as fh:
+        raw = ply_plain.read(str(path), fh, size)
+    ref = _plain(data) if size == len(data) else None
+    assert (raw is None) == (ref is None) == (case not in ("double", "float"))
+    if raw is not None:
+        assert raw.checked and np.array_equal(raw.V, ref.V) and np.array_equal(raw.F, ref.F)
+        # arrays of their own: nothing points into the mapping, closed by now
+        assert raw.V.flags.owndata and raw.F.flags.owndata and raw.V.dtype == np.float64
+
+
 def test_a_polygon_in_a_large_file_is_triangulated_as_the_general_reader_does(large_mesh):
     V, F = large_mesh
     head = _ply_bytes(V, F[:1]).split(b"end_header\n")[0]
