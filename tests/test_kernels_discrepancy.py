@@ -150,3 +150,25 @@ def test_weighted_normals_fold_the_normalized_weights():
     np.testing.assert_array_equal(weighted_normals(normals, w, w.sum()),
                                   normals * np.sqrt(w / w.sum())[:, None])
     np.testing.assert_array_equal(weighted_normals(normals, 0 * w, 0.0), 0 * normals)
+
+
+def test_the_stop_frame_has_the_same_bits_on_one_thread_and_all(mesh, monkeypatch):
+    # the face pass sums fixed runs of faces, each in face order, then the runs in order:
+    # the number of threads must not show in any bit
+    import numba
+
+    from meshsmooth.kernels import jit
+
+    monkeypatch.setattr(jit, "SERIAL_BELOW", 0)  # every launch on all threads
+    monkeypatch.setattr(jit, "ADAPT_THREADS", False)
+    rings = mesh.topology.vertex_rings
+    before = numba.get_num_threads()
+    results = []
+    try:
+        for threads in (1, numba.config.NUMBA_NUM_THREADS):
+            numba.set_num_threads(threads)
+            results.append((*stop_frame(rings, mesh.V, mesh.F), *vertex_frame(mesh.V, mesh.F)))
+    finally:
+        numba.set_num_threads(before)
+    for a, b in zip(*results):
+        np.testing.assert_array_equal(a, b)

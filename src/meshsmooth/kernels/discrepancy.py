@@ -5,11 +5,14 @@ set-up is one pass over the faces and one over the adjacency, and each D one pas
 vertices:
 
 * :func:`vertex_frame` — area-weighted unit vertex normals and vertex areas of the noisy
-  mesh, one serial scatter of the face cross products over the corners (in face order, as
-  ``np.bincount`` sums); the reference is ``meshsmooth.autostop._vertex_frame``. A parallel
-  gather over each vertex's faces gives the same bits but costs more CPU time (at 139k
+  mesh, one scatter of the face cross products over the corners, the faces split into
+  :data:`FRAME_RUNS` fixed runs, each summed in face order into its own accumulators (one
+  per thread), the runs then added in order (the same bits on any number of threads); the
+  reference is ``meshsmooth.autostop._vertex_frame`` (``np.bincount`` in face order, equal
+  to rounding). A parallel gather over each vertex's faces cost more CPU time (at 139k
   vertices 11 ms with the cross products stored per face, 17 ms recomputed per corner,
-  against 8 ms, the vertex-face lists not counted: 7.5 ms more where they are not built);
+  against 8 ms for one serial scatter, the vertex-face lists not counted: 7.5 ms more where
+  they are not built);
 * :func:`umbrella_pass` — in one pass over the vertex adjacency (CSR), the normal
   component ``(x_i - mean_{j ~ i} x_j) . n_i`` of the umbrella residual (each row summed in
   its order by the averaging passes' neighbour sum, as the sparse product ``A @ V`` does;
@@ -42,31 +45,61 @@ from ..numerics.sums import block_sums
 from .normals import _cross_at, store_unit
 
 __all__ = ["vertex_frame", "umbrella_pass", "stop_frame", "weighted_normals",
-           "normal_residual", "mean_edge_length", "normal_rms"]
+           "normal_residual", "mean_edge_length", "normal_rms", "FRAME_RUNS"]
 
 
-@serial_kernel(contract=False)
-def _scatter_frame(F, V, s, double_area):
-    """``s[v] += (p1 - p0) x (p2 - p0)`` over the corners ``v`` of each face, in face order;
-    ``double_area[v]`` the same sum of the cross products' lengths."""
-    for f in range(F.shape[0]):
-        a = F[f, 0]
-        b = F[f, 1]
-        c = F[f, 2]
-        x, y, z = _cross_at(V, a, b, c)
-        d = math.sqrt(x * x + y * y + z * z)
-        for v in (a, b, c):
-            s[v, 0] += x
-            s[v, 1] += y
-            s[v, 2] += z
-            double_area[v] += d
+#: The faces of the frame pass are split into this many fixed runs, each summed in face order
+#: into accumulators of its own, and the runs' sums are then added in run order: one run per
+#: thread on two cores, the same bits on any number of threads.
+FRAME_RUNS = 2
 
 
 @kernel(contract=False)
-def _normalize_rows(s, double_area, normals, areas):
-    for v in prange(s.shape[0]):
-        store_unit(normals, v, s[v, 0], s[v, 1], s[v, 2])
-        areas[v] = 0.5 * double_area[v]
+def _scatter_frame(F, V, acc):
+    """``acc[h, v, :3] += (p1 - p0) x (p2 - p0)`` and ``acc[h, v, 3] +=`` its length over
+    the corners ``v`` of each face of run ``h``, in face order."""
+    R = acc.shape[0]
+    m = F.shape[0]
+    for h in prange(R):
+        for f in range(m * h // R, m * (h + 1) // R):
+            a = F[f, 0]
+            b = F[f, 1]
+            c = F[f, 2]
+            x, y, z = _cross_at(V, a, b, c)
+            d = math.sqrt(x * x + y * y + z * z)
+            for v in (a, b, c):
+                acc[h, v, 0] += x
+                acc[h, v, 1] += y
+                acc[h, v, 2] += z
+                acc[h, v, 3] += d
+
+
+@serial_kernel(contract=False, inline="always")
+def _finish_frame(acc, i, normals, areas):
+    """``normals[i]``, the unit sum of the runs' cross products at ``i``, and ``areas[i]``,
+    half the sum of their lengths (the runs added in order)."""
+    x = y = z = d = 0.0
+    for h in range(acc.shape[0]):
+        x += acc[h, i, 0]
+        y += acc[h, i, 1]
+        z += acc[h, i, 2]
+        d += acc[h, i, 3]
+    store_unit(normals, i, x, y, z)
+    areas[i] = 0.5 * d
+
+
+@kernel(contract=False)
+def _normalize_rows(acc, normals, areas):
+    for v in prange(acc.shape[1]):
+        _finish_frame(acc, v, normals, areas)
+
+
+def _frame_sums(V, F) -> np.ndarray:
+    """The face pass of the vertex frame: (FRAME_RUNS, n, 4) sums per run."""
+    acc = np.zeros((FRAME_RUNS, len(V), 4))
+    with launch(len(F)):
+        _scatter_frame(F, V, acc)
+    return acc
 
 
 def vertex_frame(V: np.ndarray, F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -88,24 +121,20 @@ def vertex_frame(V: np.ndarray, F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     V = np.ascontiguousarray(V, dtype=np.float64)
     F = np.ascontiguousarray(F, dtype=np.int64)
     n = len(V)
-    s = np.zeros((n, 3))
-    double_area = np.zeros(n)
+    acc = _frame_sums(V, F)
     normals, areas = np.empty((n, 3)), np.empty(n)
     with launch(n):
-        _scatter_frame(F, V, s, double_area)
-        _normalize_rows(s, double_area, normals, areas)
+        _normalize_rows(acc, normals, areas)
     return normals, areas
 
 
 @kernel(contract=False)
-def _umbrella_blocks(indptr, indices, V, normals, sum_normals, double_area, areas, block,
-                     out, sums):
+def _umbrella_blocks(indptr, indices, V, normals, acc, areas, block, out, sums):
     """By blocks of ``block`` vertices: ``out[i]``, the normal component of the umbrella
     residual at ``i`` (skipped when ``out`` is empty), and ``sums[b]``, the lengths of the
     edges ``(i, j > i)`` of block ``b``: one pass over the adjacency for both. Where
     ``areas`` is not empty, the vertex frame of :func:`vertex_frame` is finished first, in
-    the same pass: ``normals[i]`` the unit ``sum_normals[i]`` and ``areas[i]`` half
-    ``double_area[i]``."""
+    the same pass, from the face pass's sums ``acc`` (:func:`_finish_frame`)."""
     n = len(indptr) - 1
     residual = len(out) > 0
     frame = len(areas) > 0
@@ -113,9 +142,7 @@ def _umbrella_blocks(indptr, indices, V, normals, sum_normals, double_area, area
         total = 0.0
         for i in range(b * block, min(n, (b + 1) * block)):
             if frame:
-                store_unit(normals, i, sum_normals[i, 0], sum_normals[i, 1],
-                           sum_normals[i, 2])
-                areas[i] = 0.5 * double_area[i]
+                _finish_frame(acc, i, normals, areas)
             a = indptr[i]
             e = indptr[i + 1]
             if residual:
@@ -135,15 +162,14 @@ def _umbrella_blocks(indptr, indices, V, normals, sum_normals, double_area, area
 
 
 def _umbrella(rings, V, normals, out, frame=None) -> float:
-    """Run :func:`_umbrella_blocks`; ``frame``: ``(sum_normals, double_area, areas)`` to
-    finish (``normals`` is then written); returns the mean edge length."""
+    """Run :func:`_umbrella_blocks`; ``frame``: ``(acc, areas)``, the face pass's sums to
+    finish (``normals`` and ``areas`` are then written); returns the mean edge length."""
     indptr, indices = rings
     n = len(indptr) - 1
-    sum_normals, double_area, areas = frame or (np.empty((0, 3)), np.empty(0), np.empty(0))
+    acc, areas = frame or (np.empty((0, 0, 4)), np.empty(0))
     sums = np.empty(n_blocks(n))
     with launch(n):
-        _umbrella_blocks(indptr, indices, V, normals, sum_normals, double_area, areas, BLOCK,
-                         out, sums)
+        _umbrella_blocks(indptr, indices, V, normals, acc, areas, BLOCK, out, sums)
     k = len(indices) // 2
     return float(block_sums(sums[:, None])[0] / k) if k else float("nan")
 
@@ -199,11 +225,8 @@ def stop_frame(rings: tuple[np.ndarray, np.ndarray], V: np.ndarray, F: np.ndarra
     V = np.ascontiguousarray(V, dtype=np.float64)
     F = np.ascontiguousarray(F, dtype=np.int64)
     n = len(V)
-    s, double_area = np.zeros((n, 3)), np.zeros(n)
     normals, areas, out = np.empty((n, 3)), np.empty(n), np.empty(n)
-    with launch(n):
-        _scatter_frame(F, V, s, double_area)
-    length = _umbrella(rings, V, normals, out, (s, double_area, areas))
+    length = _umbrella(rings, V, normals, out, (_frame_sums(V, F), areas))
     return normals, areas, out, length
 
 
