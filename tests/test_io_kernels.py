@@ -224,6 +224,10 @@ def test_integer_rows_are_the_bytes_of_percent_formatting(row_format):
     with pytest.raises(ValueError, match="may not hold"):
         format_rows(values[:2], [p.encode() for p in row_format.split("%d")],
                     np.empty(8, np.uint8))
+    values[62, 0] = np.iinfo(np.int64).min  # its negation overflows: printed all the same
+    buf = io.BytesIO()
+    write_rows(buf, row_format, values)
+    assert buf.getvalue() == ((row_format * len(values)) % tuple(values.ravel().tolist())).encode()
 
 
 def _loadtxt_rows(text: bytes):

@@ -16,7 +16,6 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from . import peers
 from .errors import MeshsmoothError, MeshValidationError
 from .geometry import unit_face_normals
 from .mesh import as_mesh

@@ -43,9 +43,14 @@ Examples
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from .errors import MeshValidationError
+
+if TYPE_CHECKING:  # annotations only
+    from .mesh import Mesh
 
 __all__ = ["mesh_arrays", "kind", "like", "to_trimesh", "to_open3d", "to_pyvista", "to_meshio",
            "NotAMeshError"]

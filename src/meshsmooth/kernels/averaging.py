@@ -39,7 +39,7 @@ import math
 import numpy as np
 from numba import prange
 
-from ..operators import _COT_FLOOR, _LENGTH_FLOOR, _ROW_SUM_FLOOR, WEIGHTS, averaging_laplacian
+from ..operators import _COT_FLOOR, _LENGTH_FLOOR, WEIGHTS, averaging_laplacian
 from .bounds import box_blocks, box_rows
 from .connectivity import CompactTopology
 from .jit import BLOCK, kernel, launch, serial_kernel

@@ -33,8 +33,6 @@ Smoothing Methods", Sec. 4.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numba import prange
 

@@ -66,6 +66,11 @@ def reference_point(mesh) -> np.ndarray:
 
 
 def _input_volume(smoother) -> tuple[float, np.ndarray, np.ndarray]:
+    """``(V_0, centre, r)`` of the smoother's (read-only) mesh, computed once per smoother:
+    the check at set-up and the constraint built later share it."""
+    known = smoother.__dict__.get("_input_volume")
+    if known is not None:
+        return known
     mesh = smoother.mesh
     r = reference_point(mesh)
     volume, centre = cone_volume(mesh.V, mesh.F, r)
@@ -74,6 +79,7 @@ def _input_volume(smoother) -> tuple[float, np.ndarray, np.ndarray]:
             f"{smoother.name}: volume_constraint needs a mesh that encloses a volume; this "
             f"one encloses {volume:.3g}"
         )
+    smoother.__dict__["_input_volume"] = volume, centre, r
     return volume, centre, r
 
 
