@@ -170,9 +170,10 @@ def weighted(size: str, repeats: int = 5) -> dict:
     """Taubin with inverse-distance and cotangent weights recomputed at every step."""
     mesh = subdivided(size, levels(size)["main"])
     V = noisy(mesh)
-    # 25 iterations: a run long enough for the smoother to renumber its vertices as the
-    # kernel rows do (meshsmooth.methods.laplacian.reordering; shorter runs keep the input
-    # numbering, where renumbering would not pay for itself)
+    # 25 iterations: a run long enough for the smoother to renumber its vertices, as the
+    # kernel rows are (meshsmooth.methods.laplacian.reordering: inverse-distance weights
+    # keep the input numbering below 12 Taubin iterations and take "rcm-degree", the kernel
+    # rows' numbering, from 25; cotangent weights renumber breadth-first from 2)
     k_fast, k_slow = (25, 2) if size == "full" else (3, 1)
     rows, targets = [], []
     peer_cases, missing = _peer_cases(peers.WEIGHTED_PEERS, V, mesh.F, LAM, MU, k_slow,

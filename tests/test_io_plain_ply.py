@@ -206,7 +206,8 @@ def test_a_file_is_read_through_its_mapping_as_bytes_in_memory_are(large_mesh, t
     path = tmp_path / "m.ply"
     path.write_bytes(data)
     with open(path, "rb") as fh, ply_plain._mapped(fh) as mapped:
-        assert mapped is not None  # this platform maps files
+        if mapped is None:
+            pytest.skip("files are not mapped on this platform (read with readinto)")
     with open(path, "rb") as fh:
         raw = ply_plain.read(str(path), fh, size)
     ref = _plain(data) if size == len(data) else None
@@ -215,6 +216,24 @@ def test_a_file_is_read_through_its_mapping_as_bytes_in_memory_are(large_mesh, t
         assert raw.checked and np.array_equal(raw.V, ref.V) and np.array_equal(raw.F, ref.F)
         # arrays of their own: nothing points into the mapping, closed by now
         assert raw.V.flags.owndata and raw.F.flags.owndata and raw.V.dtype == np.float64
+
+
+def test_an_error_while_the_file_is_mapped_is_the_error_raised(large_mesh, tmp_path,
+                                                               monkeypatch):
+    # the decoder's frames (holding views of the mapping) live on in the traceback: the
+    # mapping cannot close then, and that must not replace the error itself
+    from meshsmooth.kernels import records
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    V, F = large_mesh
+    path = tmp_path / "m.ply"
+    path.write_bytes(_ply_bytes(V, F))
+    monkeypatch.setattr(records, "triangle_faces", interrupted)
+    with open(path, "rb") as fh, pytest.raises(KeyboardInterrupt) as exc:
+        ply_plain.read(str(path), fh, path.stat().st_size)
+    assert exc.value.__context__ is None
 
 
 def test_a_polygon_in_a_large_file_is_triangulated_as_the_general_reader_does(large_mesh):

@@ -217,7 +217,9 @@ def write_rows(fh, row_format: str, values: np.ndarray, *, chunk: int = 65536) -
     values = np.asarray(values)
     pieces = row_format.split("%d")
     if (len(values) >= KERNELS_FROM and values.ndim == 2 and values.dtype.kind in "iu"
-            and "%" not in "".join(pieces) and len(pieces) == values.shape[1] + 1):
+            and "%" not in "".join(pieces) and len(pieces) == values.shape[1] + 1
+            # the one int64 whose negation overflows the compiled printer: Python's below
+            and not (values.dtype == np.int64 and values.min() == np.iinfo(np.int64).min)):
         _write_integer_rows(fh, [p.encode("ascii") for p in pieces], values)
         return
     for s in range(0, len(values), chunk):
@@ -232,13 +234,6 @@ def _write_integer_rows(fh, pieces: list[bytes], values: np.ndarray, *, block: i
 
     if values.dtype == np.uint64 and len(values) and values.max() >= 2**63:
         raise ValueError("integer rows beyond int64 cannot be printed")
-    if values.dtype == np.int64 and len(values) and values.min() == np.iinfo(np.int64).min:
-        # the one int64 whose negation overflows: Python's formatting prints it
-        for s in range(0, len(values), block):
-            rows = values[s : s + block]
-            fh.write(b"".join(b"".join(p + str(v).encode("ascii") for p, v in zip(pieces, row))
-                              + pieces[-1] for row in rows.tolist()))
-        return
     out = np.empty(min(block, len(values)) * row_bytes_bound(pieces, values.shape[1]), np.uint8)
     for s in range(0, len(values), block):
         n = format_rows(values[s : s + block], pieces, out)

@@ -13,7 +13,10 @@ they lie in one parallel pass (:func:`meshsmooth.kernels.records.triangle_faces`
 finite coordinates checked too, the mesh takes both arrays without another check or copy.
 At 556k vertices this took 6.2–10.8 ms against 8.8–15.3 ms reading both blocks with
 ``readinto`` into new arrays (in-process, 15 interleaved runs each). A file object without a
-descriptor (or where mapping fails) is read with ``readinto`` instead.
+descriptor (or where mapping fails) is read with ``readinto`` instead. A mapped file that
+another process truncates while it is read ends the process (``SIGBUS``), where a read would
+come up short: the price of the mapping, as for every reader that maps files; meshsmooth's
+own writers replace a file by renaming a new one over it, which leaves a mapped file whole.
 
 Anything else, and any problem a check finds (a polygon, an index out of range, a repeated
 corner, a non-finite coordinate, a file shorter than its header says), hands the file to the
@@ -73,7 +76,10 @@ def _mapped(fh):
     try:
         yield mapped
     finally:
-        mapped.close()
+        try:
+            mapped.close()
+        except BufferError:  # a view kept alive by an exception's traceback: closed with it
+            pass
 
 
 def _blocks(mapped, fh, head: bytes, body: int, code: str, n: int, m: int):
@@ -95,6 +101,7 @@ def _blocks(mapped, fh, head: bytes, body: int, code: str, n: int, m: int):
     records = np.empty((m, _RECORD), dtype=np.uint8)
     if not source.fill(memoryview(records).cast("B")):
         return None
+    records.flags.writeable = False  # as the mapping's: one compiled decoder for both
     return V.astype(np.float64, copy=False), records
 
 

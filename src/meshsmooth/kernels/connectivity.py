@@ -34,13 +34,12 @@ from __future__ import annotations
 
 from functools import cached_property
 
-import numba
 import numpy as np
 from numba import prange
 
 from ..validation import first_non_finite
 from .bounds import Box, block_parts, box_rows, merge
-from .incidence import chunk_starts
+from .incidence import chunk_slots, chunk_starts
 from .jit import BLOCK, kernel, launch, serial_kernel
 
 __all__ = ["CompactTopology", "REORDERINGS", "breadth_first", "faces_by_smallest_vertex",
@@ -168,7 +167,7 @@ def faces_by_smallest_vertex(F: np.ndarray, rank: np.ndarray):
     face_order, face_rank = np.empty(m, dtype=np.int64), np.empty(m, dtype=np.int64)
     faces = np.empty((m, 3), dtype=np.uint32)
     with launch(m):
-        pos = np.zeros((numba.get_num_threads(), len(rank) + 1), dtype=np.int64)
+        pos = chunk_slots(m, len(rank), m)
         _count_smallest(F, rank, pos)
         chunk_starts(pos, np.empty(len(rank) + 1, dtype=np.int64))
         _scatter_by_smallest(F, rank, pos, face_order, face_rank, faces)

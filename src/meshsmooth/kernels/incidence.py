@@ -16,7 +16,9 @@ vertex adjacency in CSR form with the edge of each entry;
 :func:`vertex_rings` — the vertex adjacency and the boundary vertices alone, in 32-bit arrays
 (all a vertex filter needs: no edge numbering);
 :func:`vertex_face_csr` — the faces at each vertex;
-:func:`face_ring_csr` — the faces sharing a vertex with each face.
+:func:`face_ring_csr` — the faces sharing a vertex with each face;
+:func:`chunk_slots` and :func:`chunk_starts` — the slots and the prefix sum of a counting
+sort done in chunks of faces, one per thread (stable: the chunks in order).
 """
 
 from __future__ import annotations
@@ -28,7 +30,7 @@ from numba import prange
 from .jit import kernel, launch, serial_kernel
 
 __all__ = ["edge_structure", "vertex_rings", "vertex_face_csr", "face_ring_csr",
-           "chunk_starts", "MAX_HALFEDGES"]
+           "chunk_slots", "chunk_starts", "MAX_HALFEDGES"]
 
 
 @serial_kernel
@@ -196,10 +198,17 @@ def _count_corners(F, counts, items):
 
 @serial_kernel
 def chunk_starts(counts, start):
-    """The prefix sum of a counting sort done in chunks: ``counts[t, v + 1]``, the items of
-    chunk ``t`` in bucket ``v`` (P, n + 1), become the first slot of chunk ``t`` in bucket
-    ``v``, and ``start`` (n + 1,) the bucket pointers (the chunks in order within each
-    bucket: the sort is stable)."""
+    """The prefix sum of a counting sort done in chunks.
+
+    Parameters
+    ----------
+    counts : (P, n + 1) int array
+        ``counts[t, v + 1]``: the items of chunk ``t`` in bucket ``v`` (column 0 unused);
+        overwritten with the first slot of chunk ``t`` in bucket ``v`` (the chunks in order
+        within each bucket: the sort is stable).
+    start : (n + 1,) int array
+        Receives the bucket pointers.
+    """
     P = counts.shape[0]
     n = counts.shape[1] - 1
     start[0] = 0
@@ -210,6 +219,16 @@ def chunk_starts(counts, start):
             counts[t, v + 1] = acc
             acc += c
         start[v + 1] = acc
+
+
+def chunk_slots(m: int, n: int, items: int) -> np.ndarray:
+    """Zeroed slot counters of a counting sort of ``m`` faces into ``n`` buckets in chunks,
+    ``(P, n + 1)``: one chunk per thread of the launch, at most ``8 m / (n + 1)`` of them
+    (each chunk has a row of ``n + 1`` counters to zero and sum: on a machine of many cores
+    a chunk of fewer than ``n / 8`` faces would spend more on its row than on its faces);
+    int32 where ``items`` (the largest slot) fits."""
+    P = max(1, min(numba.get_num_threads(), 8 * m // (n + 1)))
+    return np.zeros((P, n + 1), dtype=np.int32 if items < 2**31 else np.int64)
 
 
 @kernel
@@ -352,7 +371,7 @@ def vertex_rings(faces: np.ndarray, n_vertices: int):
     boundary = np.empty(n, dtype=np.bool_)
     with launch(n):
         # the counting sort in one chunk of faces per thread, each with its own slots
-        pos = np.zeros((numba.get_num_threads(), n + 1), dtype=np.int32)
+        pos = chunk_slots(len(F), n, 6 * len(F))
         _count_corners(F, pos, 2)
         chunk_starts(pos, start)
         _scatter_corners(F, pos, items)
@@ -401,7 +420,7 @@ def vertex_face_csr(faces: np.ndarray, n_vertices: int):
     indptr = np.empty(n + 1, dtype=np.int64)
     out = np.empty(F.size, dtype=np.int64)
     with launch(n):  # the counting sort of vertex_rings, one face per corner
-        pos = np.zeros((numba.get_num_threads(), n + 1), dtype=np.int64)
+        pos = chunk_slots(len(F), n, 3 * len(F))
         _count_corners(F, pos, 1)
         chunk_starts(pos, indptr)
         _scatter_faces(F, pos, out)
