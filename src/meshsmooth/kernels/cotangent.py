@@ -65,6 +65,7 @@ from numba import prange
 
 from ..operators import _COT_FLOOR, _ROW_SUM_FLOOR
 from .averaging import _finish_row, _neighbour_sum, edge_products
+from .connectivity import faces_by_smallest_vertex
 from .jit import BLOCK, kernel, serial_kernel
 
 __all__ = ["cotangent_pass", "face_half_cotangents", "FaceWindow", "CHUNK_FACES",
@@ -296,16 +297,6 @@ def _owners(faces, n, owner_ptr):
     return ordered
 
 
-@serial_kernel
-def _owner_order(faces, owner_ptr, position):
-    """``position[f]``: place of face ``f`` in the owner order (stable counting sort)."""
-    fill = owner_ptr[:-1].copy()
-    for f in range(len(faces)):
-        o = min(faces[f, 0], faces[f, 1], faces[f, 2])
-        position[f] = fill[o]
-        fill[o] += 1
-
-
 @kernel
 def _pair_slots(vf_indptr, vf, faces, position, width, slots, first):
     """Per (vertex, face) pair, ``c * width + position % width`` (``c`` the vertex's corner);
@@ -356,12 +347,9 @@ class FaceWindow:
         owner_ptr = np.empty(n + 1, dtype=np.int64)
         if _owners(faces, n, owner_ptr):
             position = np.arange(m, dtype=np.int64)
-        else:
-            position = np.empty(m, dtype=np.int64)
-            _owner_order(faces, owner_ptr, position)
-            ordered = np.empty_like(faces)
-            ordered[position] = faces
-            faces = ordered
+        else:  # the input numbering's faces: sorted by owner (the tables' own sort)
+            _, position, faces = faces_by_smallest_vertex(faces,
+                                                          np.arange(n, dtype=np.int64))
         vf_indptr, vf = topo.vertex_faces
         first = np.empty(n, dtype=np.int64)
         slot_type = np.uint32 if 4 * max(m, 1) < 2**32 else np.uint64
