@@ -1,0 +1,142 @@
+"""Two revisions of meshsmooth timed in one process: is this one slower than an earlier one?
+
+On a shared machine two processes started a minute apart can differ by 5 to 10 % for the
+same code (load, memory placement), which is as much as the regressions worth finding. This
+command therefore imports an earlier revision beside the working tree, in the same process
+(its package extracted with ``git archive`` into a temporary folder under another name,
+``meshsmooth_<rev>``; relative imports keep it apart from the current package), and times
+the same calls of both interleaved, run after run.
+
+    python -m benchmarks.revisions 8c471cd [--size full] [--repeats 21]
+
+Timed per revision, at the benchmark's main size (556k vertices for ``full``): the
+explicit filters' ``Smoother.run(V, n)`` (per iteration, the call's set-up, checks and
+mapping back shared by the ``n``; :data:`CASES`) and a one-shot
+``smooth(V, F, method, iterations=10)`` (the whole call, smoother built). The table is printed in Markdown with the load averages.
+The earlier revision compiles its kernels in the temporary folder first (10 to 40 s).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import os
+import subprocess
+import sys
+import tarfile
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .meshes import SIZES, levels, subdivided
+
+__all__ = ["load_revision", "cases", "main"]
+
+_TAUBIN = {"lam": 0.5, "mu": -0.53}
+
+#: (label, method, weights, parameters, iterations, one_shot) of the timed calls
+CASES = (
+    ("uniform laplacian run(V, 50)", "laplacian", "uniform", {"lam": 0.5}, 50, False),
+    ("uniform taubin run(V, 50)", "taubin", "uniform", _TAUBIN, 50, False),
+    ("cotangent taubin run(V, 25)", "taubin", "cotangent", _TAUBIN, 25, False),
+    ("uniform bilaplacian run(V, 50)", "bilaplacian", "uniform", {}, 50, False),
+    ("uniform taubin smooth(10), one-shot", "taubin", "uniform", _TAUBIN, 10, True),
+)
+
+
+def load_revision(rev: str, folder: Path):
+    """Import the package ``src/meshsmooth`` of git revision ``rev`` as ``meshsmooth_<rev>``
+    from a copy extracted into ``folder``; returns the module."""
+    root = Path(__file__).resolve().parent.parent
+    name = "meshsmooth_" + "".join(c if c.isalnum() else "_" for c in rev)
+    archive = subprocess.run(["git", "-C", str(root), "archive", "--format=tar", rev,
+                              "src/meshsmooth"], check=True, capture_output=True).stdout
+    target = folder / "src"
+    with tempfile.TemporaryFile() as f:
+        f.write(archive)
+        f.seek(0)
+        with tarfile.open(fileobj=f) as tar:
+            tar.extractall(target, filter="data")
+    (target / "src" / "meshsmooth").rename(folder / name)
+    sys.path.insert(0, str(folder))
+    return importlib.import_module(name)
+
+
+def cases(package, mesh_V, mesh_F) -> dict:
+    """label -> (callable, units) of :data:`CASES` for one imported meshsmooth package."""
+    mesh = package.Mesh(mesh_V, mesh_F)
+    out = {}
+    for label, method, weights, params, n, one_shot in CASES:
+        if one_shot:
+            out[label] = ((lambda method=method, weights=weights, params=params, n=n:
+                           package.smooth(mesh_V, mesh_F, method=method, weights=weights,
+                                          iterations=n, **params)), 1)
+        else:
+            sm = package.smoother(mesh, method, weights=weights, **params)
+            out[label] = (lambda sm=sm, n=n: sm.run(mesh_V, n), n)
+    return out
+
+
+def _describe(rev: str) -> str:
+    root = Path(__file__).resolve().parent.parent
+    out = subprocess.run(["git", "-C", str(root), "log", "-1", "--format=%h %cs", rev],
+                         capture_output=True, text=True)
+    dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--", "src"],
+                           capture_output=True, text=True).stdout.strip()
+    return out.stdout.strip() + (" with uncommitted changes" if dirty else "")
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.revisions",
+                                     description=__doc__.split("\n\n")[0])
+    parser.add_argument("revision", help="the earlier git revision (commit, tag, branch)")
+    parser.add_argument("--size", choices=SIZES, default="full")
+    parser.add_argument("--repeats", type=int, default=21)
+    parser.add_argument("--output", type=Path, help="also write the table to this file")
+    args = parser.parse_args(argv)
+
+    import meshsmooth
+
+    mesh = subdivided(args.size, levels(args.size)["main"])
+    V, F = np.ascontiguousarray(mesh.V), np.ascontiguousarray(mesh.F)
+    load_start = os.getloadavg()
+    with tempfile.TemporaryDirectory() as folder:
+        old = load_revision(args.revision, Path(folder))
+        timed = {"earlier": cases(old, V, F), "current": cases(meshsmooth, V, F)}
+        for revision in timed.values():  # warm-up: compiles, plans the numberings
+            for f, _ in revision.values():
+                f()
+        times = {(r, label): [] for r in timed for label in timed[r]}
+        for _ in range(max(5, args.repeats)):
+            for label in timed["current"]:
+                for r in timed:  # interleaved: the two revisions of a case back to back
+                    f, units = timed[r][label]
+                    t = time.perf_counter()
+                    f()
+                    times[r, label].append((time.perf_counter() - t) / units)
+    load_end = os.getloadavg()
+    lines = [f"Revision {_describe(args.revision)} against the working tree "
+             f"({_describe('HEAD')}), {mesh.n_vertices} vertices, {max(5, args.repeats)} "
+             f"interleaved runs each; load average {load_start[0]:.2f} -> {load_end[0]:.2f}.",
+             "", "| call | earlier median ms | current median ms | current / earlier | "
+             "earlier min ms | current min ms |", "|---|---|---|---|---|---|"]
+    for label in timed["current"]:
+        a, b = (np.asarray(times[r, label]) * 1e3 for r in ("earlier", "current"))
+        lines.append(f"| {label} | {np.median(a):.3f} | {np.median(b):.3f} | "
+                     f"{np.median(b) / np.median(a):.3f} | {a.min():.3f} | {b.min():.3f} |")
+    lines += ["", "Per iteration for the run(V, n) rows; the whole call for the one-shot row. "
+              f"Made by `python -m benchmarks.revisions {args.revision} --size {args.size} "
+              f"--repeats {args.repeats}`."]
+    text = "\n".join(lines) + "\n"
+    print(text, end="")
+    if args.output is not None:
+        from meshsmooth.atomic import atomic_write_text
+
+        atomic_write_text(args.output, text)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
