@@ -5,7 +5,7 @@ same code (load, memory placement), which is as much as the regressions worth fi
 command therefore imports an earlier revision beside the working tree, in the same process
 (its package extracted with ``git archive`` into a temporary folder under another name,
 ``meshsmooth_<rev>``; relative imports keep it apart from the current package), and times
-the same calls of both interleaved, run after run.
+the same calls of both interleaved, run after run, which of the two goes first alternating.
 
     python -m benchmarks.revisions 8c471cd [--size full] [--repeats 21]
 
@@ -109,9 +109,11 @@ def main(argv=None) -> int:
             for f, _ in revision.values():
                 f()
         times = {(r, label): [] for r in timed for label in timed[r]}
-        for _ in range(max(5, args.repeats)):
+        for k in range(max(5, args.repeats)):
             for label in timed["current"]:
-                for r in timed:  # interleaved: the two revisions of a case back to back
+                # interleaved: the two revisions of a case back to back, which one goes
+                # first alternating from run to run
+                for r in (("earlier", "current") if k % 2 == 0 else ("current", "earlier")):
                     f, units = timed[r][label]
                     t = time.perf_counter()
                     f()
