@@ -299,3 +299,30 @@ def test_an_automatic_run_leaves_the_callers_array_as_it_was_and_names_a_bad_ver
     V[7, 1] = np.nan
     with pytest.raises(ms.errors.MeshValidationError, match="vertex 7 has a non-finite"):
         ms.smoother(noisy, "laplacian").run(V, "auto")
+
+
+@pytest.mark.parametrize("method", ["laplacian", "taubin"])
+def test_a_sampled_stop_follows_the_run_into_its_renumbering(shared_mesh, method, monkeypatch):
+    """A mesh above the sampling threshold (lowered here to the bunny's size): the stop
+    measures D at the sampled vertices, through the run's renumbering (Taubin's run goes on
+    past the renumbering threshold), and what it reports is D of the returned positions as
+    a fresh sampled monitor measures it; the count is close to the one of every vertex."""
+    from meshsmooth import autostop
+
+    m = shared_mesh("stanford-bunny.obj")
+    noisy = ms.add_noise(ms.Mesh(np.asarray(m.V), np.asarray(m.F)), sigma=0.3, seed=3)
+    full = ms.smoother(noisy, method)
+    full.run(noisy.V, "auto")
+    monkeypatch.setattr(autostop, "SAMPLE_SIZE", 4000)
+    monkeypatch.setattr(autostop, "SAMPLED_ABOVE", 10000)
+    sm = ms.smoother(noisy, method)
+    out = sm.run(noisy.V, "auto")
+    chosen = sm.auto_stop
+    monitor = DiscrepancyMonitor(noisy, sm.auto_stop_factor, fixed=sm.fixed)
+    assert len(monitor.rows) == 4000
+    assert chosen.displacement == pytest.approx(monitor.displacement(out), rel=1e-9)
+    np.testing.assert_array_equal(out, sm.run(noisy.V, chosen.iterations))
+    if method == "taubin":
+        assert chosen.iterations >= 12 and not sm._topo.identity  # renumbered on the way
+    assert abs(chosen.iterations - full.auto_stop.iterations) <= 1
+    assert chosen.noise == pytest.approx(full.auto_stop.noise, rel=0.05)

@@ -7,9 +7,10 @@ import pytest
 
 import meshsmooth as ms
 from meshsmooth.autostop import (DiscrepancyMonitor, _normal_residual, _vertex_frame,
-                                 estimate_noise)
+                                 estimate_noise, sample_rows)
 from meshsmooth.geometry import vertex_areas, vertex_normals
 from meshsmooth.kernels.discrepancy import (mean_edge_length, normal_residual, normal_rms,
+                                            sampled_normal_rms, sampled_stop_frame,
                                             stop_frame, umbrella_pass, vertex_frame,
                                             weighted_normals)
 
@@ -92,10 +93,15 @@ def test_normal_rms_equals_the_einsum_and_is_exact_for_a_normal_offset(mesh):
     s = np.einsum("ij,ij->i", X - mesh.V, M)
     assert normal_rms(X, mesh.V, M) == pytest.approx(np.sqrt(s @ s), rel=RTOL)
     # D of every referenced vertex moved by c along its normal is c (weights sum to 1)
-    monitor = DiscrepancyMonitor(mesh, 1.0)
+    monitor = DiscrepancyMonitor(mesh, 1.0, sample=None)
     normals = _vertex_frame(mesh.V, mesh.F)[0]
     c = 0.37 * mesh.mean_edge_length
     assert monitor.displacement(mesh.V + c * normals) == pytest.approx(0.37, rel=1e-12)
+    # and so on a sample of the vertices, in the units of its own mean edge length
+    sampled = DiscrepancyMonitor(mesh, 1.0, sample=100)
+    assert len(sampled.rows) == 100
+    assert sampled.displacement(mesh.V + c * normals) * sampled.scale == pytest.approx(
+        c, rel=1e-12)
 
 
 def test_normal_rms_takes_the_box_of_its_positions_in_the_same_pass(mesh):
@@ -172,3 +178,48 @@ def test_the_stop_frame_has_the_same_bits_on_one_thread_and_all(mesh, monkeypatc
         numba.set_num_threads(before)
     for a, b in zip(*results):
         np.testing.assert_array_equal(a, b)
+
+
+def test_the_sampled_frame_is_the_stop_frame_at_its_rows_bit_for_bit(mesh):
+    rings = mesh.topology.vertex_rings
+    full = stop_frame(rings, mesh.V, mesh.F)
+    rows = sample_rows(mesh.n_vertices, 301, above=0)
+    assert len(np.unique(rows)) == 301 and rows.min() == 0 and rows.max() < mesh.n_vertices
+    normals, areas, r, length = sampled_stop_frame(rings, mesh.V, mesh.F, rows)
+    for a, b in ((normals, full[0][rows]), (areas, full[1][rows]), (r, full[2][rows])):
+        np.testing.assert_array_equal(a, b)
+    # the sample's mean edge length: every edge at a sampled vertex, once per sampled end
+    indptr, indices = rings
+    ends = np.concatenate([np.full(indptr[i + 1] - indptr[i], i) for i in rows])
+    others = np.concatenate([indices[indptr[i]:indptr[i + 1]] for i in rows])
+    assert length == pytest.approx(
+        np.linalg.norm(mesh.V[ends] - mesh.V[others], axis=1).mean(), rel=RTOL)
+    # every vertex sampled: each edge counted from both ends, the mean of the unique edges
+    every = sampled_stop_frame(rings, mesh.V, mesh.F, np.arange(mesh.n_vertices))
+    assert every[3] == pytest.approx(full[3], rel=RTOL)
+
+
+def test_the_sampled_discrepancy_is_the_einsum_over_its_rows():
+    rng = np.random.default_rng(8)
+    X, X0, M = rng.normal(size=(500, 3)), rng.normal(size=(40, 3)), rng.normal(size=(40, 3))
+    rows = rng.choice(500, size=40, replace=False)
+    s = np.einsum("ij,ij->i", X[rows] - X0, M)
+    assert sampled_normal_rms(X, rows, X0, M) == pytest.approx(np.sqrt(s @ s), rel=RTOL)
+
+
+def test_the_sampled_noise_is_the_robust_formula_over_the_sample(shared_mesh):
+    m = shared_mesh("stanford-bunny.obj")
+    noisy = ms.add_noise(ms.Mesh(np.asarray(m.V), np.asarray(m.F)), sigma=0.3, seed=2)
+    monitor = DiscrepancyMonitor(noisy, 1.0, sample=4000)
+    rows = monitor.rows
+    normals = _vertex_frame(noisy.V, noisy.F)[0]
+    degree = np.diff(noisy.topology.vertex_rings[0])[rows]
+    inner = (degree > 0) & ~noisy.topology.boundary_vertices[rows]
+    r = _normal_residual(noisy, normals)[rows][inner]
+    expected = 1.4826 * np.median(np.abs(r - np.median(r))) / np.sqrt(
+        np.median(1.0 + 1.0 / degree[inner]))
+    assert monitor.noise * monitor.scale == pytest.approx(expected, rel=1e-9)
+    # an estimate of the same noise as every vertex gives: within a few standard errors
+    full = DiscrepancyMonitor(noisy, 1.0, sample=None)
+    assert monitor.noise == pytest.approx(full.noise, rel=0.05)
+    assert monitor.scale == pytest.approx(full.scale, rel=0.01)

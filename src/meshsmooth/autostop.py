@@ -68,6 +68,9 @@ __all__ = [
     "PLATEAU",
     "PLATEAU_WINDOW",
     "FIRST_STEP_OVERSHOOT",
+    "SAMPLE_SIZE",
+    "SAMPLED_ABOVE",
+    "sample_rows",
     "decide",
 ]
 
@@ -88,6 +91,17 @@ FIRST_STEP_OVERSHOOT = 1.3
 #: Iterations over which the levelling off is measured (one iteration whose D falls back,
 #: as a normal filter's second fit can, is not a plateau).
 PLATEAU_WINDOW = 3
+
+#: Vertices the stop of a mesh of more than :data:`SAMPLED_ABOVE` vertices measures its
+#: noise and D(t) at (evenly spaced in the mesh's numbering): the estimates' relative
+#: standard errors are then about 1 % (the MAD's, 1.17 / sqrt(16384); D's, a mean of
+#: squares, about as much), and only the face pass still reads the whole mesh
+#: (docs/choices.md, "Automatic stop").
+SAMPLE_SIZE = 16384
+
+#: Meshes of up to this many vertices, those of AUTOSTOP.md among them, are measured at
+#: every vertex.
+SAMPLED_ABOVE = 4 * SAMPLE_SIZE
 
 _MAD_TO_SIGMA = 1.4826
 
@@ -224,14 +238,33 @@ def estimate_noise(mesh, *, normals=None) -> float:
     return _noise(mesh, umbrella_pass(mesh.topology.vertex_rings, mesh.V, normals)[0])
 
 
-def _noise(mesh, r: np.ndarray) -> float:
-    """sigma_hat from the normal residuals ``r`` (n,) of every vertex of ``mesh`` (the
-    medians over its interior vertices, each from one selection)."""
+def sample_rows(n: int, size: int | None = SAMPLE_SIZE, *,
+                above: int = SAMPLED_ABOVE) -> np.ndarray | None:
+    """The vertices the stop of a mesh of ``n`` vertices measures at: ``size`` evenly spaced
+    indices ``floor(k n / size)`` where ``n > max(above, size)``, else None (every vertex).
+
+    Examples
+    --------
+    >>> sample_rows(100) is None, sample_rows(10, 3, above=5).tolist()
+    (True, [0, 3, 6])
+    """
+    if size is None or n <= max(above, size):
+        return None
+    return np.arange(size, dtype=np.int64) * n // size
+
+
+def _noise(mesh, r: np.ndarray, rows: np.ndarray | None = None) -> float:
+    """sigma_hat from the normal residuals ``r`` of the vertices ``rows`` of ``mesh`` (every
+    vertex where None; the medians over the interior ones, each from one selection)."""
     from .numerics.medians import median, median_of_decreasing
 
     topo = mesh.topology
-    degree = np.diff(topo.vertex_rings[0])
-    inner = (degree > 0) & ~topo.boundary_vertices
+    indptr = topo.vertex_rings[0]
+    if rows is None:
+        degree, boundary = np.diff(indptr), topo.boundary_vertices
+    else:
+        degree, boundary = indptr[rows + 1] - indptr[rows], topo.boundary_vertices[rows]
+    inner = (degree > 0) & ~boundary
     if not inner.any():
         return 0.0
     r = r[inner]  # a new array: selected in place below
@@ -329,27 +362,44 @@ class DiscrepancyMonitor:
         The plateau test's fraction (:func:`decide`).
     partial : bool
         Take a first iteration that crosses the target in part (:func:`decide`).
+    sample : "auto", int or None
+        Measure the noise and D at a sample of the vertices (:func:`sample_rows`):
+        ``"auto"``, :data:`SAMPLE_SIZE` of them on a mesh of more than
+        :data:`SAMPLED_ABOVE`; an int, that many on a mesh of more; None: at every vertex.
+        The sampled vertices are then :attr:`rows`, and the mean edge length :attr:`scale`
+        is that of their edges.
     """
 
     def __init__(self, mesh, factor: float, *, fixed=None, plateau: float = PLATEAU,
-                 partial: bool = False):
+                 partial: bool = False, sample: int | str | None = "auto"):
         self.plateau = plateau
         self.partial = partial
-        from .kernels.discrepancy import stop_frame, weighted_normals
+        from .kernels.discrepancy import sampled_stop_frame, stop_frame, weighted_normals
 
         V = mesh.V
-        # scale: Mesh.mean_edge_length
-        normals, w, r, self.scale = stop_frame(mesh.topology.vertex_rings, V, mesh.F)
-        self.noise = _noise(mesh, r) / self.scale
+        rings = mesh.topology.vertex_rings
+        #: The sampled vertices (s,) in the mesh's numbering, None where every vertex counts.
+        self.rows = (sample_rows(len(V), SAMPLE_SIZE, above=SAMPLED_ABOVE)
+                     if sample == "auto" else sample_rows(len(V), sample, above=0))
+        # scale: Mesh.mean_edge_length, or that of the sample's edges
+        if self.rows is None:
+            normals, w, r, self.scale = stop_frame(rings, V, mesh.F)
+        else:
+            normals, w, r, self.scale = sampled_stop_frame(rings, V, mesh.F, self.rows)
+        self.noise = _noise(mesh, r, self.rows) / self.scale
         self.target = factor * self.noise
         if fixed is not None:
-            w = np.where(fixed, 0.0, w)
+            w = np.where(fixed if self.rows is None else fixed[self.rows], 0.0, w)
         self._V0 = V
+        # the sample's rows in the numbering of update() and their start positions
+        self._rows, self._X0 = self.rows, (None if self.rows is None else V[self.rows])
         # D(t)^2 = sum_i w_i ((x_i - x0_i) . n_i)^2 with w normalized and folded into n
         self._n = weighted_normals(normals, w, w.sum())
         self._history = [0.0]
         self.stop = None
-        self.bounds = None  # of the positions of the last update
+        #: The bounding box of the positions of the last update, taken by the pass of D over
+        #: every vertex (for the run's divergence check); None for a sampled monitor.
+        self.bounds = None
 
     @property
     def history(self) -> list[float]:
@@ -366,25 +416,35 @@ class DiscrepancyMonitor:
         """The last D recorded."""
         return self._history[-1]
 
-    def renumber(self, to_internal) -> None:
-        """Follow a renumbering of the vertices: ``to_internal`` maps an (n, 3) array in the
-        mesh's numbering to the numbering of the positions given to :meth:`update`."""
-        self._V0 = to_internal(self._V0)
-        self._n = to_internal(self._n)
+    def renumber(self, topo) -> None:
+        """Follow a renumbering of the vertices: ``topo`` (a
+        :class:`~meshsmooth.kernels.connectivity.CompactTopology`) maps an (n, 3) array in
+        the mesh's numbering to the numbering of the positions given to :meth:`update`
+        (``to_internal``) and a vertex to its new index (``rank``)."""
+        self._V0 = topo.to_internal(self._V0)
+        if self.rows is None:
+            self._n = topo.to_internal(self._n)
+        else:
+            self._rows = np.ascontiguousarray(topo.rank[self.rows], dtype=np.int64)
+
+    def _rms(self, V, *, bounds: bool = False):
+        from .kernels.discrepancy import normal_rms, sampled_normal_rms
+
+        if self.rows is not None:
+            return (sampled_normal_rms(V, self._rows, self._X0, self._n), None) if bounds \
+                else sampled_normal_rms(V, self._rows, self._X0, self._n)
+        return normal_rms(V, self._V0, self._n, bounds=bounds)
 
     def displacement(self, V) -> float:
         """D at positions ``V`` (n, 3), in mean edge lengths."""
-        from .kernels.discrepancy import normal_rms
-
-        return normal_rms(V, self._V0, self._n) / self.scale
+        return self._rms(V) / self.scale
 
     def update(self, V) -> str | None:
         """Record D after one more iteration; the criterion met, if any (the stop, which may
-        be the iteration before, is then :attr:`stop`). The bounding box of ``V``, taken in
-        the same pass, is then :attr:`bounds` (for the run's divergence check)."""
-        from .kernels.discrepancy import normal_rms
-
-        rms, self.bounds = normal_rms(V, self._V0, self._n, bounds=True)
+        be the iteration before, is then :attr:`stop`). Unless the monitor is sampled, the
+        bounding box of ``V``, taken in the same pass, is then :attr:`bounds` (for the run's
+        divergence check)."""
+        rms, self.bounds = self._rms(V, bounds=True)
         self._history.append(rms / self.scale)
         self.stop = _decide_at(self._history, len(self._history) - 1, self.target,
                                self.plateau, PLATEAU_WINDOW, self.partial)

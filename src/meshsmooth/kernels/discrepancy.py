@@ -24,7 +24,12 @@ vertices:
   normalization is then done in :func:`umbrella_pass`'s pass (the same values, one pass
   fewer); :func:`weighted_normals` folds D's weights into the normals in one more;
 * :func:`normal_rms` — ``sqrt(sum_i ((x_i - x0_i) . m_i)^2)``, the discrepancy D(t) with the
-  weights folded into ``m``; the reference is a numpy ``einsum``.
+  weights folded into ``m``; the reference is a numpy ``einsum``;
+* :func:`sampled_stop_frame` and :func:`sampled_normal_rms` — the same on a sample of rows
+  (the stop of a large mesh, :data:`meshsmooth.autostop.SAMPLE_SIZE`): the face pass reads
+  every face but sums only at the sampled corners, with the same runs and order, so the
+  sample's normals, areas and residuals are those of :func:`stop_frame` at its rows, bit for
+  bit; D then reads the sampled rows alone.
 
 The reductions over the mesh sum blocks of :data:`~meshsmooth.kernels.jit.BLOCK` vertices,
 then the blocks in order: results do not depend on the number of threads, and agree with
@@ -45,7 +50,8 @@ from ..numerics.sums import block_sums
 from .normals import _cross_at, store_unit
 
 __all__ = ["vertex_frame", "umbrella_pass", "stop_frame", "weighted_normals",
-           "normal_residual", "mean_edge_length", "normal_rms", "FRAME_RUNS"]
+           "normal_residual", "mean_edge_length", "normal_rms", "sampled_stop_frame",
+           "sampled_normal_rms", "FRAME_RUNS"]
 
 
 #: The faces of the frame pass are split into this many fixed runs, each summed in face order
@@ -54,24 +60,37 @@ __all__ = ["vertex_frame", "umbrella_pass", "stop_frame", "weighted_normals",
 FRAME_RUNS = 2
 
 
+#: The ``slot`` argument of :func:`_scatter_frame` that sums at every corner.
+_EVERY_CORNER = np.empty(0, dtype=np.int32)
+
+
 @kernel(contract=False)
-def _scatter_frame(F, V, acc):
+def _scatter_frame(F, V, slot, acc):
     """``acc[h, v, :3] += (p1 - p0) x (p2 - p0)`` and ``acc[h, v, 3] +=`` its length over
-    the corners ``v`` of each face of run ``h``, in face order."""
+    the corners ``v`` of each face of run ``h``, in face order; where ``slot`` is not empty,
+    at the sampled corners only, into ``acc[h, slot[v]]`` for the corners with
+    ``slot[v] >= 0`` (faces with none are skipped)."""
     R = acc.shape[0]
     m = F.shape[0]
+    sampled = len(slot) > 0
     for h in prange(R):
         for f in range(m * h // R, m * (h + 1) // R):
             a = F[f, 0]
             b = F[f, 1]
             c = F[f, 2]
+            ka, kb, kc = a, b, c
+            if sampled:
+                ka, kb, kc = slot[a], slot[b], slot[c]
+                if ka < 0 and kb < 0 and kc < 0:
+                    continue
             x, y, z = _cross_at(V, a, b, c)
             d = math.sqrt(x * x + y * y + z * z)
-            for v in (a, b, c):
-                acc[h, v, 0] += x
-                acc[h, v, 1] += y
-                acc[h, v, 2] += z
-                acc[h, v, 3] += d
+            for k in (ka, kb, kc):
+                if k >= 0:
+                    acc[h, k, 0] += x
+                    acc[h, k, 1] += y
+                    acc[h, k, 2] += z
+                    acc[h, k, 3] += d
 
 
 @serial_kernel(contract=False, inline="always")
@@ -98,7 +117,7 @@ def _frame_sums(V, F) -> np.ndarray:
     """The face pass of the vertex frame: (FRAME_RUNS, n, 4) sums per run."""
     acc = np.zeros((FRAME_RUNS, len(V), 4))
     with launch(len(F)):
-        _scatter_frame(F, V, acc)
+        _scatter_frame(F, V, _EVERY_CORNER, acc)
     return acc
 
 
@@ -297,3 +316,93 @@ def normal_rms(X: np.ndarray, X0: np.ndarray, M: np.ndarray, *, bounds: bool = F
         _normal_square_blocks(X, X0, M, BLOCK, sums, parts)
     rms = math.sqrt(block_sums(sums[:, None])[0])
     return (rms, merge(parts)) if bounds else rms
+
+
+# -- a sample of the vertices -------------------------------------------------------------
+@kernel(contract=False)
+def _sampled_umbrella(indptr, indices, V, rows, acc, normals, areas, out, lengths):
+    """At each sampled row ``k`` (vertex ``rows[k]``): its frame finished from the face
+    pass's sums, the normal component of its umbrella residual, and the summed lengths of
+    its edges (as :func:`_umbrella_blocks` computes them at that vertex)."""
+    for k in prange(len(rows)):
+        _finish_frame(acc, k, normals, areas)
+        i = rows[k]
+        a = indptr[i]
+        e = indptr[i + 1]
+        s0, s1, s2 = _neighbour_sum(indices, a, e, V)
+        d = float(max(e - a, 1))
+        out[k] = ((V[i, 0] - s0 / d) * normals[k, 0] + (V[i, 1] - s1 / d) * normals[k, 1]
+                  + (V[i, 2] - s2 / d) * normals[k, 2])
+        total = 0.0
+        for t in range(a, e):
+            j = indices[t]
+            d0 = V[i, 0] - V[j, 0]
+            d1 = V[i, 1] - V[j, 1]
+            d2 = V[i, 2] - V[j, 2]
+            total += math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+        lengths[k] = total
+
+
+def sampled_stop_frame(rings: tuple[np.ndarray, np.ndarray], V: np.ndarray, F: np.ndarray,
+                       rows: np.ndarray):
+    """:func:`stop_frame` at the vertices ``rows`` alone.
+
+    Parameters
+    ----------
+    rings : (indptr (n + 1,), indices) int arrays
+        The vertex adjacency of the faces ``F``.
+    V : (n, 3) float array
+    F : (m, 3) int array
+    rows : (s,) int array
+        Distinct vertex indices.
+
+    Returns
+    -------
+    normals : (s, 3) float64 array
+    areas : (s,) float64 array
+    residual : (s,) float64 array
+        Those of :func:`stop_frame` at ``rows``, bit for bit.
+    mean_edge_length : float
+        The mean length of the edges at the sampled vertices (each edge once per sampled
+        end): an estimate of the mean length of all edges; NaN where they have none.
+    """
+    V = np.ascontiguousarray(V, dtype=np.float64)
+    F = np.ascontiguousarray(F, dtype=np.int64)
+    rows = np.ascontiguousarray(rows, dtype=np.int64)
+    s = len(rows)
+    slot = np.full(len(V), -1, dtype=np.int32 if s < 2**31 else np.int64)
+    slot[rows] = np.arange(s, dtype=slot.dtype)
+    acc = np.zeros((FRAME_RUNS, s, 4))
+    with launch(len(F)):
+        _scatter_frame(F, V, slot, acc)
+    normals, areas, out, lengths = np.empty((s, 3)), np.empty(s), np.empty(s), np.empty(s)
+    indptr, indices = rings
+    ends = int((indptr[rows + 1] - indptr[rows]).sum())
+    with launch(ends):  # the work: the sampled rows' neighbours, gathered from anywhere
+        _sampled_umbrella(indptr, indices, V, rows, acc, normals, areas, out, lengths)
+    length = float(np.sum(lengths) / ends) if ends else float("nan")
+    return normals, areas, out, length
+
+
+@kernel(contract=False)
+def _sampled_square_blocks(X, rows, X0, M, block, sums):
+    s = len(rows)
+    for b in prange(len(sums)):
+        total = 0.0
+        for k in range(b * block, min(s, (b + 1) * block)):
+            i = rows[k]
+            d = ((X[i, 0] - X0[k, 0]) * M[k, 0] + (X[i, 1] - X0[k, 1]) * M[k, 1]
+                 + (X[i, 2] - X0[k, 2]) * M[k, 2])
+            total += d * d
+        sums[b] = total
+
+
+def sampled_normal_rms(X: np.ndarray, rows: np.ndarray, X0: np.ndarray, M: np.ndarray) -> float:
+    """``sqrt(sum_k ((x_{rows[k]} - x0_k) . m_k)^2)``: :func:`normal_rms` over the rows
+    ``rows`` (s,) of ``X`` (n, 3), against their start positions ``X0`` and weighted
+    normals ``M`` (s, 3)."""
+    X = np.ascontiguousarray(X, dtype=np.float64)
+    sums = np.empty(n_blocks(len(rows)))
+    with launch(len(rows)):
+        _sampled_square_blocks(X, rows, X0, M, BLOCK, sums)
+    return math.sqrt(block_sums(sums[:, None])[0])

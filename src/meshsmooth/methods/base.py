@@ -598,13 +598,16 @@ class Smoother:
         X, start_box = self._begin(start.V)
         kernel_path = self._topo is not None and self.has_kernel()
         if kernel_path and not self._topo.identity:
-            monitor.renumber(self._topo.to_internal)
+            monitor.renumber(self._topo)
         # the state before the last is kept (copied into one buffer) only near the target,
         # where the stop may fall back on it; otherwise a fall-back reruns the iterations.
         # The start is the monitor's own copy.
         previous, kept, criterion, buffer = None, -1, None, None
-        guard = self._guard(X, start_box)
-        states = self._states(X, guard=guard, unchecked=True)  # checked with the D pass's box
+        # every state is checked with the box of the D pass over every vertex; a sampled
+        # monitor reads a few rows only, and the run is then checked as a fixed one is
+        boxed = monitor.rows is None
+        guard = self._guard(X, start_box, strided=not boxed)
+        states = self._states(X, guard=guard, unchecked=True if boxed else None)
         for t in range(1, cap + 1):
             if t == 1:
                 previous, kept = monitor.start, 0
@@ -614,16 +617,17 @@ class Smoother:
                 previous, kept = buffer, t - 1
             X = next(states)
             criterion = monitor.update(X)
-            guard.verify(monitor.bounds)
+            if boxed:
+                guard.verify(monitor.bounds)
             if criterion is not None:
                 break
             if kernel_path and replannable and self._replan(t):  # from the input numbering to the new one
                 to_internal = self._topo.to_internal
                 X = to_internal(X)
-                monitor.renumber(to_internal)
+                monitor.renumber(self._topo)
                 previous = None if previous is None else to_internal(previous)
                 buffer = None
-                states = self._states(X, guard=guard, unchecked=True)
+                states = self._states(X, guard=guard, unchecked=True if boxed else None)
         self.auto_stop = monitor.result(criterion)
         n = self.auto_stop.iterations
         if criterion == "partial":  # x(0) + s (x(1) - x(0)): D meets the target
@@ -633,7 +637,7 @@ class Smoother:
                 X = previous if n > 0 else previous.copy()  # not the monitor's start
             else:
                 return self.run(start.V, n)
-        return self._end(X, last=True, guard=guard)  # every state verified: no second check
+        return self._end(X, last=True, guard=guard)  # verified unless the guard is pending
 
     def _yield_states(self, X: np.ndarray, start, n: int) -> Iterator[np.ndarray]:
         guard = self._guard(X, start)
