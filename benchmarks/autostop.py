@@ -41,6 +41,7 @@ def autostop(size: str, repeats: int = 5) -> dict:
     if not methods_available():
         return {"title": title, "rows": [], "targets": [], "notes": []}
     import meshsmooth
+    from meshsmooth import autostop
     from meshsmooth.autostop import DiscrepancyMonitor
 
     mesh = subdivided(size, levels(size)["medium"])
@@ -71,8 +72,16 @@ def autostop(size: str, repeats: int = 5) -> dict:
             return meshsmooth.smooth(start, method=method, weights=weights,
                                      iterations=iterations, **given)
 
+        def every_vertex(sm=sm):  # the stop measured at every vertex, as below the threshold
+            above, autostop.SAMPLED_ABOVE = autostop.SAMPLED_ABOVE, 2**62
+            try:
+                return sm.run(V, "auto")
+            finally:
+                autostop.SAMPLED_ABOVE = above
+
         # CPU time: the extra work itself, whatever else runs on the machine
         total = time_cases({"auto": (lambda sm=sm: sm.run(V, "auto"), 1),
+                            "auto, every vertex": (every_vertex, 1),
                             "fixed": (lambda sm=sm, n=n: sm.run(V, n), 1),
                             "call auto": (lambda: call("auto"), 1),
                             "call fixed": (lambda n=n: call(n), 1)},
@@ -92,6 +101,14 @@ def autostop(size: str, repeats: int = 5) -> dict:
                      "n_faces": mesh.n_faces, "iteration_s": total["fixed"]["median_s"],
                      "criterion_s": total["auto"]["median_s"] - total["fixed"]["median_s"],
                      "criterion / iteration": whole, "runs": total["auto"]["runs"]})
+        rows.append({"task": f"whole run, every vertex measured ({n} iterations)",
+                     "implementation": label, "n_vertices": mesh.n_vertices,
+                     "n_faces": mesh.n_faces, "iteration_s": total["fixed"]["median_s"],
+                     "criterion_s": (total["auto, every vertex"]["median_s"]
+                                     - total["fixed"]["median_s"]),
+                     "criterion / iteration": (total["auto, every vertex"]["median_s"]
+                                               / total["fixed"]["median_s"] - 1.0),
+                     "runs": total["auto, every vertex"]["runs"]})
         rows.append({"task": f"one-shot smooth() ({n} iterations)", "implementation": label,
                      "n_vertices": mesh.n_vertices, "n_faces": mesh.n_faces,
                      "iteration_s": total["call fixed"]["median_s"],
@@ -114,11 +131,15 @@ def autostop(size: str, repeats: int = 5) -> dict:
     return {"title": title, "rows": rows, "targets": targets, "notes": [
         f"On the {name} at {mesh.n_vertices} vertices with Gaussian noise of 0.3 mean edge "
         "lengths. Per iteration: `iteration_s` is one iteration of `Smoother.run(V, "
-        f"{ITERATIONS})`, `criterion_s` one `DiscrepancyMonitor.update` (the D(t) pass over "
-        "the vertices). Whole run: `iteration_s` is `Smoother.run(V, n)` with the count n "
-        "that `Smoother.run(V, \"auto\")` chose, `criterion_s` the extra time of the automatic "
-        "run (noise estimate, monitor set-up, updates, copies) and the ratio that extra over "
-        "the fixed run, both on a smoother already built and planned. One-shot: "
+        f"{ITERATIONS})`, `criterion_s` one `DiscrepancyMonitor.update` (D(t) at the "
+        f"{autostop.SAMPLE_SIZE} sampled vertices: the mesh has more than "
+        f"{autostop.SAMPLED_ABOVE}). Whole run: `iteration_s` is `Smoother.run(V, n)` with "
+        "the count n that `Smoother.run(V, \"auto\")` chose, `criterion_s` the extra time of "
+        "the automatic run (noise estimate, monitor set-up, updates, copies) and the ratio "
+        "that extra over the fixed run, both on a smoother already built and planned; "
+        "`every vertex measured` is the same automatic run with the noise and D measured at "
+        "every vertex, as on a mesh below the threshold (the count it chose may differ by "
+        "one; the ratio is over the same fixed run). One-shot: "
         "`smooth(mesh, method=M, iterations=\"auto\")` against `smooth(..., iterations=n)`, "
         "each building its smoother (an automatic run starts in the input vertex numbering, "
         "as a fixed run of a few iterations does, and renumbers once it has gone on as long "

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-__all__ = ["render", "table"]
+__all__ = ["render", "table", "publish"]
 
 _SECONDS = ("median_s", "min_s", "first_s", "repeat_s", "added_s", "imports_s", "setup_s",
             "iterations_s", "seconds", "cpu_s")
@@ -73,3 +73,12 @@ def render(*, command: str, started: str, seconds: float, machine: dict, bandwid
     if notes:
         out += ["## Notes", ""] + [f"- {n}" for n in notes] + [""]
     return "\n".join(out)
+
+
+def publish(text: str, output=None) -> None:
+    """Print ``text`` and, where ``output`` (a path) is given, write it there atomically."""
+    print(text, end="")
+    if output is not None:
+        from meshsmooth.atomic import atomic_write_text
+
+        atomic_write_text(output, text)

@@ -31,6 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from .meshes import SIZES, levels, subdivided
+from .report import publish
 
 __all__ = ["load_revision", "cases", "main"]
 
@@ -132,11 +133,7 @@ def main(argv=None) -> int:
               f"Made by `python -m benchmarks.revisions {args.revision} --size {args.size} "
               f"--repeats {args.repeats}`."]
     text = "\n".join(lines) + "\n"
-    print(text, end="")
-    if args.output is not None:
-        from meshsmooth.atomic import atomic_write_text
-
-        atomic_write_text(args.output, text)
+    publish(text, args.output)
     return 0
 
 
