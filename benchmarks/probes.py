@@ -116,8 +116,6 @@ def oneshot_memory(library: str, path: str, iterations: int) -> dict:
 def coldstart() -> dict:
     """Time of the first kernel calls in this process against the same calls repeated."""
     t0 = time.perf_counter()
-    import numpy as np
-
     import meshsmooth
     from meshsmooth.kernels import averaging as av
     from meshsmooth.kernels.connectivity import CompactTopology

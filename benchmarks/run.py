@@ -17,7 +17,7 @@ from pathlib import Path
 
 from . import autostop, denoisers, endtoend, peer_filters, process, smoothing
 from .meshes import SIZES, base_mesh
-from .report import render, table
+from .report import render
 from .timing import copy_bandwidth, load_average, machine
 
 __all__ = ["main", "run", "SECTIONS"]
