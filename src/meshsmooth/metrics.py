@@ -14,10 +14,11 @@ A. Belyaev and Y. Ohtake, "A Comparison of Mesh Smoothing Methods", Section 3, e
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import prange
 
 from .errors import MeshsmoothError, MeshValidationError
 from .geometry import unit_face_normals
+from .kernels.jit import kernel, launch
 from .mesh import as_mesh
 from .topology import Topology
 
@@ -421,13 +422,9 @@ def _on_feature_numpy(points: np.ndarray, V: np.ndarray, F: np.ndarray, face: np
     return np.stack([1.0 - v - w, v, w], axis=1) < _ON_FEATURE
 
 
-@njit(cache=True, nogil=True)
-def _face_geometry(V, F):  # pragma: no cover - compiled; checked against the numpy version
-    m = F.shape[0]
-    normals = np.zeros((m, 3))
-    double_area = np.empty(m)
-    centroids = np.empty((m, 3))
-    for f in range(m):
+@kernel(contract=False)
+def _face_geometry_rows(V, F, normals, double_area, centroids):  # pragma: no cover - compiled
+    for f in prange(F.shape[0]):
         i, j, k = F[f, 0], F[f, 1], F[f, 2]
         ax, ay, az = V[i, 0], V[i, 1], V[i, 2]
         ux, uy, uz = V[j, 0] - ax, V[j, 1] - ay, V[j, 2] - az
@@ -437,17 +434,26 @@ def _face_geometry(V, F):  # pragma: no cover - compiled; checked against the nu
         double_area[f] = d
         if d > 0.0:
             normals[f, 0], normals[f, 1], normals[f, 2] = cx / d, cy / d, cz / d
+        else:
+            normals[f, 0] = normals[f, 1] = normals[f, 2] = 0.0
         centroids[f, 0] = (ax + V[j, 0] + V[k, 0]) / 3.0
         centroids[f, 1] = (ay + V[j, 1] + V[k, 1]) / 3.0
         centroids[f, 2] = (az + V[j, 2] + V[k, 2]) / 3.0
+
+
+def _face_geometry(V: np.ndarray, F: np.ndarray):
+    """:func:`_face_geometry_numpy` in one parallel pass over the faces (the same values,
+    each face computed alone)."""
+    m = len(F)
+    normals, double_area, centroids = np.empty((m, 3)), np.empty(m), np.empty((m, 3))
+    with launch(m):
+        _face_geometry_rows(V, F, normals, double_area, centroids)
     return normals, double_area, centroids
 
 
-@njit(cache=True, nogil=True)
-def _on_feature(points, V, F, face):  # pragma: no cover - compiled; see _on_feature_numpy
-    k = points.shape[0]
-    out = np.zeros((k, 3), dtype=np.bool_)
-    for q in range(k):
+@kernel(contract=False)
+def _on_feature_rows(points, V, F, face, out):  # pragma: no cover - compiled
+    for q in prange(points.shape[0]):
         f = face[q]
         a, b, c = F[f, 0], F[f, 1], F[f, 2]
         d11 = d12 = d22 = dp1 = dp2 = 0.0
@@ -466,6 +472,13 @@ def _on_feature(points, V, F, face):  # pragma: no cover - compiled; see _on_fea
         out[q, 0] = 1.0 - v - w < _ON_FEATURE
         out[q, 1] = v < _ON_FEATURE
         out[q, 2] = w < _ON_FEATURE
+
+
+def _on_feature(points: np.ndarray, V: np.ndarray, F: np.ndarray, face: np.ndarray):
+    """:func:`_on_feature_numpy` in one parallel pass over the points."""
+    out = np.empty((len(points), 3), dtype=np.bool_)
+    with launch(len(points)):
+        _on_feature_rows(points, V, F, face, out)
     return out
 
 

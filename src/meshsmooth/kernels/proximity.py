@@ -292,11 +292,28 @@ def clearances(V: np.ndarray, F: np.ndarray, rings: tuple[np.ndarray, np.ndarray
 
 
 # -- queries -------------------------------------------------------------------------------
+@serial_kernel
+def _by_guess(guess, m):  # pragma: no cover - compiled; a counting sort
+    """The queries in the order of their guessed faces (stable; no guess first)."""
+    count = np.zeros(m + 2, dtype=np.int64)
+    for q in range(len(guess)):
+        count[guess[q] + 2] += 1
+    for f in range(1, m + 2):
+        count[f] += count[f - 1]
+    order = np.empty(len(guess), dtype=np.int64)
+    for q in range(len(guess)):
+        g = guess[q] + 1
+        order[count[g]] = q
+        count[g] += 1
+    return order
+
+
 @kernel
-def _warm_query(points, guess, tri, ring_ptr, ring, clearance, d2_out, face_out, closest_out,
-                certified):  # pragma: no cover - compiled; see the module notes
+def _warm_query(points, guess, order, tri, ring_ptr, ring, clearance, d2_out, face_out,
+                closest_out, certified):  # pragma: no cover - compiled; see the module notes
     k = points.shape[0]
-    for q in prange(k):
+    for i in prange(k):
+        q = order[i]
         certified[q] = False
         T = guess[q]
         face_out[q] = T
@@ -380,15 +397,22 @@ def warm_closest_points(points, guess, packed, rings, clearance):
     certified : (k,) bool array
         Where the answer is exact; the other entries are undefined.
     """
-    # writable copies: a read-only input (Mesh.V) would compile a second specialization
-    points = np.array(points, dtype=np.float64, order="C")
-    guess = np.array(guess, dtype=np.int64)
+    # writable arrays (copies only where needed): a read-only input (Mesh.V) would compile a
+    # second specialization
+    points = np.require(points, dtype=np.float64, requirements=["C", "W"])
+    guess = np.require(guess, dtype=np.int64, requirements=["C", "W"])
     k = len(points)
     d2, face = np.empty(k), np.empty(k, dtype=np.int64)
     closest, certified = np.empty((k, 3)), np.empty(k, dtype=np.bool_)
+    # queried in the order of their guesses, so that neighbouring queries read neighbouring
+    # faces (the vertices of a test mesh guess faces all over M; its face centroids guess
+    # them in order already): the answers do not depend on the order. A few queries (those
+    # left to the wider rings) are not worth a pass over the faces' counters.
+    order = (_by_guess(guess, len(packed)) if 8 * k >= len(packed)
+             else np.arange(k, dtype=np.int64))
     with launch(k):
-        _warm_query(points, guess, packed, rings[0], rings[1], clearance, d2, face, closest,
-                    certified)
+        _warm_query(points, guess, order, packed, rings[0], rings[1], clearance, d2, face,
+                    closest, certified)
     return d2, face, closest, certified
 
 
