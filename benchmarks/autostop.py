@@ -128,12 +128,15 @@ def autostop(size: str, repeats: int = 5) -> dict:
                     "measured": f"extra CPU time at most {worst_call:.3g} × the fixed call's",
                     "met": bool(worst_call < 1.0)})
     name = base_mesh(size)[0]
+    measured = (f"D(t) at the {autostop.SAMPLE_SIZE} sampled vertices: more than "
+                f"{autostop.SAMPLED_ABOVE} move" if mesh.n_vertices > autostop.SAMPLED_ABOVE
+                else "D(t) at every vertex: the mesh is below the sampling threshold, and "
+                "the `every vertex measured` rows repeat the automatic run")
     return {"title": title, "rows": rows, "targets": targets, "notes": [
         f"On the {name} at {mesh.n_vertices} vertices with Gaussian noise of 0.3 mean edge "
         "lengths. Per iteration: `iteration_s` is one iteration of `Smoother.run(V, "
-        f"{ITERATIONS})`, `criterion_s` one `DiscrepancyMonitor.update` (D(t) at the "
-        f"{autostop.SAMPLE_SIZE} sampled vertices: the mesh has more than "
-        f"{autostop.SAMPLED_ABOVE}). Whole run: `iteration_s` is `Smoother.run(V, n)` with "
+        f"{ITERATIONS})`, `criterion_s` one `DiscrepancyMonitor.update` ({measured}). "
+        "Whole run: `iteration_s` is `Smoother.run(V, n)` with "
         "the count n that `Smoother.run(V, \"auto\")` chose, `criterion_s` the extra time of "
         "the automatic run (noise estimate, monitor set-up, updates, copies) and the ratio "
         "that extra over the fixed run, both on a smoother already built and planned; "

@@ -326,3 +326,49 @@ def test_a_sampled_stop_follows_the_run_into_its_renumbering(shared_mesh, method
         assert chosen.iterations >= 12 and not sm._topo.identity  # renumbered on the way
     assert abs(chosen.iterations - full.auto_stop.iterations) <= 1
     assert chosen.noise == pytest.approx(full.auto_stop.noise, rel=0.05)
+
+
+def test_the_sample_is_taken_among_the_vertices_that_move(shared_mesh, monkeypatch):
+    """A mesh above the threshold whose free vertices are few is measured at every vertex;
+    one with enough is sampled among its free vertices only, and D of those moved along
+    their normals by c is c (the fixed ones weigh nothing)."""
+    from meshsmooth import autostop
+    from meshsmooth.autostop import _vertex_frame
+
+    m = shared_mesh("stanford-bunny.obj")
+    mesh = ms.Mesh(np.asarray(m.V), np.asarray(m.F))
+    monkeypatch.setattr(autostop, "SAMPLE_SIZE", 2000)
+    monkeypatch.setattr(autostop, "SAMPLED_ABOVE", 10000)
+    order = np.argsort(mesh.V[:, 1], kind="stable")  # a band of the bunny moves, the rest not
+    few = np.ones(mesh.n_vertices, dtype=bool)
+    few[order[:5000]] = False
+    assert DiscrepancyMonitor(mesh, 1.0, fixed=few).rows is None
+    half = np.ones(mesh.n_vertices, dtype=bool)
+    half[order[:20000]] = False
+    monitor = DiscrepancyMonitor(mesh, 1.0, fixed=half)
+    rows = monitor.rows
+    assert len(rows) == 2000 and not half[rows].any()
+    assert np.all(np.diff(rows) > 0)
+    normals = _vertex_frame(mesh.V, mesh.F)[0]
+    c = 0.2 * monitor.scale
+    moved = mesh.V + c * np.where(half[:, None], 0.0, normals)
+    assert monitor.displacement(moved) == pytest.approx(0.2, rel=1e-12)
+    assert monitor.displacement(mesh.V + c * np.where(half[:, None], normals, 0.0)) == 0.0
+
+
+@pytest.mark.parametrize("sample", [0, -3, 2.5, "all", True])
+def test_a_bad_sample_size_is_refused(sample):
+    with pytest.raises(ValueError, match="sample must be"):
+        DiscrepancyMonitor(ms.models.get("blob"), 1.0, sample=sample)
+
+
+def test_sample_rows_are_distinct_evenly_spaced_and_only_above_the_threshold():
+    from meshsmooth.autostop import sample_rows
+
+    assert sample_rows(1000, 1000, above=0) is None      # as many as there are: every one
+    assert sample_rows(5000, 100, above=5000) is None
+    for n, size in ((1001, 1000), (10**6 + 7, 16384), (70000, 3)):
+        rows = sample_rows(n, size, above=0)
+        assert len(rows) == size and rows[0] == 0 and rows[-1] < n
+        gaps = np.diff(rows)
+        assert gaps.min() >= 1 and gaps.max() - gaps.min() <= 1  # evenly spaced

@@ -205,3 +205,12 @@ def test_tracker_starts_over_on_another_mesh():
     other = models.icosphere(3)  # another vertex count: the guesses do not apply
     assert track.metrics(other) == pytest.approx(ref.metrics(other), rel=1e-12)
     assert len(track._guesses["vertices"]) == other.n_vertices
+
+
+def test_queries_are_taken_in_the_stable_order_of_their_guesses():
+    from meshsmooth.kernels.proximity import _by_guess
+
+    rng = np.random.default_rng(4)
+    guess = rng.integers(-1, 50, size=1000)
+    np.testing.assert_array_equal(_by_guess(guess, 50), np.argsort(guess, kind="stable"))
+    assert len(_by_guess(np.empty(0, dtype=np.int64), 50)) == 0

@@ -42,7 +42,10 @@ by a sweep of ``examples/sweep-autostop.toml``, and docs/choices.md); :func:`dec
 stopping rule on a recorded D(t), the one :class:`DiscrepancyMonitor` applies as it goes.
 The set-up (normals, areas, noise level, mean edge length) and each D are single passes of
 :mod:`meshsmooth.kernels.discrepancy`, so that the stop costs less than the iterations it
-steers.
+steers. On a mesh where more than :data:`SAMPLED_ABOVE` vertices move, the medians and D run
+over :data:`SAMPLE_SIZE` of them, evenly spaced (the face pass still reads every face, but
+sums at the sampled corners only): their relative errors are then about 1 %, and their cost
+no longer grows with the mesh (docs/autostop-sampling.md).
 
 References
 ----------
@@ -92,15 +95,16 @@ FIRST_STEP_OVERSHOOT = 1.3
 #: as a normal filter's second fit can, is not a plateau).
 PLATEAU_WINDOW = 3
 
-#: Vertices the stop of a mesh of more than :data:`SAMPLED_ABOVE` vertices measures its
-#: noise and D(t) at (evenly spaced in the mesh's numbering): the estimates' relative
+#: Vertices the stop of a mesh on which more than :data:`SAMPLED_ABOVE` vertices move
+#: measures its noise and D(t) at (evenly spaced among them in the mesh's numbering): the
+#: estimates' relative
 #: standard errors are then about 1 % (the MAD's, 1.17 / sqrt(16384); D's, a mean of
 #: squares, about as much), and only the face pass still reads the whole mesh
-#: (docs/choices.md, "Automatic stop").
+#: (docs/choices.md, "Stopping without the clean mesh").
 SAMPLE_SIZE = 16384
 
-#: Meshes of up to this many vertices, those of AUTOSTOP.md among them, are measured at
-#: every vertex.
+#: Meshes on which up to this many vertices move, those of AUTOSTOP.md among them, are
+#: measured at every vertex.
 SAMPLED_ABOVE = 4 * SAMPLE_SIZE
 
 _MAD_TO_SIGMA = 1.4826
@@ -253,6 +257,25 @@ def sample_rows(n: int, size: int | None = SAMPLE_SIZE, *,
     return np.arange(size, dtype=np.int64) * n // size
 
 
+def _sampled_vertices(mesh, fixed, sample) -> np.ndarray | None:
+    """The rows of a :class:`DiscrepancyMonitor` of ``sample`` on ``mesh`` (None: every
+    vertex): evenly spaced among the vertices that move, so that a mesh whose few free
+    vertices (a selection, say) lie together is not sampled where nothing moves."""
+    if sample is None:
+        return None
+    if isinstance(sample, str) and sample == "auto":
+        size, above = SAMPLE_SIZE, SAMPLED_ABOVE
+    elif isinstance(sample, (int, np.integer)) and not isinstance(sample, bool) and sample >= 1:
+        size, above = int(sample), 0
+    else:
+        raise ValueError(f"sample must be 'auto', an int >= 1 or None, got {sample!r}")
+    moving = np.diff(mesh.topology.vertex_rings[0]) > 0
+    if fixed is not None:
+        moving &= ~np.asarray(fixed, dtype=bool)
+    picks = sample_rows(int(np.count_nonzero(moving)), size, above=above)
+    return None if picks is None else np.flatnonzero(moving)[picks]
+
+
 def _noise(mesh, r: np.ndarray, rows: np.ndarray | None = None) -> float:
     """sigma_hat from the normal residuals ``r`` of the vertices ``rows`` of ``mesh`` (every
     vertex where None; the medians over the interior ones, each from one selection)."""
@@ -363,11 +386,11 @@ class DiscrepancyMonitor:
     partial : bool
         Take a first iteration that crosses the target in part (:func:`decide`).
     sample : "auto", int or None
-        Measure the noise and D at a sample of the vertices (:func:`sample_rows`):
-        ``"auto"``, :data:`SAMPLE_SIZE` of them on a mesh of more than
-        :data:`SAMPLED_ABOVE`; an int, that many on a mesh of more; None: at every vertex.
-        The sampled vertices are then :attr:`rows`, and the mean edge length :attr:`scale`
-        is that of their edges.
+        Measure the noise and D at a sample of the vertices that move (with an edge, not
+        ``fixed``), evenly spaced among them (:func:`sample_rows`): ``"auto"``,
+        :data:`SAMPLE_SIZE` of them where more than :data:`SAMPLED_ABOVE` move; an int >= 1,
+        that many where more move; None: at every vertex. The sampled vertices are then
+        :attr:`rows`, and the mean edge length :attr:`scale` is that of their edges.
     """
 
     def __init__(self, mesh, factor: float, *, fixed=None, plateau: float = PLATEAU,
@@ -379,8 +402,7 @@ class DiscrepancyMonitor:
         V = mesh.V
         rings = mesh.topology.vertex_rings
         #: The sampled vertices (s,) in the mesh's numbering, None where every vertex counts.
-        self.rows = (sample_rows(len(V), SAMPLE_SIZE, above=SAMPLED_ABOVE)
-                     if sample == "auto" else sample_rows(len(V), sample, above=0))
+        self.rows = _sampled_vertices(mesh, fixed, sample)
         # scale: Mesh.mean_edge_length, or that of the sample's edges
         if self.rows is None:
             normals, w, r, self.scale = stop_frame(rings, V, mesh.F)

@@ -294,7 +294,8 @@ def clearances(V: np.ndarray, F: np.ndarray, rings: tuple[np.ndarray, np.ndarray
 # -- queries -------------------------------------------------------------------------------
 @serial_kernel
 def _by_guess(guess, m):  # pragma: no cover - compiled; a counting sort
-    """The queries in the order of their guessed faces (stable; no guess first)."""
+    """The queries in the order of their guessed faces (stable; no guess first): guesses
+    must lie in ``[-1, m)`` (unchecked: the counters are indexed by them)."""
     count = np.zeros(m + 2, dtype=np.int64)
     for q in range(len(guess)):
         count[guess[q] + 2] += 1

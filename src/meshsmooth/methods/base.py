@@ -633,10 +633,11 @@ class Smoother:
         if criterion == "partial":  # x(0) + s (x(1) - x(0)): D meets the target
             X = previous + self.auto_stop.fraction * (X - previous)
         elif criterion is not None and n < t:  # the stop fell back one iteration
-            if kept == n:
-                X = previous if n > 0 else previous.copy()  # not the monitor's start
-            else:
+            if kept != n:
                 return self.run(start.V, n)
+            X = previous if n > 0 else previous.copy()  # not the monitor's start
+            if n > 0 and not boxed:  # a strided check may have skipped that state
+                guard.verify(stability.box(X))
         return self._end(X, last=True, guard=guard)  # verified unless the guard is pending
 
     def _yield_states(self, X: np.ndarray, start, n: int) -> Iterator[np.ndarray]:
