@@ -4,7 +4,8 @@ On a shared machine two processes started a minute apart can differ by 5 to 10 %
 same code (load, memory placement), which is as much as the regressions worth finding. This
 command therefore imports an earlier revision beside the working tree, in the same process
 (its package extracted with ``git archive`` into a temporary folder under another name,
-``meshsmooth_<rev>``; relative imports keep it apart from the current package), and times
+``meshsmooth_<rev>``: its modules import each other by relative imports, and the absolute
+module paths of its lazy top-level names are rewritten to the copy, which is checked), and times
 the same calls of both interleaved, run after run, which of the two goes first alternating.
 
     python -m benchmarks.revisions 8c471cd [--size full] [--repeats 21]
@@ -62,7 +63,19 @@ def load_revision(rev: str, folder: Path):
             tar.extractall(target, filter="data")
     (target / "src" / "meshsmooth").rename(folder / name)
     sys.path.insert(0, str(folder))
-    return importlib.import_module(name)
+    package = importlib.import_module(name)
+    # the package's lazy top-level names are absolute module paths ("meshsmooth.methods"):
+    # point them at the copy, or its smoother would be the current one
+    lazy = getattr(package, "_LAZY", {})
+    for key, (module, attribute) in list(lazy.items()):
+        if module == "meshsmooth" or module.startswith("meshsmooth."):
+            lazy[key] = (name + module[len("meshsmooth"):], attribute)
+    for attribute in ("Mesh", "smoother", "smooth"):
+        owner = getattr(package, attribute).__module__
+        if not owner.startswith(name):
+            raise SystemExit(f"revision {rev}: {name}.{attribute} comes from {owner}, not from "
+                             "the extracted copy; cannot time it apart from the working tree")
+    return package
 
 
 def cases(package, mesh_V, mesh_F) -> dict:
@@ -80,13 +93,16 @@ def cases(package, mesh_V, mesh_F) -> dict:
     return out
 
 
-def _describe(rev: str) -> str:
+def _describe(rev: str, *, working_tree: bool = False) -> str:
+    """``<short hash> <date>`` of ``rev``; of the working tree: that of HEAD, and whether the
+    package has uncommitted changes."""
     root = Path(__file__).resolve().parent.parent
     out = subprocess.run(["git", "-C", str(root), "log", "-1", "--format=%h %cs", rev],
-                         capture_output=True, text=True)
-    dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--", "src"],
-                           capture_output=True, text=True).stdout.strip()
-    return out.stdout.strip() + (" with uncommitted changes" if dirty else "")
+                         capture_output=True, text=True).stdout.strip()
+    if working_tree and subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--",
+                                        "src"], capture_output=True, text=True).stdout.strip():
+        out += " with uncommitted changes"
+    return out
 
 
 def main(argv=None) -> int:
@@ -120,8 +136,9 @@ def main(argv=None) -> int:
                     f()
                     times[r, label].append((time.perf_counter() - t) / units)
     load_end = os.getloadavg()
-    lines = [f"Revision {_describe(args.revision)} against the working tree "
-             f"({_describe('HEAD')}), {mesh.n_vertices} vertices, {max(5, args.repeats)} "
+    current = _describe("HEAD", working_tree=True)
+    lines = [f"Revision {_describe(args.revision)} against the working tree ({current}), "
+             f"{mesh.n_vertices} vertices, {max(5, args.repeats)} "
              f"interleaved runs each; load average {load_start[0]:.2f} -> {load_end[0]:.2f}.",
              "", "| call | earlier median ms | current median ms | current / earlier | "
              "earlier min ms | current min ms |", "|---|---|---|---|---|---|"]
