@@ -97,10 +97,9 @@ PLATEAU_WINDOW = 3
 
 #: Vertices the stop of a mesh on which more than :data:`SAMPLED_ABOVE` vertices move
 #: measures its noise and D(t) at (evenly spaced among them in the mesh's numbering): the
-#: estimates' relative
-#: standard errors are then about 1 % (the MAD's, 1.17 / sqrt(16384); D's, a mean of
-#: squares, about as much), and only the face pass still reads the whole mesh
-#: (docs/choices.md, "Stopping without the clean mesh").
+#: estimates' relative standard errors are then about 1 % (the MAD's, 1.17 / sqrt(16384);
+#: D's, a mean of squares, about as much), and only the face pass still reads the whole
+#: mesh (docs/choices.md, "Stopping without the clean mesh").
 SAMPLE_SIZE = 16384
 
 #: Meshes on which up to this many vertices move, those of AUTOSTOP.md among them, are
