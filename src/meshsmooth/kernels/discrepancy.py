@@ -147,6 +147,16 @@ def vertex_frame(V: np.ndarray, F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return normals, areas
 
 
+@serial_kernel(contract=False, inline="always")
+def _umbrella_residual(indices, a, e, V, i, normals, k):
+    """``(x_i - mean(x_j for j in indices[a:e])) . normals[k]`` (``x_i . normals[k]``
+    without neighbours), the neighbours summed in their order."""
+    s0, s1, s2 = _neighbour_sum(indices, a, e, V)
+    d = float(max(e - a, 1))
+    return ((V[i, 0] - s0 / d) * normals[k, 0] + (V[i, 1] - s1 / d) * normals[k, 1]
+            + (V[i, 2] - s2 / d) * normals[k, 2])
+
+
 @kernel(contract=False)
 def _umbrella_blocks(indptr, indices, V, normals, acc, areas, block, out, sums):
     """By blocks of ``block`` vertices: ``out[i]``, the normal component of the umbrella
@@ -165,11 +175,7 @@ def _umbrella_blocks(indptr, indices, V, normals, acc, areas, block, out, sums):
             a = indptr[i]
             e = indptr[i + 1]
             if residual:
-                s0, s1, s2 = _neighbour_sum(indices, a, e, V)
-                d = float(max(e - a, 1))
-                out[i] = ((V[i, 0] - s0 / d) * normals[i, 0]
-                          + (V[i, 1] - s1 / d) * normals[i, 1]
-                          + (V[i, 2] - s2 / d) * normals[i, 2])
+                out[i] = _umbrella_residual(indices, a, e, V, i, normals, i)
             for k in range(a, e):
                 j = indices[k]
                 if j > i:
@@ -329,10 +335,7 @@ def _sampled_umbrella(indptr, indices, V, rows, acc, normals, areas, out, length
         i = rows[k]
         a = indptr[i]
         e = indptr[i + 1]
-        s0, s1, s2 = _neighbour_sum(indices, a, e, V)
-        d = float(max(e - a, 1))
-        out[k] = ((V[i, 0] - s0 / d) * normals[k, 0] + (V[i, 1] - s1 / d) * normals[k, 1]
-                  + (V[i, 2] - s2 / d) * normals[k, 2])
+        out[k] = _umbrella_residual(indices, a, e, V, i, normals, k)
         total = 0.0
         for t in range(a, e):
             j = indices[t]
