@@ -13,6 +13,7 @@ from __future__ import annotations
 import time
 
 from .meshes import base_mesh, levels, noisy, subdivided
+from .sampled_stop import EVERY_VERTEX, sampling
 from .smoothing import methods_available
 from .timing import time_cases
 
@@ -73,11 +74,8 @@ def autostop(size: str, repeats: int = 5) -> dict:
                                      iterations=iterations, **given)
 
         def every_vertex(sm=sm):  # the stop measured at every vertex, as below the threshold
-            above, autostop.SAMPLED_ABOVE = autostop.SAMPLED_ABOVE, 2**62
-            try:
+            with sampling(EVERY_VERTEX):
                 return sm.run(V, "auto")
-            finally:
-                autostop.SAMPLED_ABOVE = above
 
         # CPU time: the extra work itself, whatever else runs on the machine
         total = time_cases({"auto": (lambda sm=sm: sm.run(V, "auto"), 1),

@@ -20,6 +20,7 @@ default sample (4,096 against 16,384 vertices).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 from pathlib import Path
 
@@ -28,10 +29,30 @@ import numpy as np
 from .meshes import subdivided
 from .report import publish
 
-__all__ = ["compare", "main"]
+__all__ = ["compare", "sampling", "EVERY_VERTEX", "main"]
 
 #: (sigma, direction) of the noisy meshes
 NOISE = ((0.2, "normal"), (0.2, "random"), (0.3, "normal"), (0.3, "random"))
+
+
+@contextlib.contextmanager
+def sampling(above: int, size: int | None = None):
+    """The automatic stop's sampling threshold (:data:`meshsmooth.autostop.SAMPLED_ABOVE`)
+    and sample size set to ``above`` and ``size`` (unchanged where None) for the block, then
+    restored: ``sampling(EVERY_VERTEX)`` measures every vertex whatever the mesh."""
+    from meshsmooth import autostop
+
+    before = autostop.SAMPLED_ABOVE, autostop.SAMPLE_SIZE
+    autostop.SAMPLED_ABOVE = above
+    autostop.SAMPLE_SIZE = before[1] if size is None else size
+    try:
+        yield
+    finally:
+        autostop.SAMPLED_ABOVE, autostop.SAMPLE_SIZE = before
+
+
+#: A threshold no mesh reaches: :func:`sampling` then measures every vertex.
+EVERY_VERTEX = 2**62
 
 
 def compare(level: int, methods, *, seed: int = 1) -> list[dict]:
@@ -43,27 +64,22 @@ def compare(level: int, methods, *, seed: int = 1) -> list[dict]:
     clean = subdivided("full", level)
     reference = Reference(clean)
     lowered = clean.n_vertices <= autostop.SAMPLED_ABOVE
-    sampled = ((10_000, 4096) if lowered else (autostop.SAMPLED_ABOVE, autostop.SAMPLE_SIZE))
-    defaults = (autostop.SAMPLED_ABOVE, autostop.SAMPLE_SIZE)
+    sampled = (10_000, 4096) if lowered else (autostop.SAMPLED_ABOVE, autostop.SAMPLE_SIZE)
     rows = []
-    try:
-        for sigma, direction in NOISE:
-            noisy = ms.add_noise(clean, sigma=sigma, seed=seed, direction=direction)
-            for method in methods:
-                row = {"n_vertices": clean.n_vertices, "sigma": sigma,
-                       "direction": direction, "method": method}
-                for mode, (above, size) in (("every", (2**62, defaults[1])),
-                                            ("sampled", sampled)):
-                    autostop.SAMPLED_ABOVE, autostop.SAMPLE_SIZE = above, size
+    for sigma, direction in NOISE:
+        noisy = ms.add_noise(clean, sigma=sigma, seed=seed, direction=direction)
+        for method in methods:
+            row = {"n_vertices": clean.n_vertices, "sigma": sigma,
+                   "direction": direction, "method": method}
+            for mode, setting in (("every", (EVERY_VERTEX,)), ("sampled", sampled)):
+                with sampling(*setting):
                     sm = ms.smoother(noisy, method)
                     X = sm.run(noisy.V, "auto")
-                    stop = sm.auto_stop
-                    row[mode] = {"iterations": stop.iterations, "fraction": stop.fraction,
-                                 "parameters": dict(stop.parameters),
-                                 "E_n": reference.metrics(noisy.with_vertices(X))["E_n"]}
-                rows.append(row)
-    finally:
-        autostop.SAMPLED_ABOVE, autostop.SAMPLE_SIZE = defaults
+                stop = sm.auto_stop
+                row[mode] = {"iterations": stop.iterations, "fraction": stop.fraction,
+                             "parameters": dict(stop.parameters),
+                             "E_n": reference.metrics(noisy.with_vertices(X))["E_n"]}
+            rows.append(row)
     return rows
 
 
