@@ -141,12 +141,18 @@ def main(argv=None) -> int:
              f"{mesh.n_vertices} vertices, {max(5, args.repeats)} "
              f"interleaved runs each; load average {load_start[0]:.2f} -> {load_end[0]:.2f}.",
              "", "| call | earlier median ms | current median ms | current / earlier | "
-             "earlier min ms | current min ms |", "|---|---|---|---|---|---|"]
+             "pairs: median ratio [quartiles] | earlier min ms | current min ms |",
+             "|---|---|---|---|---|---|---|"]
     for label in timed["current"]:
         a, b = (np.asarray(times[r, label]) * 1e3 for r in ("earlier", "current"))
+        q1, q2, q3 = np.quantile(b / a, [0.25, 0.5, 0.75])  # each run's back-to-back pair
         lines.append(f"| {label} | {np.median(a):.3f} | {np.median(b):.3f} | "
-                     f"{np.median(b) / np.median(a):.3f} | {a.min():.3f} | {b.min():.3f} |")
+                     f"{np.median(b) / np.median(a):.3f} | {q2:.3f} [{q1:.3f}, {q3:.3f}] | "
+                     f"{a.min():.3f} | {b.min():.3f} |")
     lines += ["", "Per iteration for the run(V, n) rows; the whole call for the one-shot row. "
+              "The pairs column: the ratio current / earlier of each run's two calls, made "
+              "back to back, its median and quartiles over the runs (a regression shows as "
+              "a lower quartile above 1). "
               f"Made by `python -m benchmarks.revisions {args.revision} --size {args.size} "
               f"--repeats {args.repeats}`."]
     text = "\n".join(lines) + "\n"

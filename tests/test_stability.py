@@ -269,27 +269,27 @@ def test_hc_small_beta_is_refused_and_a_run_names_the_range():
 
 
 def test_strided_guard_schedule_and_message():
-    """A run's guard checks every 16th iteration and the run's last; a breach between checks
+    """A run's guard checks every 32nd iteration and the run's last; a breach between checks
     is named "by iteration N" with the last one checked sound."""
     mesh = bumpy_grid()
     sm = meshsmooth.smoother(mesh, "laplacian")
     guard = DivergenceGuard(sm, mesh.V, strided=True)
     checked = []
-    for t in range(1, 60):
+    for t in range(1, 110):
         if guard.due(last=t == 41):
             checked.append(t)
         guard.check(mesh.V, last=t == 41)
-    assert CHECK_STRIDE == 16
-    assert checked == [16, 32, 41, 48] and guard.sound == 48
+    assert CHECK_STRIDE == 32
+    assert checked == [32, 41, 64, 96] and guard.sound == 96
     guard = DivergenceGuard(sm, mesh.V, strided=True)
-    for _ in range(36):  # sound through 32; 33..36 are not checked
+    for _ in range(68):  # sound through 64; 65..68 are not checked
         guard.check(mesh.V)
     c = mesh.V.mean(axis=0)
     X = c + 2.0 * GROWTH_LIMIT * (mesh.V - c)
-    for _ in range(37, 48):
+    for _ in range(69, 96):
         guard.check(X)  # not due: passes unseen
-    with pytest.raises(SmoothingError, match=r"diverged by iteration 48 \(checked sound at "
-                       r"iteration 32; a run is checked every 16 iterations and at its last\): "
+    with pytest.raises(SmoothingError, match=r"diverged by iteration 96 \(checked sound at "
+                       r"iteration 64; a run is checked every 32 iterations and at its last\): "
                        r"the bounding box diagonal grew to 2000 times"):
         guard.check(X)
     guard = DivergenceGuard(sm, mesh.V, strided=True)

@@ -32,7 +32,7 @@ the input numbering, or the last pass of an iteration (the uniform averaging pas
 ``kernel_bounds`` of :class:`~meshsmooth.methods.base.Smoother`: on rows still in cache, at
 about two thirds of the cost of a pass of its own). :meth:`Smoother.run` on the kernel path
 checks every :data:`CHECK_STRIDE`-th iteration and always the last: a divergence is caught
-within 16 iterations (it is named "by iteration N", with the last iteration that was
+within 32 iterations (it is named "by iteration N", with the last iteration that was
 checked sound), and the result it returns has passed the check. (A uniform pass with a
 step ``lam`` in its stable range does not enlarge the positions; a run that overflows
 between two checks is still stopped, as "a coordinate became non-finite".) Every
@@ -64,7 +64,9 @@ GROWTH_LIMIT = 1e3
 COLLAPSED = 1e-3
 
 #: A strided guard checks every ``CHECK_STRIDE``-th iteration (and the last of the run).
-CHECK_STRIDE = 16
+#: The box a uniform pass takes on the way costs about 0.3 of a uniform Laplacian iteration
+#: at 556k vertices, so the checks of a run cost under 1 % of its cheapest iterations.
+CHECK_STRIDE = 32
 
 
 @dataclass(frozen=True)
