@@ -126,6 +126,36 @@ def test_variants_beyond_the_defaults_are_finite(case, method, params):
         np.testing.assert_array_equal(V[unreferenced], mesh.V[unreferenced])
 
 
+READ_ONLY = [(name, cls) for name, cls in registry.methods().items() if cls.kernel_keeps_input]
+
+
+@pytest.mark.parametrize(("name", "cls"), READ_ONLY, ids=[n for n, _ in READ_ONLY])
+def test_kernels_said_to_keep_their_input_only_read_it(name, cls):
+    """A method whose kernel step declares that it leaves its input positions as they were
+    (``kernel_keeps_input``: the automatic stop then keeps the state before the last
+    iteration without copying it) writes no bit of them, with every weighting and option,
+    fixed vertices chosen, and the engine's buffers as a run passes them (its ``out`` and
+    ``work`` distinct from the input); the state it returns is another array."""
+    assert READ_ONLY and {"laplacian", "simple"} <= dict(READ_ONLY).keys()
+    assert "taubin" not in dict(READ_ONLY)  # its mu step writes over its input
+    mesh = with_unreferenced_vertices()
+    chosen = np.zeros(mesh.n_vertices, dtype=bool)
+    chosen[::7] = True
+    options = [{}] + [{flag: True} for flag in ("volume_constraint", "freeze_weights")
+                      if any(p.name == flag for p in cls.parameters)]
+    for weights in cls.weightings or (None,):
+        for extra in options:
+            sm = meshsmooth.smoother(mesh, name, weights=weights, fixed=chosen, **extra)
+            sm._plan(20)
+            X = sm._topo.to_internal(sm.mesh.V + 0.01 * np.sin(7.0 * sm.mesh.V))
+            before = X.copy()
+            for _ in range(3):  # the later steps start from a smoothed state
+                Y = sm._kernel_step(X, np.empty_like(X), np.empty_like(X))
+                assert Y is not X
+                np.testing.assert_array_equal(X, before, err_msg=f"{weights} {extra}")
+                X, before = Y, Y.copy()
+
+
 KEEPING = [(name, cls) for name, cls in registry.methods().items() if cls.kernel_keeps_fixed]
 
 

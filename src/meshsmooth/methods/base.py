@@ -312,11 +312,15 @@ class Smoother:
     #: whether :meth:`_kernel_step` writes the rows of the fixed vertices exactly as they were
     #: (the engine otherwise puts them back after each iteration, a gather per iteration)
     kernel_keeps_fixed: ClassVar[bool] = False
+    #: whether :meth:`_kernel_step` leaves its input positions ``X`` as they were (writing
+    #: only ``out`` and ``work``): the state before an iteration then survives it, and the
+    #: automatic stop keeps it without a copy, in case the stop falls back on it
+    kernel_keeps_input: ClassVar[bool] = False
 
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)
         if "_kernel_step" in cls.__dict__:  # the promises are about this _kernel_step
-            for flag in ("kernel_bounds", "kernel_keeps_fixed"):
+            for flag in ("kernel_bounds", "kernel_keeps_fixed", "kernel_keeps_input"):
                 if flag not in cls.__dict__:
                     setattr(cls, flag, False)
         cls.parameters = _merged_parameters(cls)
@@ -599,9 +603,11 @@ class Smoother:
         kernel_path = self._topo is not None and self.has_kernel()
         if kernel_path and not self._topo.identity:
             monitor.renumber(self._topo)
-        # the state before the last is kept (copied into one buffer) only near the target,
-        # where the stop may fall back on it; otherwise a fall-back reruns the iterations.
-        # The start is the monitor's own copy.
+        # the state before the last is kept only near the target, where the stop may fall
+        # back on it (otherwise a fall-back reruns the iterations): as it is where the next
+        # iteration leaves it intact (a new array per iteration on the numpy path; a kernel
+        # that keeps its input), else copied into one buffer. The start is the monitor's own.
+        in_place = not kernel_path or self.kernel_keeps_input
         previous, kept, criterion, buffer = None, -1, None, None
         # every state is checked with the box of the D pass over every vertex; a sampled
         # monitor reads a few rows only, and the run is then checked as a fixed one is
@@ -612,9 +618,10 @@ class Smoother:
             if t == 1:
                 previous, kept = monitor.start, 0
             elif monitor.near():
-                buffer = np.empty_like(X) if buffer is None else buffer
-                np.copyto(buffer, X)
-                previous, kept = buffer, t - 1
+                if not in_place:
+                    buffer = np.empty_like(X) if buffer is None else buffer
+                    np.copyto(buffer, X)
+                previous, kept = (X if in_place else buffer), t - 1
             X = next(states)
             criterion = monitor.update(X)
             if boxed:

@@ -68,8 +68,9 @@ class BilaplacianSmoother(ExplicitSmoother):
     style = PlotStyle("^", "\u25b3", "bilaplacian", "#d62728")
 
     # the averaging passes copy fixed rows from their base and take the box of their
-    # result on the way (Smoother.kernel_keeps_fixed, kernel_bounds)
-    kernel_keeps_fixed = kernel_bounds = True
+    # result on the way, and the input is only read (Smoother.kernel_keeps_fixed,
+    # kernel_bounds, kernel_keeps_input)
+    kernel_keeps_fixed = kernel_bounds = kernel_keeps_input = True
 
     def _kernel_step(self, X, out, work, parts=None):
         return kernel_bilaplacian_step(X, self._topo, self.weights, self.params["lam"],

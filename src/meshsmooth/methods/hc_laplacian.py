@@ -137,7 +137,8 @@ class HCLaplacianSmoother(UnweightedExplicitSmoother):
     def _numbered(self, topo) -> None:
         self._original = topo.to_internal(self.mesh.V)
 
-    kernel_keeps_fixed = True  # the kernels of kernels.peer_filters copy fixed rows
+    # the kernels of kernels.peer_filters copy fixed rows and only read their input
+    kernel_keeps_fixed = kernel_keeps_input = True
 
     def _kernel_step(self, X, out, work):
         return hc_iteration(X, self._original, self._topo, self.params["alpha"],

@@ -262,8 +262,9 @@ class LaplacianSmoother(ExplicitSmoother):
         self._volume = VolumeConstraint(self) if self.params["volume_constraint"] else None
 
     # the averaging passes copy fixed rows from their base and take the box of their
-    # result on the way (Smoother.kernel_keeps_fixed, kernel_bounds)
-    kernel_keeps_fixed = kernel_bounds = True
+    # result on the way, and the input is only read (Smoother.kernel_keeps_fixed,
+    # kernel_bounds, kernel_keeps_input)
+    kernel_keeps_fixed = kernel_bounds = kernel_keeps_input = True
 
     def _kernel_step(self, X, out, work, parts=None):
         if self._volume is None:

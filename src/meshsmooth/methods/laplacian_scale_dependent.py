@@ -109,7 +109,8 @@ class ScaleDependentLaplacianSmoother(UnweightedExplicitSmoother):
     def _numbered(self, topo) -> None:
         self._counts = edge_face_counts(topo)
 
-    kernel_keeps_fixed = True  # the kernels of kernels.peer_filters copy fixed rows
+    # the kernels of kernels.peer_filters copy fixed rows and only read their input
+    kernel_keeps_fixed = kernel_keeps_input = True
 
     def _kernel_step(self, X, out, work):
         return scale_dependent_step(X, self._topo, self._counts, self.step_size, self._floor,

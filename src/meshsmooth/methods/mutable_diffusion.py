@@ -139,7 +139,8 @@ class MutableDiffusionSmoother(UnweightedExplicitSmoother):
         return mutable_diffusion_step(X, self._topo, self._normals, self.params["lam"],
                                       self._floor, work=work, out=out)
 
-    kernel_keeps_fixed = True  # the kernels of kernels.peer_filters copy fixed rows
+    # the kernels of kernels.peer_filters copy fixed rows and only read their input
+    kernel_keeps_fixed = kernel_keeps_input = True
 
     def _kernel_step(self, X, out, work):
         Y = self._diffuse(X, out, work)

@@ -54,7 +54,8 @@ class SimpleSmoother(UnweightedExplicitSmoother):
     def _numbered(self, topo) -> None:
         self._inverse_count = simple_inverse_count(topo)
 
-    kernel_keeps_fixed = True  # the kernels of kernels.peer_filters copy fixed rows
+    # the kernels of kernels.peer_filters copy fixed rows and only read their input
+    kernel_keeps_fixed = kernel_keeps_input = True
 
     def _kernel_step(self, X, out, work):
         return simple_step(X, self._topo, self._inverse_count, out=out)
