@@ -9,6 +9,7 @@ import meshsmooth
 from meshsmooth import Mesh, MeshsmoothError, MeshValidationError
 from meshsmooth.methods import ParameterError, SmoothingError, registry
 from meshsmooth.methods import laplacian, mcf, normal_filter
+from meshsmooth.methods.stability import CHECK_STRIDE
 
 from conftest import grid_mesh
 
@@ -309,9 +310,10 @@ def test_smooth_of_arrays_reads_them_in_place_and_returns_new_positions(bumpy):
 
 
 def test_kernel_promises_belong_to_the_class_that_defines_the_kernel_step(bumpy):
-    """kernel_bounds and kernel_keeps_fixed describe the _kernel_step of the class that
-    sets them: a subclass with its own _kernel_step (the documented three-argument one)
-    starts from False and runs past the strided checks; one without inherits them."""
+    """kernel_bounds, kernel_keeps_fixed and kernel_keeps_input describe the _kernel_step
+    of the class that sets them: a subclass with its own _kernel_step (the documented
+    three-argument one), or with its own hook that the step calls, starts from False and
+    runs past the strided checks; one without inherits them."""
     from meshsmooth.kernels.averaging import averaging_step
     from meshsmooth.methods.laplacian import LaplacianSmoother
 
@@ -322,9 +324,19 @@ def test_kernel_promises_belong_to_the_class_that_defines_the_kernel_step(bumpy)
     class SameStep(LaplacianSmoother):
         pass
 
-    assert LaplacianSmoother.kernel_bounds and LaplacianSmoother.kernel_keeps_fixed
-    assert not OwnStep.kernel_bounds and not OwnStep.kernel_keeps_fixed
-    assert SameStep.kernel_bounds and SameStep.kernel_keeps_fixed
-    want = LaplacianSmoother(bumpy).run(bumpy.V, 33)
+    flags = ("kernel_bounds", "kernel_keeps_fixed", "kernel_keeps_input")
+    assert all(getattr(LaplacianSmoother, f) and getattr(SameStep, f) for f in flags)
+    assert not any(getattr(OwnStep, f) for f in flags)
+    # a hook the kernel step calls counts as the step itself (MutableDiffusion's _diffuse)
+    from meshsmooth.methods.mutable_diffusion import MutableDiffusionSmoother
+
+    class OwnDiffusion(MutableDiffusionSmoother):
+        def _diffuse(self, X, out, work):
+            return super()._diffuse(X, out, work)
+
+    assert MutableDiffusionSmoother.kernel_keeps_input
+    assert not OwnDiffusion.kernel_keeps_input and not OwnDiffusion.kernel_keeps_fixed
+    n = CHECK_STRIDE + 1  # past the strided check, which takes the box on the way
+    want = LaplacianSmoother(bumpy).run(bumpy.V, n)
     for cls in (OwnStep, SameStep):
-        np.testing.assert_array_equal(cls(bumpy).run(bumpy.V, 33), want)
+        np.testing.assert_array_equal(cls(bumpy).run(bumpy.V, n), want)

@@ -6,12 +6,16 @@ vertices exactly in place, and be scale-invariant with its default parameters.
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 
 import meshsmooth
 from meshsmooth import Mesh
+from meshsmooth.kernels.bounds import block_parts
 from meshsmooth.methods import registry
+from meshsmooth.methods.stability import CHECK_STRIDE
 
 from conftest import grid_mesh
 
@@ -141,19 +145,47 @@ def test_kernels_said_to_keep_their_input_only_read_it(name, cls):
     mesh = with_unreferenced_vertices()
     chosen = np.zeros(mesh.n_vertices, dtype=bool)
     chosen[::7] = True
-    options = [{}] + [{flag: True} for flag in ("volume_constraint", "freeze_weights")
-                      if any(p.name == flag for p in cls.parameters)]
+    flags = [p.name for p in cls.parameters if p.name in ("volume_constraint",
+                                                           "freeze_weights", "fix_boundary")]
+    options = [dict(zip(flags, values)) for values in itertools.product((False, True),
+                                                                        repeat=len(flags))]
     for weights in cls.weightings or (None,):
         for extra in options:
             sm = meshsmooth.smoother(mesh, name, weights=weights, fixed=chosen, **extra)
             sm._plan(20)
             X = sm._topo.to_internal(sm.mesh.V + 0.01 * np.sin(7.0 * sm.mesh.V))
             before = X.copy()
-            for _ in range(3):  # the later steps start from a smoothed state
-                Y = sm._kernel_step(X, np.empty_like(X), np.empty_like(X))
+            for k in range(4):  # the later steps start from a smoothed state; with the box
+                # of the checked iterations taken on the way (kernel_bounds) every other one
+                boxed = {"parts": block_parts(len(X))} if cls.kernel_bounds and k % 2 else {}
+                Y = sm._kernel_step(X, np.empty_like(X), np.empty_like(X), **boxed)
                 assert Y is not X
                 np.testing.assert_array_equal(X, before, err_msg=f"{weights} {extra}")
                 X, before = Y, Y.copy()
+
+
+def test_an_automatic_stop_that_falls_back_gives_the_same_bits_with_or_without_the_copy(
+        monkeypatch):
+    """The state before the crossing, kept without a copy where the kernel step only reads
+    its input, is the state a copy would have kept: the automatic runs that fall back on it
+    (the uniform Laplacian on this blob falls back at every seed tried) return the same
+    bits either way, and those of a fixed run of the count chosen."""
+    from meshsmooth.methods.laplacian import LaplacianSmoother
+
+    assert LaplacianSmoother.kernel_keeps_input
+    noisy = meshsmooth.add_noise(meshsmooth.models.get("blob"), sigma=0.3, seed=0)
+    results = {}
+    for keeps in (True, False):
+        monkeypatch.setattr(LaplacianSmoother, "kernel_keeps_input", keeps)
+        sm = meshsmooth.smoother(noisy, "laplacian")
+        results[keeps] = sm.run(noisy.V, "auto")
+        n = sm.auto_stop.iterations
+        monitor = meshsmooth.autostop.DiscrepancyMonitor(noisy, sm.auto_stop_factor,
+                                                         fixed=sm.fixed)
+        # it fell back: the iteration after the one chosen crossed the target
+        assert monitor.displacement(sm.run(noisy.V, n + 1)) >= sm.auto_stop.target
+        np.testing.assert_array_equal(results[keeps], sm.run(noisy.V, n))
+    np.testing.assert_array_equal(results[True], results[False])
 
 
 KEEPING = [(name, cls) for name, cls in registry.methods().items() if cls.kernel_keeps_fixed]
@@ -164,7 +196,8 @@ def test_kernels_said_to_keep_fixed_rows_keep_them_exactly(name, cls):
     """A method whose kernels declare that they write fixed rows as they were
     (``kernel_keeps_fixed``: the engine then does not put them back) leaves the boundary, a
     set of chosen vertices and the unreferenced ones bit for bit in place, with every
-    weighting and option, over a run long enough for the strided check (20 iterations)."""
+    weighting and option, over a run long enough for the strided check (which takes the
+    box on the way, ``kernel_bounds``)."""
     assert KEEPING and "laplacian" in dict(KEEPING)
     mesh = with_unreferenced_vertices()
     chosen = np.zeros(mesh.n_vertices, dtype=bool)
@@ -175,6 +208,6 @@ def test_kernels_said_to_keep_fixed_rows_keep_them_exactly(name, cls):
     for weights in cls.weightings or (None,):
         for extra in options:
             sm = meshsmooth.smoother(mesh, name, weights=weights, fixed=chosen, **extra)
-            V = sm.run(mesh.V, 20)
+            V = sm.run(mesh.V, CHECK_STRIDE + 8)
             np.testing.assert_array_equal(V[fixed], mesh.V[fixed], err_msg=f"{weights} {extra}")
             assert np.abs(V[~fixed] - mesh.V[~fixed]).max() > 0

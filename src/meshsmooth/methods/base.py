@@ -307,7 +307,7 @@ class Smoother:
     #: of the state it returns (computed by its last pass on the way), so that the iterations
     #: a run checks need no pass of their own. Like :attr:`kernel_keeps_fixed`, it describes
     #: the ``_kernel_step`` of the class that sets it: a subclass that defines its own
-    #: ``_kernel_step`` starts again from False.
+    #: ``_kernel_step`` (or another of :attr:`kernel_hooks`) starts again from False.
     kernel_bounds: ClassVar[bool] = False
     #: whether :meth:`_kernel_step` writes the rows of the fixed vertices exactly as they were
     #: (the engine otherwise puts them back after each iteration, a gather per iteration)
@@ -316,10 +316,14 @@ class Smoother:
     #: only ``out`` and ``work``): the state before an iteration then survives it, and the
     #: automatic stop keeps it without a copy, in case the stop falls back on it
     kernel_keeps_input: ClassVar[bool] = False
+    #: the methods these three promises are about: a subclass that defines one of them
+    #: starts again from False (a method whose ``_kernel_step`` calls a hook of its own
+    #: names it here too)
+    kernel_hooks: ClassVar[tuple[str, ...]] = ("_kernel_step",)
 
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)
-        if "_kernel_step" in cls.__dict__:  # the promises are about this _kernel_step
+        if any(hook in cls.__dict__ for hook in cls.kernel_hooks):  # the promises are theirs
             for flag in ("kernel_bounds", "kernel_keeps_fixed", "kernel_keeps_input"):
                 if flag not in cls.__dict__:
                     setattr(cls, flag, False)

@@ -139,8 +139,10 @@ class MutableDiffusionSmoother(UnweightedExplicitSmoother):
         return mutable_diffusion_step(X, self._topo, self._normals, self.params["lam"],
                                       self._floor, work=work, out=out)
 
-    # the kernels of kernels.peer_filters copy fixed rows and only read their input
+    # the kernels of kernels.peer_filters copy fixed rows and only read their input; the
+    # promise is about _diffuse too, which _kernel_step calls
     kernel_keeps_fixed = kernel_keeps_input = True
+    kernel_hooks = ("_kernel_step", "_diffuse")
 
     def _kernel_step(self, X, out, work):
         Y = self._diffuse(X, out, work)
