@@ -168,17 +168,24 @@ def test_an_automatic_stop_that_falls_back_gives_the_same_bits_with_or_without_t
         monkeypatch):
     """The state before the crossing, kept without a copy where the kernel step only reads
     its input, is the state a copy would have kept: the automatic runs that fall back on it
-    (the uniform Laplacian on this blob falls back at every seed tried) return the same
-    bits either way, and those of a fixed run of the count chosen."""
+    (the uniform Laplacian on this blob falls back at every seed tried), without running
+    the iterations again, return the same bits either way, and those of a fixed run of the
+    count chosen."""
     from meshsmooth.methods.laplacian import LaplacianSmoother
 
     assert LaplacianSmoother.kernel_keeps_input
     noisy = meshsmooth.add_noise(meshsmooth.models.get("blob"), sigma=0.3, seed=0)
+    run = LaplacianSmoother.run
     results = {}
     for keeps in (True, False):
         monkeypatch.setattr(LaplacianSmoother, "kernel_keeps_input", keeps)
         sm = meshsmooth.smoother(noisy, "laplacian")
-        results[keeps] = sm.run(noisy.V, "auto")
+        reruns = []  # a fall-back on a state not kept runs the iterations again
+        monkeypatch.setattr(LaplacianSmoother, "run",
+                            lambda self, V=None, n=1: reruns.append(n) or run(self, V, n))
+        results[keeps] = sm.run_auto(noisy.V)
+        monkeypatch.setattr(LaplacianSmoother, "run", run)
+        assert reruns == []
         n = sm.auto_stop.iterations
         monitor = meshsmooth.autostop.DiscrepancyMonitor(noisy, sm.auto_stop_factor,
                                                          fixed=sm.fixed)
