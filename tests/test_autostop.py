@@ -372,3 +372,26 @@ def test_sample_rows_are_distinct_evenly_spaced_and_only_above_the_threshold():
         assert len(rows) == size and rows[0] == 0 and rows[-1] < n
         gaps = np.diff(rows)
         assert gaps.min() >= 1 and gaps.max() - gaps.min() <= 1  # evenly spaced
+
+
+def test_a_sampled_stop_on_a_smoother_numbered_before_it_starts_renumbered(monkeypatch):
+    """A smoother that an earlier long call renumbered starts its automatic run in that
+    numbering: the sampled monitor follows it from the first iteration (its rows mapped
+    through the renumbering), and the stop, its D and the positions are those of a fresh
+    smoother that runs in the input numbering, bit for bit (a sampled D sums in the
+    sample's order, whatever the numbering)."""
+    from meshsmooth import autostop
+
+    monkeypatch.setattr(autostop, "SAMPLE_SIZE", 300)
+    monkeypatch.setattr(autostop, "SAMPLED_ABOVE", 500)
+    noisy = ms.add_noise(ms.models.get("blob"), sigma=0.3, seed=6)
+    assert noisy.n_vertices > 500
+    numbered = ms.smoother(noisy, "laplacian")
+    numbered.run(noisy.V, 500)  # a long first call: reverse Cuthill-McKee
+    assert not numbered._topo.identity
+    fresh = ms.smoother(noisy, "laplacian")
+    ours, theirs = numbered.run(noisy.V, "auto"), fresh.run(noisy.V, "auto")
+    assert not numbered._topo.identity and fresh._topo.identity
+    assert len(DiscrepancyMonitor(noisy, 1.0).rows) == 300
+    assert numbered.auto_stop == fresh.auto_stop
+    np.testing.assert_array_equal(ours, theirs)
