@@ -130,6 +130,14 @@ def test_variants_beyond_the_defaults_are_finite(case, method, params):
         np.testing.assert_array_equal(V[unreferenced], mesh.V[unreferenced])
 
 
+def option_sets(cls, *names) -> list[dict]:
+    """Every combination of True and False of those boolean parameters ``names`` that the
+    method ``cls`` has (one empty set where it has none)."""
+    flags = [p.name for p in cls.parameters if p.name in names]
+    return [dict(zip(flags, values))
+            for values in itertools.product((False, True), repeat=len(flags))]
+
+
 READ_ONLY = [(name, cls) for name, cls in registry.methods().items() if cls.kernel_keeps_input]
 
 
@@ -145,12 +153,8 @@ def test_kernels_said_to_keep_their_input_only_read_it(name, cls):
     mesh = with_unreferenced_vertices()
     chosen = np.zeros(mesh.n_vertices, dtype=bool)
     chosen[::7] = True
-    flags = [p.name for p in cls.parameters if p.name in ("volume_constraint",
-                                                           "freeze_weights", "fix_boundary")]
-    options = [dict(zip(flags, values)) for values in itertools.product((False, True),
-                                                                        repeat=len(flags))]
     for weights in cls.weightings or (None,):
-        for extra in options:
+        for extra in option_sets(cls, "volume_constraint", "freeze_weights", "fix_boundary"):
             sm = meshsmooth.smoother(mesh, name, weights=weights, fixed=chosen, **extra)
             sm._plan(20)
             X = sm._topo.to_internal(sm.mesh.V + 0.01 * np.sin(7.0 * sm.mesh.V))
@@ -210,10 +214,8 @@ def test_kernels_said_to_keep_fixed_rows_keep_them_exactly(name, cls):
     chosen = np.zeros(mesh.n_vertices, dtype=bool)
     chosen[::7] = True
     fixed = chosen | mesh.topology.boundary_vertices | ~mesh.topology.referenced_vertices
-    options = [{}] + [{flag: True} for flag in ("volume_constraint", "freeze_weights")
-                      if any(p.name == flag for p in cls.parameters)]
     for weights in cls.weightings or (None,):
-        for extra in options:
+        for extra in option_sets(cls, "volume_constraint", "freeze_weights"):
             sm = meshsmooth.smoother(mesh, name, weights=weights, fixed=chosen, **extra)
             V = sm.run(mesh.V, CHECK_STRIDE + 8)
             np.testing.assert_array_equal(V[fixed], mesh.V[fixed], err_msg=f"{weights} {extra}")

@@ -324,7 +324,7 @@ class Smoother:
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)
         if any(hook in cls.__dict__ for hook in cls.kernel_hooks):  # the promises are theirs
-            for flag in ("kernel_bounds", "kernel_keeps_fixed", "kernel_keeps_input"):
+            for flag in _KERNEL_PROMISES:
                 if flag not in cls.__dict__:
                     setattr(cls, flag, False)
         cls.parameters = _merged_parameters(cls)
@@ -749,6 +749,10 @@ class Smoother:
         args = ", ".join(f"{k}={v!r}" for k, v in self.params.items())
         w = f", weights={self.weights!r}" if self.weights else ""
         return f"{type(self).__name__}({self.name!r}{w}, {args})"
+
+
+#: The class flags that describe a method's kernel step (:attr:`Smoother.kernel_hooks`).
+_KERNEL_PROMISES = ("kernel_bounds", "kernel_keeps_fixed", "kernel_keeps_input")
 
 
 def _merged_parameters(cls) -> tuple:
