@@ -185,8 +185,13 @@ def test_the_sampled_frame_is_the_stop_frame_at_its_rows_bit_for_bit(mesh):
     full = stop_frame(rings, mesh.V, mesh.F)
     rows = sample_rows(mesh.n_vertices, 301, above=0)
     assert len(np.unique(rows)) == 301 and rows.min() == 0 and rows.max() < mesh.n_vertices
-    normals, areas, r, length = sampled_stop_frame(rings, mesh.V, mesh.F, rows)
-    for a, b in ((normals, full[0][rows]), (areas, full[1][rows]), (r, full[2][rows])):
+    normals, areas, r, length, at = sampled_stop_frame(rings, mesh.V, mesh.F, rows)
+    for a, b in ((normals, full[0][rows]), (areas, full[1][rows]), (r, full[2][rows]),
+                 (at, mesh.V[rows])):
+        np.testing.assert_array_equal(a, b)
+    # the faces at the rows as the mesh's topology keeps them: the same bits
+    kept = sampled_stop_frame(rings, mesh.V, mesh.F, rows, mesh.topology.faces_at(rows))
+    for a, b in zip(kept, (normals, areas, r, length, at)):
         np.testing.assert_array_equal(a, b)
     # the sample's mean edge length: every edge at a sampled vertex, once per sampled end
     indptr, indices = rings

@@ -17,8 +17,8 @@ from conftest import grid_mesh
 from meshsmooth import Mesh, models
 from meshsmooth.kernels import jit
 from meshsmooth.kernels.connectivity import faces_by_smallest_vertex
-from meshsmooth.kernels.incidence import (edge_structure, face_ring_csr, vertex_face_csr,
-                                         vertex_rings)
+from meshsmooth.kernels.incidence import (edge_structure, face_ring_csr, faces_at,
+                                         vertex_face_csr, vertex_rings)
 
 
 def reference(F: np.ndarray, n: int) -> dict:
@@ -188,3 +188,49 @@ def test_real_meshes_equal_the_sort_based_build(shared_mesh):
     for path in ("stanford-bunny.obj", "fandisk.obj", "cow.obj"):
         mesh = shared_mesh(path)
         assert_same(build(mesh.F, mesh.n_vertices), reference(mesh.F, mesh.n_vertices))
+
+
+def faces_at_reference(F, n, rows):
+    """The faces with a corner in ``rows`` (np.isin) and each corner's place in ``rows``."""
+    index = np.flatnonzero(np.isin(F, rows).any(axis=1))
+    place = np.full(n, -1, dtype=np.int32)
+    place[rows] = np.arange(len(rows))
+    return (index, F[index], place[F[index]])
+
+
+@pytest.mark.parametrize("threads", [1, "all"])
+@pytest.mark.parametrize("name", ["icosphere", "duplicated face", "isolated vertices",
+                                  "random 3", "random 4", "blob, shuffled"])
+def test_the_faces_at_some_vertices_are_those_np_isin_finds(name, threads, monkeypatch):
+    # each thread collects a chunk of faces: the chunks must join in face order
+    import numba
+
+    monkeypatch.setattr(jit, "SERIAL_BELOW", 0)
+    monkeypatch.setattr(jit, "ADAPT_THREADS", False)
+    F, n = MESHES[name]
+    F = np.asarray(F, dtype=np.int64)
+    rng = np.random.default_rng(5)
+    before = numba.get_num_threads()
+    numba.set_num_threads(1 if threads == 1 else numba.config.NUMBA_NUM_THREADS)
+    try:
+        for rows in (rng.choice(n, size=max(1, n // 7), replace=False), np.arange(n),
+                     np.array([n - 1, 0]), np.empty(0, dtype=np.int64)):
+            got = faces_at(F, n, rows)
+            for a, b in zip(got, faces_at_reference(F, n, rows)):
+                assert a.dtype == b.dtype
+                np.testing.assert_array_equal(a, b)
+    finally:
+        numba.set_num_threads(before)
+
+
+def test_topology_keeps_the_faces_at_the_last_rows_asked():
+    mesh = models.get("blob")
+    t = Mesh(mesh.V, mesh.F).topology
+    rows = np.arange(0, mesh.n_vertices, 5)
+    first = t.faces_at(rows)
+    assert t.faces_at(rows.copy()) is first  # equal rows: the kept answer
+    rows[0] = 1  # the caller's array changed after the call: a new question
+    other = t.faces_at(rows)
+    assert other is not first
+    for a, b in zip(other, faces_at_reference(mesh.F, mesh.n_vertices, rows)):
+        np.testing.assert_array_equal(a, b)

@@ -43,9 +43,10 @@ stopping rule on a recorded D(t), the one :class:`DiscrepancyMonitor` applies as
 The set-up (normals, areas, noise level, mean edge length) and each D are single passes of
 :mod:`meshsmooth.kernels.discrepancy`, so that the stop costs less than the iterations it
 steers. On a mesh where more than :data:`SAMPLED_ABOVE` vertices move, the medians and D run
-over :data:`SAMPLE_SIZE` of them, evenly spaced (the face pass still reads every face, but
-sums at the sampled corners only): their relative errors are then about 1 %, and their cost
-no longer grows with the mesh (docs/autostop-sampling.md).
+over :data:`SAMPLE_SIZE` of them, evenly spaced (the face pass reads the faces at the
+sampled vertices alone, which the mesh's topology keeps for the next run,
+:meth:`~meshsmooth.topology.Topology.faces_at`): their relative errors are then about 1 %,
+and their cost no longer grows with the mesh (docs/autostop-sampling.md).
 
 References
 ----------
@@ -268,9 +269,9 @@ def _sampled_vertices(mesh, fixed, sample) -> np.ndarray | None:
         size, above = int(sample), 0
     else:
         raise ValueError(f"sample must be 'auto', an int >= 1 or None, got {sample!r}")
-    moving = np.diff(mesh.topology.vertex_rings[0]) > 0
+    moving = mesh.topology.referenced_vertices  # those with an edge (kept on the topology)
     if fixed is not None:
-        moving &= ~np.asarray(fixed, dtype=bool)
+        moving = moving & ~np.asarray(fixed, dtype=bool)
     picks = sample_rows(int(np.count_nonzero(moving)), size, above=above)
     return None if picks is None else np.flatnonzero(moving)[picks]
 
@@ -405,15 +406,17 @@ class DiscrepancyMonitor:
         # scale: Mesh.mean_edge_length, or that of the sample's edges
         if self.rows is None:
             normals, w, r, self.scale = stop_frame(rings, V, mesh.F)
+            X0 = None
         else:
-            normals, w, r, self.scale = sampled_stop_frame(rings, V, mesh.F, self.rows)
+            normals, w, r, self.scale, X0 = sampled_stop_frame(
+                rings, V, mesh.F, self.rows, mesh.topology.faces_at(self.rows))
         self.noise = _noise(mesh, r, self.rows) / self.scale
         self.target = factor * self.noise
         if fixed is not None:
             w = np.where(fixed if self.rows is None else fixed[self.rows], 0.0, w)
         self._V0 = V
         # the sample's rows in the numbering of update() and their start positions
-        self._rows, self._X0 = self.rows, (None if self.rows is None else V[self.rows])
+        self._rows, self._X0 = self.rows, X0
         # D(t)^2 = sum_i w_i ((x_i - x0_i) . n_i)^2 with w normalized and folded into n
         self._n = weighted_normals(normals, w, w.sum())
         self._history = [0.0]

@@ -172,6 +172,24 @@ class Topology:
 
         return vertex_face_csr(self.faces, self.n_vertices)
 
+    def faces_at(self, rows: np.ndarray):
+        """The faces with a corner among the vertices ``rows`` (s,) (distinct), in face order:
+        a :class:`~meshsmooth.kernels.incidence.FacesAt` of their indices, corners and the
+        place of each corner in ``rows``.
+
+        The answer for the last ``rows`` asked is kept (the automatic stop of every run on
+        this mesh asks for the same sample; :mod:`meshsmooth.autostop`).
+        """
+        from .kernels.incidence import faces_at
+
+        rows = np.asarray(rows)
+        last = self.__dict__.get("_faces_at")
+        if last is not None and np.array_equal(last[0], rows):
+            return last[1]
+        at = faces_at(self.faces, self.n_vertices, rows)
+        self._faces_at = (rows.copy(), at)
+        return at
+
     @cached_property
     def face_vertex_incidence(self) -> sp.csr_matrix:
         """(m, n) CSR matrix with a one where face ``f`` uses vertex ``v``."""

@@ -27,9 +27,10 @@ vertices:
   weights folded into ``m``; the reference is a numpy ``einsum``;
 * :func:`sampled_stop_frame` and :func:`sampled_normal_rms` — the same on a sample of rows
   (the stop of a large mesh, :data:`meshsmooth.autostop.SAMPLE_SIZE`): the face pass reads
-  every face but sums only at the sampled corners, with the same runs and order, so the
-  sample's normals, areas and residuals are those of :func:`stop_frame` at its rows, bit for
-  bit; D then reads the sampled rows alone.
+  only the faces with a sampled corner (:meth:`meshsmooth.topology.Topology.faces_at`, kept
+  on the mesh's topology for the next run) and sums only at the sampled corners, each face in
+  the run and order of the full pass, so the sample's normals, areas and residuals are those
+  of :func:`stop_frame` at its rows, bit for bit; D then reads the sampled rows alone.
 
 The reductions over the mesh sum blocks of :data:`~meshsmooth.kernels.jit.BLOCK` vertices,
 then the blocks in order: results do not depend on the number of threads, and agree with
@@ -45,6 +46,7 @@ from numba import prange
 
 from .averaging import _neighbour_sum
 from .bounds import box_rows, merge
+from .incidence import FacesAt, faces_at
 from .jit import BLOCK, kernel, launch, n_blocks, serial_kernel
 from ..numerics.sums import block_sums
 from .normals import _cross_at, store_unit
@@ -60,37 +62,40 @@ __all__ = ["vertex_frame", "umbrella_pass", "stop_frame", "weighted_normals",
 FRAME_RUNS = 2
 
 
-#: The ``slot`` argument of :func:`_scatter_frame` that sums at every corner.
-_EVERY_CORNER = np.empty(0, dtype=np.int32)
+@kernel(contract=False)
+def _scatter_frame(F, V, acc):
+    """``acc[h, v, :3] += (p1 - p0) x (p2 - p0)`` and ``acc[h, v, 3] +=`` its length over
+    the corners ``v`` of each face of run ``h``, in face order."""
+    R = acc.shape[0]
+    m = F.shape[0]
+    for h in prange(R):
+        for f in range(m * h // R, m * (h + 1) // R):
+            _add_face(F[f, 0], F[f, 1], F[f, 2], F[f, 0], F[f, 1], F[f, 2], V, acc, h)
+
+
+@serial_kernel(contract=False, inline="always")
+def _add_face(a, b, c, ka, kb, kc, V, acc, h):
+    """The cross product of face ``(a, b, c)`` and its length added to ``acc[h, k]`` for
+    each of ``ka, kb, kc`` that is not negative."""
+    x, y, z = _cross_at(V, a, b, c)
+    d = math.sqrt(x * x + y * y + z * z)
+    for k in (ka, kb, kc):
+        if k >= 0:
+            acc[h, k, 0] += x
+            acc[h, k, 1] += y
+            acc[h, k, 2] += z
+            acc[h, k, 3] += d
 
 
 @kernel(contract=False)
-def _scatter_frame(F, V, slot, acc):
-    """``acc[h, v, :3] += (p1 - p0) x (p2 - p0)`` and ``acc[h, v, 3] +=`` its length over
-    the corners ``v`` of each face of run ``h``, in face order; where ``slot`` is not empty,
-    at the sampled corners only, into ``acc[h, slot[v]]`` for the corners with
-    ``slot[v] >= 0`` (faces with none are skipped)."""
-    R = acc.shape[0]
-    m = F.shape[0]
-    sampled = len(slot) > 0
-    for h in prange(R):
-        for f in range(m * h // R, m * (h + 1) // R):
-            a = F[f, 0]
-            b = F[f, 1]
-            c = F[f, 2]
-            ka, kb, kc = a, b, c
-            if sampled:
-                ka, kb, kc = slot[a], slot[b], slot[c]
-                if ka < 0 and kb < 0 and kc < 0:
-                    continue
-            x, y, z = _cross_at(V, a, b, c)
-            d = math.sqrt(x * x + y * y + z * z)
-            for k in (ka, kb, kc):
-                if k >= 0:
-                    acc[h, k, 0] += x
-                    acc[h, k, 1] += y
-                    acc[h, k, 2] += z
-                    acc[h, k, 3] += d
+def _scatter_sampled(corners, slots, starts, V, acc):
+    """:func:`_scatter_frame` over the faces ``corners`` with a sampled corner alone, into
+    the rows ``slots`` (-1: not sampled); the faces ``starts[h]:starts[h + 1]`` are those
+    of run ``h`` of the pass over every face."""
+    for h in prange(acc.shape[0]):
+        for f in range(starts[h], starts[h + 1]):
+            _add_face(corners[f, 0], corners[f, 1], corners[f, 2],
+                      slots[f, 0], slots[f, 1], slots[f, 2], V, acc, h)
 
 
 @serial_kernel(contract=False, inline="always")
@@ -117,7 +122,7 @@ def _frame_sums(V, F) -> np.ndarray:
     """The face pass of the vertex frame: (FRAME_RUNS, n, 4) sums per run."""
     acc = np.zeros((FRAME_RUNS, len(V), 4))
     with launch(len(F)):
-        _scatter_frame(F, V, _EVERY_CORNER, acc)
+        _scatter_frame(F, V, acc)
     return acc
 
 
@@ -326,13 +331,17 @@ def normal_rms(X: np.ndarray, X0: np.ndarray, M: np.ndarray, *, bounds: bool = F
 
 # -- a sample of the vertices -------------------------------------------------------------
 @kernel(contract=False)
-def _sampled_umbrella(indptr, indices, V, rows, acc, normals, areas, out, lengths):
+def _sampled_umbrella(indptr, indices, V, rows, acc, normals, areas, out, lengths, at):
     """At each sampled row ``k`` (vertex ``rows[k]``): its frame finished from the face
-    pass's sums, the normal component of its umbrella residual, and the summed lengths of
-    its edges (as :func:`_umbrella_blocks` computes them at that vertex)."""
+    pass's sums, the normal component of its umbrella residual, the summed lengths of its
+    edges (as :func:`_umbrella_blocks` computes them at that vertex), and its position
+    ``at[k]``."""
     for k in prange(len(rows)):
         _finish_frame(acc, k, normals, areas)
         i = rows[k]
+        at[k, 0] = V[i, 0]
+        at[k, 1] = V[i, 1]
+        at[k, 2] = V[i, 2]
         a = indptr[i]
         e = indptr[i + 1]
         out[k] = _umbrella_residual(indices, a, e, V, i, normals, k)
@@ -347,7 +356,7 @@ def _sampled_umbrella(indptr, indices, V, rows, acc, normals, areas, out, length
 
 
 def sampled_stop_frame(rings: tuple[np.ndarray, np.ndarray], V: np.ndarray, F: np.ndarray,
-                       rows: np.ndarray):
+                       rows: np.ndarray, faces: FacesAt | None = None):
     """:func:`stop_frame` at the vertices ``rows`` alone.
 
     Parameters
@@ -358,33 +367,41 @@ def sampled_stop_frame(rings: tuple[np.ndarray, np.ndarray], V: np.ndarray, F: n
     F : (m, 3) int array
     rows : (s,) int array
         Distinct vertex indices.
+    faces : FacesAt, optional
+        The faces of ``F`` at ``rows``
+        (:meth:`meshsmooth.topology.Topology.faces_at`, which keeps them); found here
+        where not given.
 
     Returns
     -------
     normals : (s, 3) float64 array
     areas : (s,) float64 array
     residual : (s,) float64 array
-        Those of :func:`stop_frame` at ``rows``, bit for bit.
+        Those of :func:`stop_frame` at ``rows``, bit for bit: the face pass sums over the
+        faces at ``rows`` alone, each in the run and order of the pass over every face.
     mean_edge_length : float
         The mean length of the edges at the sampled vertices (each edge once per sampled
         end): an estimate of the mean length of all edges; NaN where they have none.
+    positions : (s, 3) float64 array
+        ``V[rows]``, read in the same pass.
     """
     V = np.ascontiguousarray(V, dtype=np.float64)
-    F = np.ascontiguousarray(F, dtype=np.int64)
     rows = np.ascontiguousarray(rows, dtype=np.int64)
+    if faces is None:
+        faces = faces_at(F, len(V), rows)
     s = len(rows)
-    slot = np.full(len(V), -1, dtype=np.int32 if s < 2**31 else np.int64)
-    slot[rows] = np.arange(s, dtype=slot.dtype)
+    starts = np.searchsorted(faces.index, np.arange(FRAME_RUNS + 1) * len(F) // FRAME_RUNS)
     acc = np.zeros((FRAME_RUNS, s, 4))
-    with launch(len(F)):
-        _scatter_frame(F, V, slot, acc)
+    with launch(len(faces.index)):
+        _scatter_sampled(faces.corners, faces.slots, starts, V, acc)
     normals, areas, out, lengths = np.empty((s, 3)), np.empty(s), np.empty(s), np.empty(s)
+    at = np.empty((s, 3))
     indptr, indices = rings
     ends = int((indptr[rows + 1] - indptr[rows]).sum())
     with launch(ends):  # the work: the sampled rows' neighbours, gathered from anywhere
-        _sampled_umbrella(indptr, indices, V, rows, acc, normals, areas, out, lengths)
+        _sampled_umbrella(indptr, indices, V, rows, acc, normals, areas, out, lengths, at)
     length = float(np.sum(lengths) / ends) if ends else float("nan")
-    return normals, areas, out, length
+    return normals, areas, out, length, at
 
 
 @kernel(contract=False)

@@ -17,11 +17,15 @@ vertex adjacency in CSR form with the edge of each entry;
 (all a vertex filter needs: no edge numbering);
 :func:`vertex_face_csr` — the faces at each vertex;
 :func:`face_ring_csr` — the faces sharing a vertex with each face;
+:func:`faces_at` — the faces with a corner among some vertices, and that corner's place among
+them;
 :func:`chunk_slots` and :func:`chunk_starts` — the slots and the prefix sum of a counting
 sort done in chunks of faces, one per thread (stable: the chunks in order).
 """
 
 from __future__ import annotations
+
+from typing import NamedTuple
 
 import numba
 import numpy as np
@@ -29,8 +33,8 @@ from numba import prange
 
 from .jit import kernel, launch, serial_kernel
 
-__all__ = ["edge_structure", "vertex_rings", "vertex_face_csr", "face_ring_csr",
-           "chunk_slots", "chunk_starts", "MAX_HALFEDGES"]
+__all__ = ["edge_structure", "vertex_rings", "vertex_face_csr", "face_ring_csr", "faces_at",
+           "FacesAt", "chunk_slots", "chunk_starts", "MAX_HALFEDGES"]
 
 
 @serial_kernel
@@ -495,3 +499,84 @@ def face_ring_csr(faces: np.ndarray, vertex_faces: tuple[np.ndarray, np.ndarray]
         indices = np.empty(int(indptr[-1]), dtype=np.int64)
         _ring_fill(F, vf_indptr, vf, indptr, indices)
     return indptr, indices
+
+
+class FacesAt(NamedTuple):
+    """The faces with a corner among some vertices ``rows`` (:func:`faces_at`)."""
+
+    #: (k,) int64: their indices, increasing.
+    index: np.ndarray
+    #: (k, 3) int64: their corners, ``faces[index]``.
+    corners: np.ndarray
+    #: (k, 3) int32: the place ``j`` of each corner in ``rows`` (``rows[j]`` is the corner),
+    #: -1 at a corner not in ``rows``.
+    slots: np.ndarray
+
+
+#: :func:`faces_at` splits the faces into this many chunks, each collected by one thread.
+_FACE_CHUNKS = 8
+
+
+@kernel
+def _collect_faces(F, slot, index, corners, slots, counts):
+    """The faces of each chunk ``t`` with a corner ``v`` where ``slot[v] >= 0``, in order,
+    from row ``m * t // P`` of ``index``, ``corners`` and ``slots``; ``counts[t]``: how
+    many. Every face is written at the chunk's next row, which advances past the faces
+    kept only (no branch to mispredict on a sample spread over the mesh)."""
+    P = len(counts)
+    m = F.shape[0]
+    for t in prange(P):
+        k = first = m * t // P
+        for f in range(first, m * (t + 1) // P):
+            a = F[f, 0]
+            b = F[f, 1]
+            c = F[f, 2]
+            ka = slot[a]
+            kb = slot[b]
+            kc = slot[c]
+            index[k] = f
+            corners[k, 0] = a
+            corners[k, 1] = b
+            corners[k, 2] = c
+            slots[k, 0] = ka
+            slots[k, 1] = kb
+            slots[k, 2] = kc
+            k += max(ka, kb, kc) >= 0
+        counts[t] = k - first
+
+
+def faces_at(faces: np.ndarray, n_vertices: int, rows: np.ndarray) -> FacesAt:
+    """The faces with at least one corner among the vertices ``rows``, in face order.
+
+    Parameters
+    ----------
+    faces : (m, 3) int64 array
+    n_vertices : int
+    rows : (s,) int array
+        Distinct vertex indices, ``s < 2**31``.
+
+    Returns
+    -------
+    FacesAt
+        Their indices, corners and the place of each corner in ``rows``.
+
+    Examples
+    --------
+    >>> F = np.array([[0, 1, 2], [1, 3, 2], [3, 4, 2]])
+    >>> at = faces_at(F, 5, np.array([4, 0]))
+    >>> at.index.tolist(), at.slots.tolist()
+    ([0, 2], [[1, -1, -1], [-1, 0, -1]])
+    """
+    F = np.ascontiguousarray(faces, dtype=np.int64)
+    rows = np.asarray(rows, dtype=np.int64)
+    slot = np.full(int(n_vertices), -1, dtype=np.int32)
+    slot[rows] = np.arange(len(rows), dtype=np.int32)
+    m = len(F)
+    # one more row than faces: a chunk's last face is written before its row is kept
+    index, corners = np.empty(m + 1, dtype=np.int64), np.empty((m + 1, 3), dtype=np.int64)
+    slots, counts = np.empty((m + 1, 3), dtype=np.int32), np.empty(_FACE_CHUNKS, dtype=np.int64)
+    with launch(m):
+        _collect_faces(F, slot, index, corners, slots, counts)
+    firsts = np.arange(_FACE_CHUNKS) * m // _FACE_CHUNKS
+    return FacesAt(*(np.concatenate([x[a:a + k] for a, k in zip(firsts, counts)])
+                     for x in (index, corners, slots)))
