@@ -69,8 +69,9 @@ def autostop(size: str, repeats: int = 5) -> dict:
         sm.run(V, "auto")
         n = sm.auto_stop.iterations
 
-        def call(iterations, method=method, weights=weights, given=given):
-            return meshsmooth.smooth(start, method=method, weights=weights,
+        def call(iterations, method=method, weights=weights, given=given, fresh=False):
+            mesh_in = meshsmooth.Mesh(V, mesh.F) if fresh else start
+            return meshsmooth.smooth(mesh_in, method=method, weights=weights,
                                      iterations=iterations, **given)
 
         def every_vertex(sm=sm):  # the stop measured at every vertex, as below the threshold
@@ -82,7 +83,9 @@ def autostop(size: str, repeats: int = 5) -> dict:
                             "auto, every vertex": (every_vertex, 1),
                             "fixed": (lambda sm=sm, n=n: sm.run(V, n), 1),
                             "call auto": (lambda: call("auto"), 1),
-                            "call fixed": (lambda n=n: call(n), 1)},
+                            "call fixed": (lambda n=n: call(n), 1),
+                            "new mesh auto": (lambda: call("auto", fresh=True), 1),
+                            "new mesh fixed": (lambda n=n: call(n, fresh=True), 1)},
                            repeats=repeats, clock=time.process_time)
         step = t["criterion"]["median_s"] / t["iteration"]["median_s"]
         whole = total["auto"]["median_s"] / total["fixed"]["median_s"] - 1.0
@@ -113,6 +116,14 @@ def autostop(size: str, repeats: int = 5) -> dict:
                      "criterion_s": (total["call auto"]["median_s"]
                                      - total["call fixed"]["median_s"]),
                      "criterion / iteration": one_shot, "runs": total["call auto"]["runs"]})
+        rows.append({"task": f"one-shot smooth() on a new Mesh ({n} iterations)",
+                     "implementation": label, "n_vertices": mesh.n_vertices,
+                     "n_faces": mesh.n_faces, "iteration_s": total["new mesh fixed"]["median_s"],
+                     "criterion_s": (total["new mesh auto"]["median_s"]
+                                     - total["new mesh fixed"]["median_s"]),
+                     "criterion / iteration": (total["new mesh auto"]["median_s"]
+                                               / total["new mesh fixed"]["median_s"] - 1.0),
+                     "runs": total["new mesh auto"]["runs"]})
     targets.append({"target": "the criterion costs less than the iteration it follows "
                               "(every method timed)",
                     "measured": f"at most {worst_step:.2f} of an iteration",
@@ -137,12 +148,18 @@ def autostop(size: str, repeats: int = 5) -> dict:
         "Whole run: `iteration_s` is `Smoother.run(V, n)` with "
         "the count n that `Smoother.run(V, \"auto\")` chose, `criterion_s` the extra time of "
         "the automatic run (noise estimate, monitor set-up, updates, copies) and the ratio "
-        "that extra over the fixed run, both on a smoother already built and planned; "
+        "that extra over the fixed run, both on a smoother already built and planned (its "
+        "mesh's topology holding, after the first run, the faces at the sample); "
         "`every vertex measured` is the same automatic run with the noise and D measured at "
         "every vertex, as on a mesh below the threshold (the count it chose may differ by "
         "one; the ratio is over the same fixed run). One-shot: "
         "`smooth(mesh, method=M, iterations=\"auto\")` against `smooth(..., iterations=n)`, "
-        "each building its smoother (an automatic run starts in the input vertex numbering, "
-        "as a fixed run of a few iterations does, and renumbers once it has gone on as long "
-        "as renumbering pays). Whole runs and one-shot calls are CPU time "
+        "each building its smoother on the same Mesh (an automatic run starts in the input "
+        "vertex numbering, as a fixed run of a few iterations does, and renumbers once it "
+        "has gone on as long as renumbering pays; the mesh's topology keeps its vertex "
+        "rings, and for a sampled stop the faces at the sample, `Topology.faces_at`, from "
+        "the first call). `on a new Mesh`: the same calls on a `Mesh(V, F)` made in the "
+        "call, which validates it and builds its topology (for the automatic run, the "
+        "faces at the sample too), as a first call on a mesh does. Whole runs and one-shot "
+        "calls are CPU time "
         "(`time.process_time`, every thread of the process), interleaved, medians."]}

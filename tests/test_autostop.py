@@ -296,9 +296,13 @@ def test_an_automatic_run_leaves_the_callers_array_as_it_was_and_names_a_bad_ver
         X = sm.run(V, "auto")
         assert V.flags.writeable and X.flags.writeable and not np.shares_memory(X, V)
         np.testing.assert_array_equal(V, before)
+    # checked before the monitor reads it: on the kernel path in either numbering, on the
+    # numpy path (guided-normal), in a parameter search (bilateral-vertex)
     V[7, 1] = np.nan
-    with pytest.raises(ms.errors.MeshValidationError, match="vertex 7 has a non-finite"):
-        ms.smoother(noisy, "laplacian").run(V, "auto")
+    V[40, 2] = np.inf
+    for method in ("laplacian", "simple", "guided-normal", "bilateral-vertex"):
+        with pytest.raises(ms.errors.MeshValidationError, match="vertex 7 has a non-finite"):
+            ms.smoother(noisy, method).run(V, "auto")
 
 
 @pytest.mark.parametrize("method", ["laplacian", "taubin"])

@@ -567,14 +567,15 @@ class Smoother:
         X, self.auto_stop = search(self, self._start_mesh(V), max_iterations=max_iterations)
         return X
 
-    def _start_mesh(self, V):
+    def _start_mesh(self, V, *, finite: bool = True):
         """The smoother's mesh at the start positions ``V``, validated: a read-only view of
         ``V`` where it is a C-contiguous float64 array (a run copies it once, in
-        :meth:`_begin`)."""
+        :meth:`_begin`). ``finite=False``: the coordinates are not checked here, for a
+        caller whose :meth:`_begin` checks them before anything reads them."""
         if V is None:
             return self.mesh
         X = np.ascontiguousarray(self.check_shape(V))
-        if first_non_finite(X) >= 0:
+        if finite and first_non_finite(X) >= 0:
             raise self.non_finite_input(X)
         return type(self.mesh)._from_checked(X.view(), self.mesh.F, self.mesh.topology,
                                              self.mesh.attributes)
@@ -585,8 +586,8 @@ class Smoother:
 
         cap = check_iterations(MAX_AUTO_ITERATIONS if max_iterations is None
                                else max_iterations)
-        start = self._start_mesh(V)
         if self.auto_stop_factor is None:  # the method's own schedule decides
+            start = self._start_mesh(V)
             n = min(check_iterations(self.default_iterations or 0), cap)
             monitor = DiscrepancyMonitor(start, 1.0, fixed=self.fixed)
             X = self.run(start.V, n)
@@ -594,9 +595,7 @@ class Smoother:
                                       displacement=monitor.displacement(X),
                                       target=monitor.target)
             return X
-        monitor = DiscrepancyMonitor(start, self.auto_stop_factor, fixed=self.fixed,
-                                     plateau=self.auto_plateau,
-                                     partial=self.auto_partial_step)
+        start = self._start_mesh(V, finite=False)  # checked by _begin, before the monitor
         # numbered as a run of one iteration would be (most automatic runs are short), and
         # renumbered by _replan once the run has gone on as long as renumbering pays for;
         # only a numbering this run chose itself: one an earlier call built may still be in
@@ -604,6 +603,9 @@ class Smoother:
         replannable = self._topo is None
         self._plan(1)
         X, start_box = self._begin(start.V)
+        monitor = DiscrepancyMonitor(start, self.auto_stop_factor, fixed=self.fixed,
+                                     plateau=self.auto_plateau,
+                                     partial=self.auto_partial_step)
         kernel_path = self._topo is not None and self.has_kernel()
         if kernel_path and not self._topo.identity:
             monitor.renumber(self._topo)
