@@ -34,6 +34,10 @@ CASES = (
 #: iterations of a timed per-iteration run
 ITERATIONS = 5
 
+#: the cases also timed on a new Mesh per call: the cheap filters, whose calls the topology's
+#: set-up weighs on (the denoisers' calls take seconds to minutes)
+ON_A_NEW_MESH = ("laplacian", "taubin", "bilaplacian", "simple", "windowed-sinc")
+
 
 def autostop(size: str, repeats: int = 5) -> dict:
     """Seconds per iteration of each method and of the criterion, and of a whole automatic
@@ -79,14 +83,15 @@ def autostop(size: str, repeats: int = 5) -> dict:
                 return sm.run(V, "auto")
 
         # CPU time: the extra work itself, whatever else runs on the machine
-        total = time_cases({"auto": (lambda sm=sm: sm.run(V, "auto"), 1),
-                            "auto, every vertex": (every_vertex, 1),
-                            "fixed": (lambda sm=sm, n=n: sm.run(V, n), 1),
-                            "call auto": (lambda: call("auto"), 1),
-                            "call fixed": (lambda n=n: call(n), 1),
-                            "new mesh auto": (lambda: call("auto", fresh=True), 1),
-                            "new mesh fixed": (lambda n=n: call(n, fresh=True), 1)},
-                           repeats=repeats, clock=time.process_time)
+        cases = {"auto": (lambda sm=sm: sm.run(V, "auto"), 1),
+                 "auto, every vertex": (every_vertex, 1),
+                 "fixed": (lambda sm=sm, n=n: sm.run(V, n), 1),
+                 "call auto": (lambda: call("auto"), 1),
+                 "call fixed": (lambda n=n: call(n), 1)}
+        if label in ON_A_NEW_MESH:
+            cases.update({"new mesh auto": (lambda: call("auto", fresh=True), 1),
+                          "new mesh fixed": (lambda n=n: call(n, fresh=True), 1)})
+        total = time_cases(cases, repeats=repeats, clock=time.process_time)
         step = t["criterion"]["median_s"] / t["iteration"]["median_s"]
         whole = total["auto"]["median_s"] / total["fixed"]["median_s"] - 1.0
         one_shot = total["call auto"]["median_s"] / total["call fixed"]["median_s"] - 1.0
@@ -97,33 +102,22 @@ def autostop(size: str, repeats: int = 5) -> dict:
                      "iteration_s": t["iteration"]["median_s"],
                      "criterion_s": t["criterion"]["median_s"], "criterion / iteration": step,
                      "runs": t["iteration"]["runs"]})
-        rows.append({"task": f"whole run ({n} iterations, {sm.auto_stop.criterion})",
-                     "implementation": label, "n_vertices": mesh.n_vertices,
-                     "n_faces": mesh.n_faces, "iteration_s": total["fixed"]["median_s"],
-                     "criterion_s": total["auto"]["median_s"] - total["fixed"]["median_s"],
-                     "criterion / iteration": whole, "runs": total["auto"]["runs"]})
-        rows.append({"task": f"whole run, every vertex measured ({n} iterations)",
-                     "implementation": label, "n_vertices": mesh.n_vertices,
-                     "n_faces": mesh.n_faces, "iteration_s": total["fixed"]["median_s"],
-                     "criterion_s": (total["auto, every vertex"]["median_s"]
-                                     - total["fixed"]["median_s"]),
-                     "criterion / iteration": (total["auto, every vertex"]["median_s"]
-                                               / total["fixed"]["median_s"] - 1.0),
-                     "runs": total["auto, every vertex"]["runs"]})
-        rows.append({"task": f"one-shot smooth() ({n} iterations)", "implementation": label,
-                     "n_vertices": mesh.n_vertices, "n_faces": mesh.n_faces,
-                     "iteration_s": total["call fixed"]["median_s"],
-                     "criterion_s": (total["call auto"]["median_s"]
-                                     - total["call fixed"]["median_s"]),
-                     "criterion / iteration": one_shot, "runs": total["call auto"]["runs"]})
-        rows.append({"task": f"one-shot smooth() on a new Mesh ({n} iterations)",
-                     "implementation": label, "n_vertices": mesh.n_vertices,
-                     "n_faces": mesh.n_faces, "iteration_s": total["new mesh fixed"]["median_s"],
-                     "criterion_s": (total["new mesh auto"]["median_s"]
-                                     - total["new mesh fixed"]["median_s"]),
-                     "criterion / iteration": (total["new mesh auto"]["median_s"]
-                                               / total["new mesh fixed"]["median_s"] - 1.0),
-                     "runs": total["new mesh auto"]["runs"]})
+
+        def against(task, auto, fixed):
+            """A row of the case ``auto``'s extra time over the case ``fixed``."""
+            a, f = total[auto]["median_s"], total[fixed]["median_s"]
+            return {"task": task, "implementation": label, "n_vertices": mesh.n_vertices,
+                    "n_faces": mesh.n_faces, "iteration_s": f, "criterion_s": a - f,
+                    "criterion / iteration": a / f - 1.0, "runs": total[auto]["runs"]}
+
+        rows += [against(f"whole run ({n} iterations, {sm.auto_stop.criterion})",
+                         "auto", "fixed"),
+                 against(f"whole run, every vertex measured ({n} iterations)",
+                         "auto, every vertex", "fixed"),
+                 against(f"one-shot smooth() ({n} iterations)", "call auto", "call fixed")]
+        if label in ON_A_NEW_MESH:
+            rows.append(against(f"one-shot smooth() on a new Mesh ({n} iterations)",
+                                "new mesh auto", "new mesh fixed"))
     targets.append({"target": "the criterion costs less than the iteration it follows "
                               "(every method timed)",
                     "measured": f"at most {worst_step:.2f} of an iteration",
@@ -158,8 +152,8 @@ def autostop(size: str, repeats: int = 5) -> dict:
         "vertex numbering, as a fixed run of a few iterations does, and renumbers once it "
         "has gone on as long as renumbering pays; the mesh's topology keeps its vertex "
         "rings, and for a sampled stop the faces at the sample, `Topology.faces_at`, from "
-        "the first call). `on a new Mesh`: the same calls on a `Mesh(V, F)` made in the "
-        "call, which validates it and builds its topology (for the automatic run, the "
-        "faces at the sample too), as a first call on a mesh does. Whole runs and one-shot "
-        "calls are CPU time "
+        "the first call). `on a new Mesh` (the cheap filters): the same calls on a "
+        "`Mesh(V, F)` made in the call, which validates it and builds its topology (for "
+        "the automatic run, the faces at the sample too), as a first call on a mesh does. "
+        "Whole runs and one-shot calls are CPU time "
         "(`time.process_time`, every thread of the process), interleaved, medians."]}

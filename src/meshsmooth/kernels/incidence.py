@@ -572,9 +572,9 @@ def faces_at(faces: np.ndarray, n_vertices: int, rows: np.ndarray) -> FacesAt:
     slot = np.full(int(n_vertices), -1, dtype=np.int32)
     slot[rows] = np.arange(len(rows), dtype=np.int32)
     m = len(F)
-    # one more row than faces: a chunk's last face is written before its row is kept
-    index, corners = np.empty(m + 1, dtype=np.int64), np.empty((m + 1, 3), dtype=np.int64)
-    slots, counts = np.empty((m + 1, 3), dtype=np.int32), np.empty(_FACE_CHUNKS, dtype=np.int64)
+    # a chunk writes face f at a row <= f: within its own rows
+    index, corners = np.empty(m, dtype=np.int64), np.empty((m, 3), dtype=np.int64)
+    slots, counts = np.empty((m, 3), dtype=np.int32), np.empty(_FACE_CHUNKS, dtype=np.int64)
     with launch(m):
         _collect_faces(F, slot, index, corners, slots, counts)
     firsts = np.arange(_FACE_CHUNKS) * m // _FACE_CHUNKS
