@@ -19,24 +19,22 @@ from .timing import time_cases
 
 __all__ = ["CASES", "autostop"]
 
-#: (label, method, weights) of the timed cases: the cheapest filters (where the criterion
-#: weighs most) and the two-stage denoisers
+#: (label, method, weights, on a new Mesh) of the timed cases: the cheapest filters (where
+#: the criterion weighs most) and the two-stage denoisers; the last field: also timed as
+#: one-shot calls on a new Mesh each (the cheap filters, whose calls the topology's set-up
+#: weighs on; the denoisers' calls take seconds to minutes)
 CASES = (
-    ("laplacian", "laplacian", None),
-    ("taubin", "taubin", None),
-    ("bilaplacian", "bilaplacian", None),
-    ("simple", "simple", None),
-    ("windowed-sinc", "windowed-sinc", None),
-    ("normal-mean", "normal-mean", None),
-    ("bilateral-normal", "bilateral-normal", None),
+    ("laplacian", "laplacian", None, True),
+    ("taubin", "taubin", None, True),
+    ("bilaplacian", "bilaplacian", None, True),
+    ("simple", "simple", None, True),
+    ("windowed-sinc", "windowed-sinc", None, True),
+    ("normal-mean", "normal-mean", None, False),
+    ("bilateral-normal", "bilateral-normal", None, False),
 )
 
 #: iterations of a timed per-iteration run
 ITERATIONS = 5
-
-#: the cases also timed on a new Mesh per call: the cheap filters, whose calls the topology's
-#: set-up weighs on (the denoisers' calls take seconds to minutes)
-ON_A_NEW_MESH = ("laplacian", "taubin", "bilaplacian", "simple", "windowed-sinc")
 
 
 def autostop(size: str, repeats: int = 5) -> dict:
@@ -54,7 +52,7 @@ def autostop(size: str, repeats: int = 5) -> dict:
     start = mesh.with_vertices(V)
     rows, targets = [], []
     worst_step, worst_total, worst_call = 0.0, 0.0, 0.0
-    for label, method, weights in CASES:
+    for label, method, weights, on_a_new_mesh in CASES:
         # the main parameter given (its default): the stop's own cost, not the parameter
         # search's (one automatic run per candidate, docs/choices.md)
         cls = meshsmooth.methods.registry.get(method)
@@ -88,7 +86,7 @@ def autostop(size: str, repeats: int = 5) -> dict:
                  "fixed": (lambda sm=sm, n=n: sm.run(V, n), 1),
                  "call auto": (lambda: call("auto"), 1),
                  "call fixed": (lambda n=n: call(n), 1)}
-        if label in ON_A_NEW_MESH:
+        if on_a_new_mesh:
             cases.update({"new mesh auto": (lambda: call("auto", fresh=True), 1),
                           "new mesh fixed": (lambda n=n: call(n, fresh=True), 1)})
         total = time_cases(cases, repeats=repeats, clock=time.process_time)
@@ -115,7 +113,7 @@ def autostop(size: str, repeats: int = 5) -> dict:
                  against(f"whole run, every vertex measured ({n} iterations)",
                          "auto, every vertex", "fixed"),
                  against(f"one-shot smooth() ({n} iterations)", "call auto", "call fixed")]
-        if label in ON_A_NEW_MESH:
+        if on_a_new_mesh:
             rows.append(against(f"one-shot smooth() on a new Mesh ({n} iterations)",
                                 "new mesh auto", "new mesh fixed"))
     targets.append({"target": "the criterion costs less than the iteration it follows "

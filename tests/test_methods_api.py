@@ -324,7 +324,9 @@ def test_kernel_promises_belong_to_the_class_that_defines_the_kernel_step(bumpy)
     class SameStep(LaplacianSmoother):
         pass
 
-    flags = ("kernel_bounds", "kernel_keeps_fixed", "kernel_keeps_input")
+    from meshsmooth.methods.base import _KERNEL_PROMISES as flags
+
+    assert set(flags) == {"kernel_bounds", "kernel_keeps_fixed", "kernel_keeps_input"}
     assert all(getattr(LaplacianSmoother, f) and getattr(SameStep, f) for f in flags)
     assert not any(getattr(OwnStep, f) for f in flags)
     # a hook the kernel step calls counts as the step itself (MutableDiffusion's _diffuse)
