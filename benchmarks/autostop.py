@@ -36,6 +36,11 @@ CASES = (
 #: iterations of a timed per-iteration run
 ITERATIONS = 5
 
+#: Timed runs of each cheap whole-run and one-shot case (a call under ``CHEAP_S``): the
+#: cheap filters' automatic runs take a few milliseconds, and the ratio of two medians of
+#: 15 such runs moved by a third between two runs of the section on a shared machine
+WHOLE_RUN_REPEATS = 61
+
 
 def autostop(size: str, repeats: int = 5) -> dict:
     """Seconds per iteration of each method and of the criterion, and of a whole automatic
@@ -89,7 +94,8 @@ def autostop(size: str, repeats: int = 5) -> dict:
         if on_a_new_mesh:
             cases.update({"new mesh auto": (lambda: call("auto", fresh=True), 1),
                           "new mesh fixed": (lambda n=n: call(n, fresh=True), 1)})
-        total = time_cases(cases, repeats=repeats, clock=time.process_time)
+        total = time_cases(cases, repeats=repeats, clock=time.process_time,
+                           cheap_repeats=WHOLE_RUN_REPEATS)
         step = t["criterion"]["median_s"] / t["iteration"]["median_s"]
         whole = total["auto"]["median_s"] / total["fixed"]["median_s"] - 1.0
         one_shot = total["call auto"]["median_s"] / total["call fixed"]["median_s"] - 1.0
@@ -141,7 +147,7 @@ def autostop(size: str, repeats: int = 5) -> dict:
         "the count n that `Smoother.run(V, \"auto\")` chose, `criterion_s` the extra time of "
         "the automatic run (noise estimate, monitor set-up, updates, copies) and the ratio "
         "that extra over the fixed run, both on a smoother already built and planned (its "
-        "mesh's topology holding, after the first run, the faces at the sample); "
+        "mesh's topology holding, after the first run, the sample and its faces); "
         "`every vertex measured` is the same automatic run with the noise and D measured at "
         "every vertex, as on a mesh below the threshold (the count it chose may differ by "
         "one; the ratio is over the same fixed run). One-shot: "
@@ -149,9 +155,11 @@ def autostop(size: str, repeats: int = 5) -> dict:
         "each building its smoother on the same Mesh (an automatic run starts in the input "
         "vertex numbering, as a fixed run of a few iterations does, and renumbers once it "
         "has gone on as long as renumbering pays; the mesh's topology keeps its vertex "
-        "rings, and for a sampled stop the faces at the sample, `Topology.faces_at`, from "
+        "rings, and for a sampled stop the sample and the faces at each sampled vertex, "
+        "`autostop.stop_sample` kept by `Topology.keep`, from "
         "the first call). `on a new Mesh` (the cheap filters): the same calls on a "
         "`Mesh(V, F)` made in the call, which validates it and builds its topology (for "
-        "the automatic run, the faces at the sample too), as a first call on a mesh does. "
+        "the automatic run, the sample and its faces too), as a first call on a mesh does. "
         "Whole runs and one-shot calls are CPU time "
-        "(`time.process_time`, every thread of the process), interleaved, medians."]}
+        "(`time.process_time`, every thread of the process), interleaved, medians "
+        f"({WHOLE_RUN_REPEATS} runs of a call under 0.25 s)."]}

@@ -24,7 +24,8 @@ CHEAP_REPEATS = 15
 
 
 def time_cases(cases: dict, *, repeats: int = 5, failed: dict | None = None,
-               expected: tuple = (), clock=time.perf_counter) -> dict:
+               expected: tuple = (), clock=time.perf_counter,
+               cheap_repeats: int = CHEAP_REPEATS) -> dict:
     """Time callables side by side.
 
     Parameters
@@ -34,7 +35,7 @@ def time_cases(cases: dict, *, repeats: int = 5, failed: dict | None = None,
         units of work (iterations); times are divided by ``units``.
     repeats : int
         Timed runs of each case (at least 5), after one warm-up run; a case whose first
-        timed run took less than :data:`CHEAP_S` runs at least :data:`CHEAP_REPEATS` times (a median
+        timed run took less than :data:`CHEAP_S` runs at least ``cheap_repeats`` times (a median
         of five short runs is at the mercy of one burst of load on a shared machine), the
         extra runs interleaved with those of the other cheap cases.
     failed : dict, optional
@@ -46,6 +47,9 @@ def time_cases(cases: dict, *, repeats: int = 5, failed: dict | None = None,
         The seconds read before and after each run: wall time by default,
         ``time.process_time`` for the CPU time of every thread of the process (less
         sensitive to other processes on a loaded machine).
+    cheap_repeats : int
+        Timed runs of a cheap case (default :data:`CHEAP_REPEATS`): more for a ratio of two
+        cheap cases that must hold from one run of the benchmark to the next.
 
     Returns
     -------
@@ -75,7 +79,7 @@ def time_cases(cases: dict, *, repeats: int = 5, failed: dict | None = None,
             fn()
             samples[label].append((clock() - t0) / units)
             if r == 0 and time.perf_counter() - w0 < CHEAP_S:
-                wanted[label] = max(repeats, CHEAP_REPEATS)
+                wanted[label] = max(repeats, cheap_repeats)
         r += 1
     return {label: {"median_s": statistics.median(t), "min_s": min(t), "runs": len(t)}
             for label, t in samples.items()}

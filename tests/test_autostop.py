@@ -399,3 +399,34 @@ def test_a_sampled_stop_on_a_smoother_numbered_before_it_starts_renumbered(monke
     assert len(DiscrepancyMonitor(noisy, 1.0).rows) == 300
     assert numbered.auto_stop == fresh.auto_stop
     np.testing.assert_array_equal(ours, theirs)
+
+
+def test_the_stop_sample_is_kept_on_the_topology_and_gives_a_fresh_meshs_monitor(monkeypatch):
+    """The position-free part of the set-up (sample, faces at it, degrees, boundary) is
+    built once per topology and fixed vertices: a second monitor gets the same object, and
+    its noise, normals and D are those of a monitor on a new Mesh, bit for bit; other fixed
+    vertices give another sample, again that of a new Mesh."""
+    from meshsmooth import autostop
+    from meshsmooth.autostop import stop_sample
+
+    monkeypatch.setattr(autostop, "SAMPLE_SIZE", 300)
+    monkeypatch.setattr(autostop, "SAMPLED_ABOVE", 500)
+    noisy = ms.add_noise(ms.models.get("blob"), sigma=0.3, seed=7)
+    moved = ms.smoother(noisy, "laplacian").run(noisy.V, 3)
+    fixed = np.zeros(noisy.n_vertices, dtype=bool)
+    fixed[::7] = True
+    for mask in (None, fixed, ~fixed):
+        kept = stop_sample(noisy, mask)
+        assert stop_sample(noisy, None if mask is None else mask.copy()) is kept
+        first, again = (DiscrepancyMonitor(noisy, 1.0, fixed=mask) for _ in range(2))
+        new = DiscrepancyMonitor(ms.Mesh(noisy.V, noisy.F), 1.0, fixed=mask)
+        if mask is not None and mask.sum() > noisy.n_vertices // 2:
+            assert first.rows is None  # too few vertices move: every vertex counts
+        else:
+            assert len(first.rows) == 300
+            assert mask is None or not mask[first.rows].any()
+        for m in (again, new):
+            np.testing.assert_array_equal(m.rows, first.rows)
+            assert (m.noise, m.scale, m.target) == (first.noise, first.scale, first.target)
+            np.testing.assert_array_equal(m._n, first._n)
+            assert m.displacement(moved) == first.displacement(moved)

@@ -9,10 +9,12 @@ import meshsmooth as ms
 from meshsmooth.autostop import (DiscrepancyMonitor, _normal_residual, _vertex_frame,
                                  estimate_noise, sample_rows)
 from meshsmooth.geometry import vertex_areas, vertex_normals
-from meshsmooth.kernels.discrepancy import (mean_edge_length, normal_residual, normal_rms,
-                                            sampled_normal_rms, sampled_stop_frame,
+from meshsmooth.kernels.discrepancy import (FRAME_RUNS, mean_edge_length, normal_residual,
+                                            normal_rms, sampled_normal_rms, sampled_stop_frame,
                                             stop_frame, umbrella_pass, vertex_frame,
                                             weighted_normals)
+
+from meshsmooth.kernels.incidence import faces_at
 
 from conftest import grid_mesh
 
@@ -189,8 +191,10 @@ def test_the_sampled_frame_is_the_stop_frame_at_its_rows_bit_for_bit(mesh):
     for a, b in ((normals, full[0][rows]), (areas, full[1][rows]), (r, full[2][rows]),
                  (at, mesh.V[rows])):
         np.testing.assert_array_equal(a, b)
-    # the faces at the rows as the mesh's topology keeps them: the same bits
-    kept = sampled_stop_frame(rings, mesh.V, mesh.F, rows, mesh.topology.faces_at(rows))
+    # the faces at the rows and their edge count given, as the stop keeps them: the same bits
+    indptr = rings[0]
+    kept = sampled_stop_frame(rings, mesh.V, mesh.F, rows, faces_at(mesh.F, len(mesh.V), rows, FRAME_RUNS),
+                              int((indptr[rows + 1] - indptr[rows]).sum()))
     for a, b in zip(kept, (normals, areas, r, length, at)):
         np.testing.assert_array_equal(a, b)
     # the sample's mean edge length: every edge at a sampled vertex, once per sampled end

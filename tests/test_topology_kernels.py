@@ -190,19 +190,25 @@ def test_real_meshes_equal_the_sort_based_build(shared_mesh):
         assert_same(build(mesh.F, mesh.n_vertices), reference(mesh.F, mesh.n_vertices))
 
 
-def faces_at_reference(F, n, rows):
-    """The faces with a corner in ``rows`` (np.isin) and each corner's place in ``rows``."""
-    index = np.flatnonzero(np.isin(F, rows).any(axis=1))
-    place = np.full(n, -1, dtype=np.int32)
-    place[rows] = np.arange(len(rows))
-    return (index, F[index], place[F[index]])
+def faces_at_reference(F, n, rows, runs):
+    """The cells of faces_at: for each of ``rows``, then each run, the corners of its faces
+    (np.flatnonzero, in face order)."""
+    m = len(F)
+    cells, corners = [0], []
+    for i in rows:
+        at = np.flatnonzero((F == i).any(axis=1))
+        for h in range(runs):
+            run = at[(at >= m * h // runs) & (at < m * (h + 1) // runs)]
+            corners.append(F[run])
+            cells.append(cells[-1] + len(run))
+    return np.array(cells), np.concatenate(corners) if corners else np.empty((0, 3), np.int64)
 
 
 @pytest.mark.parametrize("threads", [1, "all"])
 @pytest.mark.parametrize("name", ["icosphere", "duplicated face", "isolated vertices",
                                   "random 3", "random 4", "blob, shuffled"])
-def test_the_faces_at_some_vertices_are_those_np_isin_finds(name, threads, monkeypatch):
-    # each thread collects a chunk of faces: the chunks must join in face order
+def test_the_faces_at_some_vertices_are_those_np_flatnonzero_finds(name, threads, monkeypatch):
+    # one thread per run of faces: each run's cells are its own, in face order
     import numba
 
     monkeypatch.setattr(jit, "SERIAL_BELOW", 0)
@@ -215,22 +221,31 @@ def test_the_faces_at_some_vertices_are_those_np_isin_finds(name, threads, monke
     try:
         for rows in (rng.choice(n, size=max(1, n // 7), replace=False), np.arange(n),
                      np.array([n - 1, 0]), np.empty(0, dtype=np.int64)):
-            got = faces_at(F, n, rows)
-            for a, b in zip(got, faces_at_reference(F, n, rows)):
-                assert a.dtype == b.dtype
-                np.testing.assert_array_equal(a, b)
+            for runs in (1, 2, 3):
+                got = faces_at(F, n, rows, runs)
+                for a, b in zip(got, faces_at_reference(F, n, rows, runs)):
+                    assert a.dtype == np.int64
+                    np.testing.assert_array_equal(a, b)
     finally:
         numba.set_num_threads(before)
 
 
-def test_topology_keeps_the_faces_at_the_last_rows_asked():
-    mesh = models.get("blob")
-    t = Mesh(mesh.V, mesh.F).topology
-    rows = np.arange(0, mesh.n_vertices, 5)
-    first = t.faces_at(rows)
-    assert t.faces_at(rows.copy()) is first  # equal rows: the kept answer
-    rows[0] = 1  # the caller's array changed after the call: a new question
-    other = t.faces_at(rows)
-    assert other is not first
-    for a, b in zip(other, faces_at_reference(mesh.F, mesh.n_vertices, rows)):
-        np.testing.assert_array_equal(a, b)
+def test_topology_keep_compares_keys_by_value_and_keeps_one_value_per_name():
+    t = Mesh(models.get("blob").V, models.get("blob").F).topology
+    built = []
+
+    def build(tag):
+        return lambda: built.append(tag) or object()
+
+    mask = np.zeros(t.n_vertices, dtype=bool)
+    first = t.keep("a", (mask, (16, 4)), build(1))
+    assert t.keep("a", (mask.copy(), (16, 4)), build(2)) is first  # equal key: kept
+    assert t.keep("b", (mask, (16, 4)), build(3)) is not first  # another name
+    assert t.keep("a", (mask, (16, 4)), build(4)) is first  # names do not evict each other
+    mask[3] = True  # the caller's array changed after the call: a new key
+    second = t.keep("a", (mask, (16, 4)), build(5))
+    assert second is not first
+    for other in ((mask.astype(np.uint8), (16, 4)),  # same values, another dtype
+                  (None, (16, 4)), (mask, (16, 5)), (mask, (16.0, 4))):
+        assert t.keep("a", other, build(6)) is not second
+    assert built == [1, 3, 5, 6, 6, 6, 6]

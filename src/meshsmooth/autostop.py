@@ -43,9 +43,9 @@ stopping rule on a recorded D(t), the one :class:`DiscrepancyMonitor` applies as
 The set-up (normals, areas, noise level, mean edge length) and each D are single passes of
 :mod:`meshsmooth.kernels.discrepancy`, so that the stop costs less than the iterations it
 steers. On a mesh where more than :data:`SAMPLED_ABOVE` vertices move, the medians and D run
-over :data:`SAMPLE_SIZE` of them, evenly spaced (the face pass reads the faces at the
-sampled vertices alone, which the mesh's topology keeps for the next run,
-:meth:`~meshsmooth.topology.Topology.faces_at`): their relative errors are then about 1 %,
+over :data:`SAMPLE_SIZE` of them, evenly spaced (each sampled vertex sums its own faces, found
+once and kept with the rest of what the set-up reads of the connectivity alone on the mesh's
+topology, :func:`stop_sample`, for the next run): their relative errors are then about 1 %,
 and their cost no longer grows with the mesh (docs/autostop-sampling.md).
 
 References
@@ -58,6 +58,7 @@ Comparison of Mesh Smoothing Methods", Sec. 5 (automatic stopping as future work
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
@@ -75,6 +76,8 @@ __all__ = [
     "SAMPLE_SIZE",
     "SAMPLED_ABOVE",
     "sample_rows",
+    "stop_sample",
+    "StopSample",
     "decide",
 ]
 
@@ -239,7 +242,9 @@ def estimate_noise(mesh, *, normals=None) -> float:
 
     if normals is None:
         normals = vertex_frame(mesh.V, mesh.F)[0]
-    return _noise(mesh, umbrella_pass(mesh.topology.vertex_rings, mesh.V, normals)[0])
+    every = stop_sample(mesh, sample=None)
+    return _noise(umbrella_pass(mesh.topology.vertex_rings, mesh.V, normals)[0], every.inner,
+                  every.spread)
 
 
 def sample_rows(n: int, size: int | None = SAMPLE_SIZE, *,
@@ -257,43 +262,99 @@ def sample_rows(n: int, size: int | None = SAMPLE_SIZE, *,
     return np.arange(size, dtype=np.int64) * n // size
 
 
-def _sampled_vertices(mesh, fixed, sample) -> np.ndarray | None:
-    """The rows of a :class:`DiscrepancyMonitor` of ``sample`` on ``mesh`` (None: every
-    vertex): evenly spaced among the vertices that move, so that a mesh whose few free
-    vertices (a selection, say) lie together is not sampled where nothing moves."""
+def _sample_size(sample) -> tuple[int, int] | None:
+    """``(size, above)`` of :func:`sample_rows` for a monitor's ``sample``; None: every
+    vertex."""
     if sample is None:
         return None
     if isinstance(sample, str) and sample == "auto":
-        size, above = SAMPLE_SIZE, SAMPLED_ABOVE
-    elif isinstance(sample, (int, np.integer)) and not isinstance(sample, bool) and sample >= 1:
-        size, above = int(sample), 0
-    else:
-        raise ValueError(f"sample must be 'auto', an int >= 1 or None, got {sample!r}")
+        return SAMPLE_SIZE, SAMPLED_ABOVE
+    if isinstance(sample, (int, np.integer)) and not isinstance(sample, bool) and sample >= 1:
+        return int(sample), 0
+    raise ValueError(f"sample must be 'auto', an int >= 1 or None, got {sample!r}")
+
+
+def _sampled_vertices(mesh, fixed, size) -> np.ndarray | None:
+    """The rows of a :class:`DiscrepancyMonitor` on ``mesh`` for ``size`` (from
+    :func:`_sample_size`; None: every vertex): evenly spaced among the vertices that move, so
+    that a mesh whose few free vertices (a selection, say) lie together is not sampled where
+    nothing moves."""
+    if size is None:
+        return None
     moving = mesh.topology.referenced_vertices  # those with an edge (kept on the topology)
     if fixed is not None:
-        moving = moving & ~np.asarray(fixed, dtype=bool)
-    picks = sample_rows(int(np.count_nonzero(moving)), size, above=above)
+        moving = moving & ~fixed
+    picks = sample_rows(int(np.count_nonzero(moving)), size[0], above=size[1])
     return None if picks is None else np.flatnonzero(moving)[picks]
 
 
-def _noise(mesh, r: np.ndarray, rows: np.ndarray | None = None) -> float:
-    """sigma_hat from the normal residuals ``r`` of the vertices ``rows`` of ``mesh`` (every
-    vertex where None; the medians over the interior ones, each from one selection)."""
-    from .numerics.medians import median, median_of_decreasing
+class StopSample(NamedTuple):
+    """What the set-up of a :class:`DiscrepancyMonitor` reads of the connectivity alone (no
+    position): the same for every run on a mesh with the same fixed vertices, and kept on
+    the mesh's topology (:meth:`~meshsmooth.topology.Topology.keep`).
 
+    Attributes
+    ----------
+    rows : (s,) int64 array or None
+        The sampled vertices, None where every vertex counts.
+    faces : FacesAt or None
+        The faces at each of ``rows``, in the runs of the stop's face pass
+        (:func:`~meshsmooth.kernels.incidence.faces_at`).
+    ends : int or None
+        The adjacency entries of ``rows`` (their edges, each once per sampled end).
+    inner : (s,) or (n,) bool array
+        The vertices of the noise medians: with an edge, not on the boundary.
+    spread : float or None
+        ``median(1 + 1/k_i)`` over ``inner`` (``k_i`` the degrees); None where it is empty.
+    """
+
+    rows: np.ndarray | None
+    faces: object
+    ends: int | None
+    inner: np.ndarray
+    spread: float | None
+
+
+def stop_sample(mesh, fixed=None, sample: int | str | None = "auto") -> StopSample:
+    """The :class:`StopSample` of a :class:`DiscrepancyMonitor` of ``mesh`` with ``fixed``
+    (n,) bool (or None) and ``sample`` (as the monitor's), built once per mesh topology and
+    those arguments (the last ones asked are kept)."""
+    from .kernels.discrepancy import FRAME_RUNS
+    from .kernels.incidence import faces_at
+    from .numerics.medians import median_of_decreasing
+
+    size = _sample_size(sample)
+    fixed = None if fixed is None else np.asarray(fixed, dtype=bool)
     topo = mesh.topology
-    indptr = topo.vertex_rings[0]
-    if rows is None:
-        degree, boundary = np.diff(indptr), topo.boundary_vertices
-    else:
-        degree, boundary = indptr[rows + 1] - indptr[rows], topo.boundary_vertices[rows]
-    inner = (degree > 0) & ~boundary
-    if not inner.any():
+
+    def build() -> StopSample:
+        rows = _sampled_vertices(mesh, fixed, size)
+        indptr = topo.vertex_rings[0]
+        if rows is None:
+            degree, boundary = np.diff(indptr), topo.boundary_vertices
+            faces = ends = None
+        else:
+            degree, boundary = indptr[rows + 1] - indptr[rows], topo.boundary_vertices[rows]
+            faces = faces_at(mesh.F, mesh.n_vertices, rows, FRAME_RUNS)
+            ends = int(degree.sum())
+        inner = (degree > 0) & ~boundary
+        spread = (median_of_decreasing(degree[inner], lambda k: 1.0 + 1.0 / k)
+                  if inner.any() else None)
+        return StopSample(rows, faces, ends, inner, spread)
+
+    return topo.keep("stop sample", (fixed, size), build)
+
+
+def _noise(r: np.ndarray, inner: np.ndarray, spread: float | None) -> float:
+    """sigma_hat from the normal residuals ``r`` (of the vertices of a :class:`StopSample`),
+    its medians over the ``inner`` ones, each from one selection."""
+    from .numerics.medians import median
+
+    if spread is None:
         return 0.0
     r = r[inner]  # a new array: selected in place below
     center = median(r, overwrite=True)
     mad = median(np.abs(r - center, out=r), overwrite=True)
-    spread = median_of_decreasing(degree[inner], lambda k: 1.0 + 1.0 / k)
     return float(_MAD_TO_SIGMA * mad / np.sqrt(spread))
 
 
@@ -401,19 +462,20 @@ class DiscrepancyMonitor:
 
         V = mesh.V
         rings = mesh.topology.vertex_rings
+        at = stop_sample(mesh, fixed, sample)
         #: The sampled vertices (s,) in the mesh's numbering, None where every vertex counts.
-        self.rows = _sampled_vertices(mesh, fixed, sample)
+        self.rows = at.rows
         # scale: Mesh.mean_edge_length, or that of the sample's edges
         if self.rows is None:
             normals, w, r, self.scale = stop_frame(rings, V, mesh.F)
             X0 = None
-        else:
+            if fixed is not None:
+                w = np.where(fixed, 0.0, w)
+        else:  # no sampled vertex is fixed
             normals, w, r, self.scale, X0 = sampled_stop_frame(
-                rings, V, mesh.F, self.rows, mesh.topology.faces_at(self.rows))
-        self.noise = _noise(mesh, r, self.rows) / self.scale
+                rings, V, mesh.F, self.rows, at.faces, at.ends)
+        self.noise = _noise(r, at.inner, at.spread) / self.scale
         self.target = factor * self.noise
-        if fixed is not None:
-            w = np.where(fixed if self.rows is None else fixed[self.rows], 0.0, w)
         self._V0 = V
         # the sample's rows in the numbering of update() and their start positions
         self._rows, self._X0 = self.rows, X0

@@ -172,23 +172,32 @@ class Topology:
 
         return vertex_face_csr(self.faces, self.n_vertices)
 
-    def faces_at(self, rows: np.ndarray):
-        """The faces with a corner among the vertices ``rows`` (s,) (distinct), in face order:
-        a :class:`~meshsmooth.kernels.incidence.FacesAt` of their indices, corners and the
-        place of each corner in ``rows``.
+    def keep(self, name: str, key, build):
+        """A value derived from this connectivity and ``key``, kept for the last key asked.
 
-        The answer for the last ``rows`` asked is kept (the automatic stop of every run on
-        this mesh asks for the same sample; :mod:`meshsmooth.autostop`).
+        Parameters
+        ----------
+        name : str
+            What the value is (one kept value per name).
+        key : array, tuple of keys, or a hashable
+            What the value depends on besides the connectivity; compared by value (arrays
+            by dtype, shape and items) with the key of the kept value, so that a caller may
+            change its arrays after the call. A copy is kept.
+        build : callable
+            Computes the value (no argument) where the key differs.
+
+        Returns
+        -------
+        The kept value or the new one; shared between callers that ask with equal keys:
+        read it, do not change it.
         """
-        from .kernels.incidence import faces_at
-
-        rows = np.asarray(rows)
-        last = self.__dict__.get("_faces_at")
-        if last is not None and np.array_equal(last[0], rows):
+        kept = self.__dict__.setdefault("_kept", {})
+        last = kept.get(name)
+        if last is not None and _same_key(last[0], key):
             return last[1]
-        at = faces_at(self.faces, self.n_vertices, rows)
-        self._faces_at = (rows.copy(), at)
-        return at
+        value = build()
+        kept[name] = (_copied_key(key), value)
+        return value
 
     @cached_property
     def face_vertex_incidence(self) -> sp.csr_matrix:
@@ -221,3 +230,21 @@ class Topology:
         ref = self.referenced_vertices
         n_all, _ = connected_components(self.vertex_adjacency, directed=False)
         return int(n_all - np.count_nonzero(~ref))
+
+
+def _same_key(a, b) -> bool:
+    """Whether two keys of :meth:`Topology.keep` are equal (arrays by dtype and value)."""
+    if isinstance(a, tuple) or isinstance(b, tuple):
+        return (isinstance(a, tuple) and isinstance(b, tuple) and len(a) == len(b)
+                and all(map(_same_key, a, b)))
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        return (isinstance(a, np.ndarray) and isinstance(b, np.ndarray)
+                and a.dtype == b.dtype and np.array_equal(a, b))
+    return type(a) is type(b) and a == b
+
+
+def _copied_key(key):
+    """``key`` with its arrays copied (the caller's may change after the call)."""
+    if isinstance(key, tuple):
+        return tuple(map(_copied_key, key))
+    return key.copy() if isinstance(key, np.ndarray) else key

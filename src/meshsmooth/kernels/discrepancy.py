@@ -12,7 +12,8 @@ vertices:
   to rounding). A parallel gather over each vertex's faces cost more CPU time (at 139k
   vertices 11 ms with the cross products stored per face, 17 ms recomputed per corner,
   against 8 ms for one serial scatter, the vertex-face lists not counted: 7.5 ms more where
-  they are not built);
+  they are not built; on a sample, where most faces have one sampled corner, the gather is
+  the cheaper, below);
 * :func:`umbrella_pass` — in one pass over the vertex adjacency (CSR), the normal
   component ``(x_i - mean_{j ~ i} x_j) . n_i`` of the umbrella residual (each row summed in
   its order by the averaging passes' neighbour sum, as the sparse product ``A @ V`` does;
@@ -26,11 +27,12 @@ vertices:
 * :func:`normal_rms` — ``sqrt(sum_i ((x_i - x0_i) . m_i)^2)``, the discrepancy D(t) with the
   weights folded into ``m``; the reference is a numpy ``einsum``;
 * :func:`sampled_stop_frame` and :func:`sampled_normal_rms` — the same on a sample of rows
-  (the stop of a large mesh, :data:`meshsmooth.autostop.SAMPLE_SIZE`): the face pass reads
-  only the faces with a sampled corner (:meth:`meshsmooth.topology.Topology.faces_at`, kept
-  on the mesh's topology for the next run) and sums only at the sampled corners, each face in
-  the run and order of the full pass, so the sample's normals, areas and residuals are those
-  of :func:`stop_frame` at its rows, bit for bit; D then reads the sampled rows alone.
+  (the stop of a large mesh, :data:`meshsmooth.autostop.SAMPLE_SIZE`), in one pass over the
+  sampled vertices: each sums its own faces (:func:`~meshsmooth.kernels.incidence.faces_at`,
+  found once and kept by the stop for the next run), in the runs and order of the pass over every face, then reads
+  its neighbours, the same few rows of the positions; so the sample's normals, areas and
+  residuals are those of :func:`stop_frame` at its rows, bit for bit. D then reads the
+  sampled rows alone.
 
 The reductions over the mesh sum blocks of :data:`~meshsmooth.kernels.jit.BLOCK` vertices,
 then the blocks in order: results do not depend on the number of threads, and agree with
@@ -70,32 +72,23 @@ def _scatter_frame(F, V, acc):
     m = F.shape[0]
     for h in prange(R):
         for f in range(m * h // R, m * (h + 1) // R):
-            _add_face(F[f, 0], F[f, 1], F[f, 2], F[f, 0], F[f, 1], F[f, 2], V, acc, h)
+            a = F[f, 0]
+            b = F[f, 1]
+            c = F[f, 2]
+            x, y, z, d = _face_terms(V, a, b, c)
+            for k in (a, b, c):
+                acc[h, k, 0] += x
+                acc[h, k, 1] += y
+                acc[h, k, 2] += z
+                acc[h, k, 3] += d
 
 
 @serial_kernel(contract=False, inline="always")
-def _add_face(a, b, c, ka, kb, kc, V, acc, h):
-    """The cross product of face ``(a, b, c)`` and its length added to ``acc[h, k]`` for
-    each of ``ka, kb, kc`` that is not negative."""
+def _face_terms(V, a, b, c):
+    """The cross product ``(p_b - p_a) x (p_c - p_a)`` of face ``(a, b, c)`` and its
+    length: what the face adds at each of its corners."""
     x, y, z = _cross_at(V, a, b, c)
-    d = math.sqrt(x * x + y * y + z * z)
-    for k in (ka, kb, kc):
-        if k >= 0:
-            acc[h, k, 0] += x
-            acc[h, k, 1] += y
-            acc[h, k, 2] += z
-            acc[h, k, 3] += d
-
-
-@kernel(contract=False)
-def _scatter_sampled(corners, slots, starts, V, acc):
-    """:func:`_scatter_frame` over the faces ``corners`` with a sampled corner alone, into
-    the rows ``slots`` (-1: not sampled); the faces ``starts[h]:starts[h + 1]`` are those
-    of run ``h`` of the pass over every face."""
-    for h in prange(acc.shape[0]):
-        for f in range(starts[h], starts[h + 1]):
-            _add_face(corners[f, 0], corners[f, 1], corners[f, 2],
-                      slots[f, 0], slots[f, 1], slots[f, 2], V, acc, h)
+    return x, y, z, math.sqrt(x * x + y * y + z * z)
 
 
 @serial_kernel(contract=False, inline="always")
@@ -331,22 +324,40 @@ def normal_rms(X: np.ndarray, X0: np.ndarray, M: np.ndarray, *, bounds: bool = F
 
 # -- a sample of the vertices -------------------------------------------------------------
 @kernel(contract=False)
-def _sampled_umbrella(indptr, indices, V, rows, acc, normals, areas, out, lengths, at):
-    """At each sampled row ``k`` (vertex ``rows[k]``): its frame finished from the face
-    pass's sums, the normal component of its umbrella residual, the summed lengths of its
-    edges (as :func:`_umbrella_blocks` computes them at that vertex), and its position
-    ``at[k]``."""
+def _sampled_frame(cells, C, indptr, indices, V, rows, normals, areas, out, lengths, at):
+    """At each sampled row ``k`` (vertex ``rows[k]``): its frame, summed over its faces
+    ``C`` in the cells of a :class:`~meshsmooth.kernels.incidence.FacesAt` (each run from
+    zero in face order, the runs
+    then added in order: the sums of :func:`_scatter_frame` and :func:`_finish_frame`), the
+    normal component of its umbrella residual, the summed lengths of its edges (as
+    :func:`_umbrella_blocks` computes them at that vertex), and its position ``at[k]``. A
+    vertex's faces and neighbours are the same few rows of ``V``: read once from memory."""
+    R = (len(cells) - 1) // max(len(rows), 1)
     for k in prange(len(rows)):
-        _finish_frame(acc, k, normals, areas)
+        x = y = z = d = 0.0
+        for h in range(R):
+            rx = ry = rz = rd = 0.0
+            for e in range(cells[k * R + h], cells[k * R + h + 1]):
+                fx, fy, fz, fd = _face_terms(V, C[e, 0], C[e, 1], C[e, 2])
+                rx += fx
+                ry += fy
+                rz += fz
+                rd += fd
+            x += rx
+            y += ry
+            z += rz
+            d += rd
+        store_unit(normals, k, x, y, z)
+        areas[k] = 0.5 * d
         i = rows[k]
         at[k, 0] = V[i, 0]
         at[k, 1] = V[i, 1]
         at[k, 2] = V[i, 2]
         a = indptr[i]
-        e = indptr[i + 1]
-        out[k] = _umbrella_residual(indices, a, e, V, i, normals, k)
+        b = indptr[i + 1]
+        out[k] = _umbrella_residual(indices, a, b, V, i, normals, k)
         total = 0.0
-        for t in range(a, e):
+        for t in range(a, b):
             j = indices[t]
             d0 = V[i, 0] - V[j, 0]
             d1 = V[i, 1] - V[j, 1]
@@ -356,7 +367,8 @@ def _sampled_umbrella(indptr, indices, V, rows, acc, normals, areas, out, length
 
 
 def sampled_stop_frame(rings: tuple[np.ndarray, np.ndarray], V: np.ndarray, F: np.ndarray,
-                       rows: np.ndarray, faces: FacesAt | None = None):
+                       rows: np.ndarray, faces: FacesAt | None = None,
+                       ends: int | None = None):
     """:func:`stop_frame` at the vertices ``rows`` alone.
 
     Parameters
@@ -368,17 +380,19 @@ def sampled_stop_frame(rings: tuple[np.ndarray, np.ndarray], V: np.ndarray, F: n
     rows : (s,) int array
         Distinct vertex indices.
     faces : FacesAt, optional
-        The faces of ``F`` at ``rows``
-        (:meth:`meshsmooth.topology.Topology.faces_at`, which keeps them); found here
-        where not given.
+        ``faces_at(F, len(V), rows, FRAME_RUNS)``
+        (:func:`~meshsmooth.kernels.incidence.faces_at`, which
+        :func:`meshsmooth.autostop.stop_sample` keeps); found here where not given.
+    ends : int, optional
+        The adjacency entries of ``rows`` (the sum of their degrees), if known.
 
     Returns
     -------
     normals : (s, 3) float64 array
     areas : (s,) float64 array
     residual : (s,) float64 array
-        Those of :func:`stop_frame` at ``rows``, bit for bit: the face pass sums over the
-        faces at ``rows`` alone, each in the run and order of the pass over every face.
+        Those of :func:`stop_frame` at ``rows``, bit for bit: each vertex sums its faces in
+        the runs and the order of the pass over every face.
     mean_edge_length : float
         The mean length of the edges at the sampled vertices (each edge once per sampled
         end): an estimate of the mean length of all edges; NaN where they have none.
@@ -388,18 +402,16 @@ def sampled_stop_frame(rings: tuple[np.ndarray, np.ndarray], V: np.ndarray, F: n
     V = np.ascontiguousarray(V, dtype=np.float64)
     rows = np.ascontiguousarray(rows, dtype=np.int64)
     if faces is None:
-        faces = faces_at(F, len(V), rows)
+        faces = faces_at(F, len(V), rows, FRAME_RUNS)
     s = len(rows)
-    starts = np.searchsorted(faces.index, np.arange(FRAME_RUNS + 1) * len(F) // FRAME_RUNS)
-    acc = np.zeros((FRAME_RUNS, s, 4))
-    with launch(len(faces.index)):
-        _scatter_sampled(faces.corners, faces.slots, starts, V, acc)
     normals, areas, out, lengths = np.empty((s, 3)), np.empty(s), np.empty(s), np.empty(s)
     at = np.empty((s, 3))
     indptr, indices = rings
-    ends = int((indptr[rows + 1] - indptr[rows]).sum())
-    with launch(ends):  # the work: the sampled rows' neighbours, gathered from anywhere
-        _sampled_umbrella(indptr, indices, V, rows, acc, normals, areas, out, lengths, at)
+    if ends is None:
+        ends = int((indptr[rows + 1] - indptr[rows]).sum())
+    with launch(ends + len(faces.corners)):  # gathered from anywhere: the rows' neighbours
+        _sampled_frame(faces.cells, faces.corners, indptr, indices, V, rows, normals, areas,
+                       out, lengths, at)
     length = float(np.sum(lengths) / ends) if ends else float("nan")
     return normals, areas, out, length, at
 

@@ -17,8 +17,7 @@ vertex adjacency in CSR form with the edge of each entry;
 (all a vertex filter needs: no edge numbering);
 :func:`vertex_face_csr` — the faces at each vertex;
 :func:`face_ring_csr` — the faces sharing a vertex with each face;
-:func:`faces_at` — the faces with a corner among some vertices, and that corner's place among
-them;
+:func:`faces_at` — the faces at each of some vertices, in runs of consecutive faces;
 :func:`chunk_slots` and :func:`chunk_starts` — the slots and the prefix sum of a counting
 sort done in chunks of faces, one per thread (stable: the chunks in order).
 """
@@ -502,51 +501,47 @@ def face_ring_csr(faces: np.ndarray, vertex_faces: tuple[np.ndarray, np.ndarray]
 
 
 class FacesAt(NamedTuple):
-    """The faces with a corner among some vertices ``rows`` (:func:`faces_at`)."""
+    """The faces at each of some vertices ``rows`` (s,), in ``R`` runs of consecutive faces
+    (:func:`faces_at`): the faces at ``rows[k]`` in run ``h`` (the faces
+    ``m h // R <= f < m (h + 1) // R``), in face order, are the rows
+    ``cells[k R + h]:cells[k R + h + 1]`` of ``corners``."""
 
-    #: (k,) int64: their indices, increasing.
-    index: np.ndarray
-    #: (k, 3) int64: their corners, ``faces[index]``.
+    #: (s R + 1,) int64: where each vertex's faces of each run start in ``corners``.
+    cells: np.ndarray
+    #: (e, 3) int64: the corners of those faces; a face at several of ``rows`` is there
+    #: once for each.
     corners: np.ndarray
-    #: (k, 3) int32: the place ``j`` of each corner in ``rows`` (``rows[j]`` is the corner),
-    #: -1 at a corner not in ``rows``.
-    slots: np.ndarray
-
-
-#: :func:`faces_at` splits the faces into this many chunks, each collected by one thread.
-_FACE_CHUNKS = 8
 
 
 @kernel
-def _collect_faces(F, slot, index, corners, slots, counts):
-    """The faces of each chunk ``t`` with a corner ``v`` where ``slot[v] >= 0``, in order,
-    from row ``m * t // P`` of ``index``, ``corners`` and ``slots``; ``counts[t]``: how
-    many. Every face is written at the chunk's next row, which advances past the faces
-    kept only (no branch to mispredict on a sample spread over the mesh)."""
-    P = len(counts)
+def _cell_pass(F, slot, R, cells, out):
+    """The two passes of the counting sort of :func:`faces_at`, one thread per run ``h`` of
+    faces (whose cells ``k R + h`` are its own): with ``out`` empty, ``cells[k R + h + 1]``
+    counts the faces of run ``h`` at the vertex of place ``k`` (``slot[v] = k``, -1 at a
+    vertex not among them); else each face is written at the next row ``cells[k R + h]`` of
+    the cell of each of its corners, in face order."""
     m = F.shape[0]
-    for t in prange(P):
-        k = first = m * t // P
-        for f in range(first, m * (t + 1) // P):
-            a = F[f, 0]
-            b = F[f, 1]
-            c = F[f, 2]
-            ka = slot[a]
-            kb = slot[b]
-            kc = slot[c]
-            index[k] = f
-            corners[k, 0] = a
-            corners[k, 1] = b
-            corners[k, 2] = c
-            slots[k, 0] = ka
-            slots[k, 1] = kb
-            slots[k, 2] = kc
-            k += max(ka, kb, kc) >= 0
-        counts[t] = k - first
+    counting = out.shape[0] == 0
+    for h in prange(R):
+        for f in range(m * h // R, m * (h + 1) // R):
+            for c in range(3):
+                k = slot[F[f, c]]
+                if k >= 0:
+                    cell = k * R + h
+                    if counting:
+                        cells[cell + 1] += 1
+                    else:
+                        p = cells[cell]
+                        out[p, 0] = F[f, 0]
+                        out[p, 1] = F[f, 1]
+                        out[p, 2] = F[f, 2]
+                        cells[cell] = p + 1
 
 
-def faces_at(faces: np.ndarray, n_vertices: int, rows: np.ndarray) -> FacesAt:
-    """The faces with at least one corner among the vertices ``rows``, in face order.
+def faces_at(faces: np.ndarray, n_vertices: int, rows: np.ndarray, runs: int = 1) -> FacesAt:
+    """The faces at each of the vertices ``rows``, split into ``runs`` runs of consecutive
+    faces, each in face order: a counting sort of (vertex, run) cells, two passes over the
+    faces, one thread per run.
 
     Parameters
     ----------
@@ -554,29 +549,31 @@ def faces_at(faces: np.ndarray, n_vertices: int, rows: np.ndarray) -> FacesAt:
     n_vertices : int
     rows : (s,) int array
         Distinct vertex indices, ``s < 2**31``.
+    runs : int
+        ``R``: the faces ``m h // R <= f < m (h + 1) // R`` are run ``h`` (the runs of a
+        face pass summed in that order, :data:`meshsmooth.kernels.discrepancy.FRAME_RUNS`).
 
     Returns
     -------
     FacesAt
-        Their indices, corners and the place of each corner in ``rows``.
 
     Examples
     --------
     >>> F = np.array([[0, 1, 2], [1, 3, 2], [3, 4, 2]])
-    >>> at = faces_at(F, 5, np.array([4, 0]))
-    >>> at.index.tolist(), at.slots.tolist()
-    ([0, 2], [[1, -1, -1], [-1, 0, -1]])
+    >>> at = faces_at(F, 5, np.array([2, 0]), runs=2)  # runs: face 0, faces 1 and 2
+    >>> at.cells.tolist(), at.corners.tolist()
+    ([0, 1, 3, 4, 4], [[0, 1, 2], [1, 3, 2], [3, 4, 2], [0, 1, 2]])
     """
     F = np.ascontiguousarray(faces, dtype=np.int64)
     rows = np.asarray(rows, dtype=np.int64)
+    R = int(runs)
     slot = np.full(int(n_vertices), -1, dtype=np.int32)
     slot[rows] = np.arange(len(rows), dtype=np.int32)
-    m = len(F)
-    # a chunk writes face f at a row <= f: within its own rows
-    index, corners = np.empty(m, dtype=np.int64), np.empty((m, 3), dtype=np.int64)
-    slots, counts = np.empty((m, 3), dtype=np.int32), np.empty(_FACE_CHUNKS, dtype=np.int64)
-    with launch(m):
-        _collect_faces(F, slot, index, corners, slots, counts)
-    firsts = np.arange(_FACE_CHUNKS) * m // _FACE_CHUNKS
-    return FacesAt(*(np.concatenate([x[a:a + k] for a, k in zip(firsts, counts)])
-                     for x in (index, corners, slots)))
+    cells = np.zeros(len(rows) * R + 1, dtype=np.int64)
+    with launch(len(F)):
+        _cell_pass(F, slot, R, cells, np.empty((0, 3), dtype=np.int64))
+        np.cumsum(cells, out=cells)
+        corners = np.empty((int(cells[-1]), 3), dtype=np.int64)
+        if len(corners):
+            _cell_pass(F, slot, R, cells[:-1].copy(), corners)
+    return FacesAt(cells, corners)
