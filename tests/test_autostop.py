@@ -430,3 +430,8 @@ def test_the_stop_sample_is_kept_on_the_topology_and_gives_a_fresh_meshs_monitor
             assert (m.noise, m.scale, m.target) == (first.noise, first.scale, first.target)
             np.testing.assert_array_equal(m._n, first._n)
             assert m.displacement(moved) == first.displacement(moved)
+    # runs that alternate between keys (a sampled stop and one at every vertex, as the
+    # benchmark's do) keep each other's samples
+    kept = [stop_sample(noisy, mask) for mask in (None, fixed)]
+    assert stop_sample(noisy, None, sample=None).rows is None
+    assert all(stop_sample(noisy, mask) is k for mask, k in zip((None, fixed), kept))

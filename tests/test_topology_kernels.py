@@ -230,22 +230,31 @@ def test_the_faces_at_some_vertices_are_those_np_flatnonzero_finds(name, threads
         numba.set_num_threads(before)
 
 
-def test_topology_keep_compares_keys_by_value_and_keeps_one_value_per_name():
+def test_topology_keep_compares_keys_by_value_and_keeps_the_last_few_keys():
+    from meshsmooth.topology import KEPT_KEYS
+
     t = Mesh(models.get("blob").V, models.get("blob").F).topology
     built = []
 
     def build(tag):
         return lambda: built.append(tag) or object()
 
-    mask = np.zeros(t.n_vertices, dtype=bool)
+    zeros = np.zeros(t.n_vertices, dtype=bool)
+    mask = zeros.copy()
     first = t.keep("a", (mask, (16, 4)), build(1))
-    assert t.keep("a", (mask.copy(), (16, 4)), build(2)) is first  # equal key: kept
-    assert t.keep("b", (mask, (16, 4)), build(3)) is not first  # another name
-    assert t.keep("a", (mask, (16, 4)), build(4)) is first  # names do not evict each other
+    assert t.keep("a", (zeros.copy(), (16, 4)), build(2)) is first  # equal key: kept
+    assert t.keep("b", (zeros, (16, 4)), build(3)) is not first  # another name
+    assert t.keep("a", (zeros, (16, 4)), build(4)) is first  # names do not evict each other
     mask[3] = True  # the caller's array changed after the call: a new key
     second = t.keep("a", (mask, (16, 4)), build(5))
     assert second is not first
-    for other in ((mask.astype(np.uint8), (16, 4)),  # same values, another dtype
-                  (None, (16, 4)), (mask, (16, 5)), (mask, (16.0, 4))):
-        assert t.keep("a", other, build(6)) is not second
-    assert built == [1, 3, 5, 6, 6, 6, 6]
+    assert t.keep("a", (zeros, (16, 4)), build(6)) is first  # both kept
+    others = [(zeros.astype(np.uint8), (16, 4)),  # same values, another dtype
+              (None, (16, 4)), (zeros, (16, 5)), (zeros, (16.0, 4))]
+    assert KEPT_KEYS == len(others)
+    values = [t.keep("a", key, build(7)) for key in others]
+    assert len({id(v) for v in values + [first, second]}) == 6
+    # the last four keys asked are kept, the two asked before them are not
+    assert [t.keep("a", key, build(8)) for key in others] == values
+    assert t.keep("a", (zeros, (16, 4)), build(9)) is not first
+    assert built == [1, 3, 5, 7, 7, 7, 7, 9]

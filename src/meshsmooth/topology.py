@@ -20,7 +20,12 @@ import numpy as np
 if TYPE_CHECKING:  # annotations only: scipy is imported where a matrix is built, so that a
     import scipy.sparse as sp  # run on the kernels does not pay for its import (~0.1 s)
 
-__all__ = ["Topology"]
+__all__ = ["Topology", "KEPT_KEYS"]
+
+#: Values :meth:`Topology.keep` keeps per name (the most recently asked): a few, for callers
+#: that alternate between keys (the automatic stop of smoothers with other fixed vertices,
+#: or measured at every vertex and at a sample, on one mesh).
+KEPT_KEYS = 4
 
 
 class Topology:
@@ -173,30 +178,33 @@ class Topology:
         return vertex_face_csr(self.faces, self.n_vertices)
 
     def keep(self, name: str, key, build):
-        """A value derived from this connectivity and ``key``, kept for the last key asked.
+        """A value derived from this connectivity and ``key``, kept for the last
+        :data:`KEPT_KEYS` keys asked under ``name``.
 
         Parameters
         ----------
         name : str
-            What the value is (one kept value per name).
+            What the value is.
         key : array, tuple of keys, or a hashable
             What the value depends on besides the connectivity; compared by value (arrays
-            by dtype, shape and items) with the key of the kept value, so that a caller may
-            change its arrays after the call. A copy is kept.
+            by dtype, shape and items) with the keys of the kept values, so that a caller
+            may change its arrays after the call. A copy is kept.
         build : callable
-            Computes the value (no argument) where the key differs.
+            Computes the value (no argument) where no kept key is equal.
 
         Returns
         -------
         The kept value or the new one; shared between callers that ask with equal keys:
         read it, do not change it.
         """
-        kept = self.__dict__.setdefault("_kept", {})
-        last = kept.get(name)
-        if last is not None and _same_key(last[0], key):
-            return last[1]
+        kept = self.__dict__.setdefault("_kept", {}).setdefault(name, [])
+        for i, (k, value) in enumerate(kept):
+            if _same_key(k, key):
+                kept.insert(0, kept.pop(i))  # the most recent first
+                return value
         value = build()
-        kept[name] = (_copied_key(key), value)
+        kept.insert(0, (_copied_key(key), value))
+        del kept[KEPT_KEYS:]
         return value
 
     @cached_property
