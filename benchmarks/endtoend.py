@@ -324,9 +324,16 @@ def _io_peers(path: Path, ext: str, V, F):
         out["trimesh load"] = lambda: trimesh.load(path, process=False)
         if ext == "stl":  # like with like: its default load merges the corners too
             out["trimesh load, merging corners (process=True)"] = lambda: trimesh.load(path)
-        tm = trimesh.Trimesh(np.array(V), np.array(F), process=False)
-        out["trimesh save"] = lambda: tm.export(path.with_name(f"trimesh.{ext}"))
-        out["trimesh save" + _NEW_FILE] = _to_new_file(tm.export, path.parent, ext)
+        V_, F_ = np.array(V), np.array(F)
+
+        def export(to):  # a mesh whose vertices just changed: its cache holds nothing yet
+            trimesh.Trimesh(V_, F_, process=False).export(to)
+
+        tm = trimesh.Trimesh(V_, F_, process=False)
+        out["trimesh save"] = lambda: export(path.with_name(f"trimesh.{ext}"))
+        out["trimesh save" + _NEW_FILE] = _to_new_file(export, path.parent, ext)
+        out["trimesh save, one Trimesh (its cache kept)"] = lambda: tm.export(
+            path.with_name(f"trimesh-kept.{ext}"))
     except peers.PeerMissing:
         pass
     try:
@@ -401,6 +408,11 @@ def io(size: str, repeats: int) -> dict:
         "`process=True`, which merges the corners (rounded to its tolerance, then "
         "`unique_rows`): the like-with-like peer of meshsmooth's STL load and its target. "
         "Open3D's STL reader keeps the soup (one vertex per corner, as `process=False`).",
+        "trimesh's `save` rows export a `Trimesh` made in the call from the arrays "
+        "(`process=False`), as an export after a smoothing that moved the vertices does: "
+        "its export computes what it writes (for STL the face normals, as meshsmooth's "
+        "save does). `one Trimesh (its cache kept)` exports the same object every time, "
+        "whose cache keeps the face normals and triangles from its first export.",
         "Binary PLY and STL records are read and written by the byte-moving kernels of "
         "`meshsmooth.kernels.records` (a plain binary PLY straight into the mesh's arrays, "
         "`meshsmooth.io.ply_plain`); OBJ coordinates are parsed by `numpy.loadtxt`, its face "

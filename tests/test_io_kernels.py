@@ -9,7 +9,10 @@ from meshsmooth.io import stl
 from meshsmooth.kernels import welding
 from meshsmooth.kernels.face_checks import first_invalid_face
 from meshsmooth.kernels.facets import unit_face_normals
-from meshsmooth.kernels.records import integer_columns, stl_records, triangle_records
+from meshsmooth.kernels import jit
+from meshsmooth.kernels.incidence import referenced_vertices
+from meshsmooth.kernels.records import (float32_rounding, integer_columns, stl_records,
+                                        triangle_records)
 from meshsmooth.validation import first_bad_index, first_repeating_face
 
 
@@ -75,13 +78,46 @@ def test_stl_records_hold_the_reference_fields():
     rng = np.random.default_rng(5)
     V = rng.normal(size=(100, 3))
     F = rng.integers(0, 100, size=(400, 3))
-    got = np.frombuffer(stl_records(V, V.astype(np.float32), F).tobytes(), dtype=stl._RECORD)
+    got = np.frombuffer(stl_records(V, F).tobytes(), dtype=stl._RECORD)
     ref = stl.binary_records(V, V.astype(np.float32), F)
     assert np.array_equal(got["corners"], ref["corners"])  # bit for bit
     assert np.array_equal(ref["corners"], V.astype(np.float32)[F])
     assert not got["attribute"].any()
     # the normals, stored as float32, agree with the numpy reference to float32 rounding
     np.testing.assert_allclose(got["normal"], ref["normal"], rtol=0, atol=1e-7)
+
+
+def test_the_float32_rounding_and_the_referenced_vertices_are_numpys(monkeypatch):
+    monkeypatch.setattr(jit, "SERIAL_BELOW", 0)  # several blocks and threads at this size
+    rng = np.random.default_rng(7)
+    n = 3 * jit.BLOCK + 17
+    V = rng.normal(size=(n, 3)) * 10.0 ** rng.integers(-3, 9, size=(n, 1))
+    F = rng.integers(0, n, size=(2 * n, 3))
+    F[F % 5 == 0] += 1  # a fifth of the vertices (a multiple of 5) unused, most of them
+    F %= n
+    used = np.zeros(n, dtype=bool)
+    used[F.ravel()] = True
+    assert 0 < np.count_nonzero(~used) < n
+    np.testing.assert_array_equal(referenced_vertices(F, n), used)
+    V[~used] += 1e9 + 0.3  # far from float32: must not count
+    V32 = V.astype(np.float32)
+    assert float32_rounding(V, used) == np.abs(V32[used].astype(np.float64) - V[used]).max() > 0
+    assert float32_rounding(V, np.zeros(n, dtype=bool)) == 0.0
+
+
+def test_large_and_small_stl_writers_note_the_rounding_of_the_written_corners(large_mesh):
+    import io
+
+    V, F = large_mesh
+    V = np.vstack([V, [[1e9 + 0.3, 0.0, 0.0]]])  # an unused vertex, far from float32
+    small = F[: stl.KERNELS_FROM - 1]
+    for faces in (F, small):  # the kernel writer and the numpy one
+        notes = stl.write(io.BytesIO(), V, faces)
+        used = np.unique(faces)
+        moved = np.abs(V[used].astype(np.float32) - V[used]).max()
+        assert notes[-1] == (f"binary STL stores float32: coordinates rounded by up to "
+                             f"{moved:.3g} (use binary=False for an exact ASCII STL)")
+        assert notes[0].startswith(f"STL cannot store unreferenced vertices: {len(V) - len(used)}")
 
 
 def test_ply_triangle_records_are_the_structured_array_bytes():

@@ -341,19 +341,29 @@ def write(fh, V: np.ndarray, F: np.ndarray, *, binary: bool = True) -> list[str]
 
     A binary file's records (:func:`meshsmooth.kernels.records.stl_records`, built and written
     in blocks of :data:`~meshsmooth.io._common.WRITE_BLOCK` facets): the unit face normals
-    (:func:`meshsmooth.kernels.facets.unit_normal`) and the float32 copy of the vertices
-    gathered by the faces.
+    (:func:`meshsmooth.kernels.facets.unit_normal`) and the corners, rounded to float32, from
+    one read of each face's vertices; the rounding is measured first over the vertices that
+    faces use (:func:`meshsmooth.kernels.records.float32_rounding`).
     """
     notes = []
     large = len(F) >= KERNELS_FROM
-    used = np.zeros(len(V), dtype=bool)
-    used[F.ravel()] = True
+    if large:
+        from ..kernels.incidence import referenced_vertices
+        from ..kernels.records import float32_rounding, stl_records
+
+        used = referenced_vertices(F, len(V))
+    else:
+        used = np.zeros(len(V), dtype=bool)
+        used[F.ravel()] = True
     unused = len(V) - int(np.count_nonzero(used))
     if unused:
         notes.append(f"STL cannot store unreferenced vertices: {unused} not written")
     if binary:
-        V32 = V.astype(np.float32)
-        moved = float((np.abs(V32 - V) if not unused else np.abs(V32[used] - V[used])).max())
+        if large:
+            moved = float32_rounding(V, used)
+        else:
+            V32 = V.astype(np.float32)
+            moved = float(np.abs(V32[used] - V[used]).max(initial=0.0))
         if moved > 0:
             notes.append(
                 f"binary STL stores float32: coordinates rounded by up to {moved:.3g} "
@@ -361,11 +371,9 @@ def write(fh, V: np.ndarray, F: np.ndarray, *, binary: bool = True) -> list[str]
             )
         fh.write(_HEADER + np.uint32(len(F)).astype("<u4").tobytes())
         if large:
-            from ..kernels.records import stl_records
-
             buffer = np.empty(50 * min(len(F), WRITE_BLOCK), dtype=np.uint8)
             for block in record_blocks(len(F)):
-                fh.write(stl_records(V, V32, F[block], out=buffer))
+                fh.write(stl_records(V, F[block], out=buffer))
         else:
             fh.write(binary_records(V, V32, F))
         return notes

@@ -18,6 +18,7 @@ vertex adjacency in CSR form with the edge of each entry;
 :func:`vertex_face_csr` — the faces at each vertex;
 :func:`face_ring_csr` — the faces sharing a vertex with each face;
 :func:`faces_at` — the faces at each of some vertices, in runs of consecutive faces;
+:func:`referenced_vertices` — the vertices that are a corner of some face;
 :func:`chunk_slots` and :func:`chunk_starts` — the slots and the prefix sum of a counting
 sort done in chunks of faces, one per thread (stable: the chunks in order).
 """
@@ -33,6 +34,7 @@ from numba import prange
 from .jit import kernel, launch, serial_kernel
 
 __all__ = ["edge_structure", "vertex_rings", "vertex_face_csr", "face_ring_csr", "faces_at",
+           "referenced_vertices",
            "FacesAt", "chunk_slots", "chunk_starts", "MAX_HALFEDGES"]
 
 
@@ -498,6 +500,30 @@ def face_ring_csr(faces: np.ndarray, vertex_faces: tuple[np.ndarray, np.ndarray]
         indices = np.empty(int(indptr[-1]), dtype=np.int64)
         _ring_fill(F, vf_indptr, vf, indptr, indices)
     return indptr, indices
+
+
+@kernel
+def _mark_corners(F, used):
+    for f in prange(F.shape[0]):  # threads may store True at one vertex together: same byte
+        used[F[f, 0]] = True
+        used[F[f, 1]] = True
+        used[F[f, 2]] = True
+
+
+def referenced_vertices(faces: np.ndarray, n_vertices: int) -> np.ndarray:
+    """Boolean mask (n,) of the vertices that are a corner of some face: one parallel pass
+    over the faces (numpy's ``mask[faces.ravel()] = True`` is the reference).
+
+    Examples
+    --------
+    >>> referenced_vertices(np.array([[0, 2, 3]]), 5).tolist()
+    [True, False, True, True, False]
+    """
+    F = np.ascontiguousarray(faces, dtype=np.int64)
+    used = np.zeros(int(n_vertices), dtype=np.bool_)
+    with launch(len(F)):
+        _mark_corners(F, used)
+    return used
 
 
 class FacesAt(NamedTuple):

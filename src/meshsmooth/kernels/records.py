@@ -13,8 +13,11 @@ These kernels move the bytes instead:
   (every count 3, indices in range, three distinct corners; the reference is the
   structured-dtype read of :mod:`meshsmooth.io.ply` followed by the checks of
   :func:`meshsmooth.io._common.to_mesh`);
+* :func:`float32_rounding`: the largest rounding of the used vertices to the float32 a binary
+  STL stores;
 * :func:`stl_records`: the 50-byte facet records of a binary STL from the vertices (float64 for
-  the face normals, float32 as stored) and the faces (the reference is a structured array filled field by field).
+  the face normals, rounded to float32 as stored) and the faces (the reference is a structured
+  array filled field by field).
 """
 
 from __future__ import annotations
@@ -23,9 +26,9 @@ import numpy as np
 from numba import prange
 
 from .facets import unit_normal
-from .jit import kernel, launch, serial_kernel
+from .jit import BLOCK, kernel, launch, n_blocks, serial_kernel
 
-__all__ = ["integer_columns", "stl_records", "triangle_faces", "triangle_records",
+__all__ = ["integer_columns", "stl_records", "float32_rounding", "triangle_faces", "triangle_records",
            "FACE_BLOCK"]
 
 #: Face records decoded per parallel block by :func:`triangle_faces`.
@@ -107,7 +110,7 @@ STL_CHUNK = 256
 
 
 @kernel(contract=False)  # the inlined unit normals need exact cancellations
-def _stl_records(V, V32, F, out16):
+def _stl_records(V, F, out16):
     m = F.shape[0]
     for chunk in prange((m + STL_CHUNK - 1) // STL_CHUNK):
         lo = chunk * STL_CHUNK
@@ -116,10 +119,10 @@ def _stl_records(V, V32, F, out16):
         for f in range(lo, hi):
             i = f - lo
             table[i, 0], table[i, 1], table[i, 2] = unit_normal(V, F[f, 0], F[f, 1], F[f, 2])
-            for c in range(3):
+            for c in range(3):  # the corners rounded here: the rows just read for the normal
                 v = F[f, c]
                 for k in range(3):
-                    table[i, 3 + 3 * c + k] = V32[v, k]
+                    table[i, 3 + 3 * c + k] = np.float32(V[v, k])
         halves = table.view(np.uint16)  # the float32 bytes, two by two
         for i in range(hi - lo):
             for j in range(24):
@@ -127,17 +130,16 @@ def _stl_records(V, V32, F, out16):
             out16[lo + i, 24] = 0
 
 
-def stl_records(V: np.ndarray, V32: np.ndarray, F: np.ndarray, *,
-                out: np.ndarray | None = None) -> np.ndarray:
+def stl_records(V: np.ndarray, F: np.ndarray, *, out: np.ndarray | None = None) -> np.ndarray:
     """The facet records of a binary STL, little endian, attribute bytes zero.
 
     Parameters
     ----------
     V : (n, 3) float64 array
-        Vertex positions, of which the unit face normals are computed
-        (:func:`meshsmooth.kernels.facets.unit_normal`, stored as float32).
-    V32 : (n, 3) float32 array
-        Vertex positions as stored.
+        Vertex positions: the unit face normals are computed from them
+        (:func:`meshsmooth.kernels.facets.unit_normal`) and, like the corners, stored
+        rounded to float32 (as ``V.astype(np.float32)`` rounds), both from one read of
+        each face's rows.
     F : (m, 3) int array
     out : (s,) uint8 array, optional
         A buffer of at least ``50 m`` bytes to build the records in (reused by a writer
@@ -150,7 +152,6 @@ def stl_records(V: np.ndarray, V32: np.ndarray, F: np.ndarray, *,
     """
     if np.dtype("<f4") != np.dtype("=f4"):  # pragma: no cover - big-endian hosts
         raise NotImplementedError("binary STL records are built on little-endian hosts only")
-    V32 = np.ascontiguousarray(V32, dtype=np.float32)
     F = np.ascontiguousarray(F, dtype=np.int64)
     V = np.ascontiguousarray(V, dtype=np.float64)
     if out is None:
@@ -159,8 +160,40 @@ def stl_records(V: np.ndarray, V32: np.ndarray, F: np.ndarray, *,
         raise ValueError(f"out must be a uint8 buffer of at least {50 * len(F)} bytes")
     records = out[: 50 * len(F)]
     with launch(len(F)):
-        _stl_records(V, V32, F, records.view(np.uint16).reshape(len(F), 25))
+        _stl_records(V, F, records.view(np.uint16).reshape(len(F), 25))
     return records
+
+
+@kernel
+def _rounding_blocks(V, used, block, moved):
+    n = V.shape[0]
+    for b in prange(len(moved)):
+        largest = 0.0
+        for i in range(b * block, min(n, (b + 1) * block)):
+            if used[i]:
+                for k in range(3):
+                    x = V[i, k]
+                    largest = max(largest, abs(np.float64(np.float32(x)) - x))
+        moved[b] = largest
+
+
+def float32_rounding(V: np.ndarray, used: np.ndarray) -> float:
+    """How far rounding to float32, as a binary STL stores them, moves the used vertices:
+    ``max |float64(float32(V[i])) - V[i]|`` over the rows ``i`` where ``used`` (0 where
+    none), in one parallel pass.
+
+    Parameters
+    ----------
+    V : (n, 3) float64 array
+        Finite.
+    used : (n,) bool array
+        The vertices whose rounding counts (an STL holds only the corners of faces).
+    """
+    V = np.ascontiguousarray(V, dtype=np.float64)
+    moved = np.zeros(n_blocks(len(V)))
+    with launch(len(V)):
+        _rounding_blocks(V, np.ascontiguousarray(used, dtype=np.bool_), BLOCK, moved)
+    return float(moved.max())
 
 
 @kernel
