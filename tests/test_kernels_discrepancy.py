@@ -193,7 +193,8 @@ def test_the_sampled_frame_is_the_stop_frame_at_its_rows_bit_for_bit(mesh):
         np.testing.assert_array_equal(a, b)
     # the faces at the rows and their edge count given, as the stop keeps them: the same bits
     indptr = rings[0]
-    kept = sampled_stop_frame(rings, mesh.V, mesh.F, rows, faces_at(mesh.F, len(mesh.V), rows, FRAME_RUNS),
+    faces = faces_at(mesh.F, len(mesh.V), rows, FRAME_RUNS)
+    kept = sampled_stop_frame(rings, mesh.V, mesh.F, rows, faces,
                               int((indptr[rows + 1] - indptr[rows]).sum()))
     for a, b in zip(kept, (normals, areas, r, length, at)):
         np.testing.assert_array_equal(a, b)

@@ -58,11 +58,14 @@ Comparison of Mesh Smoothing Methods", Sec. 5 (automatic stopping as future work
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
 from .geometry import face_cross_products, unit_face_normals
+
+if TYPE_CHECKING:  # annotations only: the kernels (and numba) are imported where they run
+    from .kernels.incidence import FacesAt
 
 __all__ = [
     "AutoStop",
@@ -309,7 +312,7 @@ class StopSample(NamedTuple):
     """
 
     rows: np.ndarray | None
-    faces: object
+    faces: FacesAt | None
     ends: int | None
     inner: np.ndarray
     spread: float | None
@@ -318,7 +321,8 @@ class StopSample(NamedTuple):
 def stop_sample(mesh, fixed=None, sample: int | str | None = "auto") -> StopSample:
     """The :class:`StopSample` of a :class:`DiscrepancyMonitor` of ``mesh`` with ``fixed``
     (n,) bool (or None) and ``sample`` (as the monitor's), built once per mesh topology and
-    those arguments (the last ones asked are kept)."""
+    those arguments (the topology keeps the last few asked,
+    :meth:`~meshsmooth.topology.Topology.keep`)."""
     from .kernels.discrepancy import FRAME_RUNS
     from .kernels.incidence import faces_at
     from .numerics.medians import median_of_decreasing

@@ -29,10 +29,10 @@ vertices:
 * :func:`sampled_stop_frame` and :func:`sampled_normal_rms` — the same on a sample of rows
   (the stop of a large mesh, :data:`meshsmooth.autostop.SAMPLE_SIZE`), in one pass over the
   sampled vertices: each sums its own faces (:func:`~meshsmooth.kernels.incidence.faces_at`,
-  found once and kept by the stop for the next run), in the runs and order of the pass over every face, then reads
-  its neighbours, the same few rows of the positions; so the sample's normals, areas and
-  residuals are those of :func:`stop_frame` at its rows, bit for bit. D then reads the
-  sampled rows alone.
+  found once and kept by the stop for the next run) in the runs and order of the pass over
+  every face, then reads its neighbours, the same few rows of the positions; so the
+  sample's normals, areas and residuals are those of :func:`stop_frame` at its rows, bit for
+  bit. D then reads the sampled rows alone.
 
 The reductions over the mesh sum blocks of :data:`~meshsmooth.kernels.jit.BLOCK` vertices,
 then the blocks in order: results do not depend on the number of threads, and agree with
@@ -327,11 +327,11 @@ def normal_rms(X: np.ndarray, X0: np.ndarray, M: np.ndarray, *, bounds: bool = F
 def _sampled_frame(cells, C, indptr, indices, V, rows, normals, areas, out, lengths, at):
     """At each sampled row ``k`` (vertex ``rows[k]``): its frame, summed over its faces
     ``C`` in the cells of a :class:`~meshsmooth.kernels.incidence.FacesAt` (each run from
-    zero in face order, the runs
-    then added in order: the sums of :func:`_scatter_frame` and :func:`_finish_frame`), the
-    normal component of its umbrella residual, the summed lengths of its edges (as
-    :func:`_umbrella_blocks` computes them at that vertex), and its position ``at[k]``. A
-    vertex's faces and neighbours are the same few rows of ``V``: read once from memory."""
+    zero in face order, the runs then added in order: the sums of :func:`_scatter_frame`
+    and :func:`_finish_frame`), the normal component of its umbrella residual, the summed
+    lengths of its edges (as :func:`_umbrella_blocks` computes them at that vertex), and its
+    position ``at[k]``. A vertex's faces and neighbours are the same few rows of ``V``: read
+    from memory once."""
     R = (len(cells) - 1) // max(len(rows), 1)
     for k in prange(len(rows)):
         x = y = z = d = 0.0

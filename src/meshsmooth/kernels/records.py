@@ -28,8 +28,8 @@ from numba import prange
 from .facets import unit_normal
 from .jit import BLOCK, kernel, launch, n_blocks, serial_kernel
 
-__all__ = ["integer_columns", "stl_records", "float32_rounding", "triangle_faces", "triangle_records",
-           "FACE_BLOCK"]
+__all__ = ["integer_columns", "stl_records", "float32_rounding", "triangle_faces",
+           "triangle_records", "FACE_BLOCK"]
 
 #: Face records decoded per parallel block by :func:`triangle_faces`.
 FACE_BLOCK = 1 << 16
