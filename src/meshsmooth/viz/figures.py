@@ -46,6 +46,10 @@ __all__ = [
 
 DPI = 120
 
+#: PNG encoder options of :func:`save_figure`: zlib level 1 (PIL's default is 6) encodes the
+#: report's figures several times faster, for files about a fifth larger.
+PNG_OPTIONS = {"compress_level": 1}
+
 
 #: How a method is drawn (marker, symbol, label, colour); each method states its own
 #: (:attr:`meshsmooth.Smoother.style`), the paper's marks for its five: ○ Laplacian, × mean
@@ -63,7 +67,7 @@ def save_figure(fig, path, *, dpi: int = DPI) -> Path:
     """Write ``fig`` as a PNG to ``path`` atomically (temporary file, then rename)."""
     path = Path(path)
     with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=dpi, format="png", facecolor="white")
+        fig.savefig(tmp, dpi=dpi, format="png", facecolor="white", pil_kwargs=PNG_OPTIONS)
     return path
 
 
