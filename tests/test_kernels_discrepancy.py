@@ -198,6 +198,8 @@ def test_the_sampled_frame_is_the_stop_frame_at_its_rows_bit_for_bit(mesh):
                               int((indptr[rows + 1] - indptr[rows]).sum()))
     for a, b in zip(kept, (normals, areas, r, length, at)):
         np.testing.assert_array_equal(a, b)
+    with pytest.raises(ValueError, match="runs of the face pass"):  # one run: other sums
+        sampled_stop_frame(rings, mesh.V, mesh.F, rows, faces_at(mesh.F, len(mesh.V), rows))
     # the sample's mean edge length: every edge at a sampled vertex, once per sampled end
     indptr, indices = rings
     ends = np.concatenate([np.full(indptr[i + 1] - indptr[i], i) for i in rows])

@@ -403,6 +403,10 @@ def sampled_stop_frame(rings: tuple[np.ndarray, np.ndarray], V: np.ndarray, F: n
     rows = np.ascontiguousarray(rows, dtype=np.int64)
     if faces is None:
         faces = faces_at(F, len(V), rows, FRAME_RUNS)
+    elif len(faces.cells) != len(rows) * FRAME_RUNS + 1:
+        raise ValueError(f"faces must be faces_at(F, n, rows, {FRAME_RUNS}) of these "
+                         f"{len(rows)} rows (runs of the face pass), got "
+                         f"{len(faces.cells) - 1} cells")
     s = len(rows)
     normals, areas, out, lengths = np.empty((s, 3)), np.empty(s), np.empty(s), np.empty(s)
     at = np.empty((s, 3))
