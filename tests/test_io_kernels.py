@@ -113,6 +113,9 @@ def test_large_and_small_stl_writers_note_the_rounding_of_the_written_corners(la
     small = F[: stl.KERNELS_FROM - 1]
     for faces in (F, small):  # the kernel writer and the numpy one
         notes = stl.write(io.BytesIO(), V, faces)
+        mask = np.zeros(len(V), dtype=bool)
+        mask[faces.ravel()] = True
+        assert stl.write(io.BytesIO(), V, faces, used=mask) == notes  # a mesh's known mask
         used = np.unique(faces)
         moved = np.abs(V[used].astype(np.float32) - V[used]).max()
         assert notes[-1] == (f"binary STL stores float32: coordinates rounded by up to "

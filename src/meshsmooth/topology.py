@@ -127,9 +127,9 @@ class Topology:
         if "_vertex_rings" in self.__dict__:  # a used vertex has neighbours
             indptr = self._vertex_rings[0]
             return indptr[1:] > indptr[:-1]
-        mask = np.zeros(self.n_vertices, dtype=bool)
-        mask[self.faces.ravel()] = True
-        return mask
+        from .kernels.incidence import referenced_vertices
+
+        return referenced_vertices(self.faces, self.n_vertices)
 
     # -- adjacency -----------------------------------------------------------------------
     @cached_property

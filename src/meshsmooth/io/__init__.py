@@ -296,6 +296,8 @@ def _writer(mesh, name: str, where, binary):
     if problem:
         raise MeshFormatError(where, f"cannot write: {problem}")
     notes: list[str] = []
+    if name == "stl":  # it skips unused vertices: the mesh's topology may know them already
+        options["used"] = mesh.topology.referenced_vertices
 
     if not mesh.attributes:
         pass  # a plain mesh is written as it always was

@@ -336,14 +336,17 @@ def binary_records(V: np.ndarray, V32: np.ndarray, F: np.ndarray) -> np.ndarray:
     return rec
 
 
-def write(fh, V: np.ndarray, F: np.ndarray, *, binary: bool = True) -> list[str]:
+def write(fh, V: np.ndarray, F: np.ndarray, *, binary: bool = True,
+          used: np.ndarray | None = None) -> list[str]:
     """Write the faces as a binary (float32) or ASCII (``%.17g``) STL; returns warnings.
 
     A binary file's records (:func:`meshsmooth.kernels.records.stl_records`, built and written
     in blocks of :data:`~meshsmooth.io._common.WRITE_BLOCK` facets): the unit face normals
     (:func:`meshsmooth.kernels.facets.unit_normal`) and the corners, rounded to float32, from
     one read of each face's vertices; the rounding is measured first over the vertices that
-    faces use (:func:`meshsmooth.kernels.records.float32_rounding`).
+    faces use (:func:`meshsmooth.kernels.records.float32_rounding`); ``used``, the (n,) mask
+    of those vertices where the caller knows it (a mesh's
+    :attr:`~meshsmooth.topology.Topology.referenced_vertices`), spares finding them again.
     """
     notes = []
     large = len(F) >= KERNELS_FROM
@@ -351,8 +354,8 @@ def write(fh, V: np.ndarray, F: np.ndarray, *, binary: bool = True) -> list[str]
         from ..kernels.incidence import referenced_vertices
         from ..kernels.records import float32_rounding, stl_records
 
-        used = referenced_vertices(F, len(V))
-    else:
+        used = referenced_vertices(F, len(V)) if used is None else used
+    elif used is None:
         used = np.zeros(len(V), dtype=bool)
         used[F.ravel()] = True
     unused = len(V) - int(np.count_nonzero(used))
