@@ -161,7 +161,7 @@ def run_curve_point(size: str = "full", *, repeats: int = 5) -> tuple[list[dict]
         before, test = noisy.with_vertices(V1), noisy.with_vertices(sm.step(V1))
         ref = meshsmooth.Reference(reference)
         track = ref.tracker()
-        build = _time(lambda: (ref._local_index(1), ref._local_index(2)))
+        build = _time(lambda: (ref._local_index(), ref._face_grid()))
         track.metrics(before)
         after_first = dict(track._guesses)
 

@@ -81,20 +81,6 @@ def test_clearances_match_all_pairs(cap):
     slow = proximity.clearances_numpy(V, F, rings, cap=cap)
     np.testing.assert_allclose(fast, slow, rtol=1e-15, atol=0)
     assert fast.max() <= cap
-    # the wider rings have larger clearances
-    rings2 = proximity.wider_rings(rings, len(F))
-    assert (proximity.clearances(V, F, rings2, cap=cap) >= fast).all()
-
-
-def test_wider_rings_are_the_faces_within_two_vertex_steps():
-    mesh = _jittered_sphere()
-    indptr, faces = proximity.wider_rings(mesh.topology.face_rings, mesh.n_faces)
-    ip1, f1 = mesh.topology.face_rings
-    for T in (0, 17, 300):
-        expect = set()
-        for S in f1[ip1[T]:ip1[T + 1]]:
-            expect |= set(f1[ip1[S]:ip1[S + 1]].tolist())
-        assert faces[indptr[T]:indptr[T + 1]].tolist() == sorted(expect)
 
 
 def test_clearance_is_zero_where_the_surface_meets_itself():
@@ -161,6 +147,43 @@ def test_thin_shell_is_answered_exactly():
     _assert_same_as_tree(ref, points, start)
 
 
+def _grid_search(mesh, points, start, **kw):
+    ref = Reference(mesh)
+    packed = ref._local_index()[0]
+    return proximity.bounded_closest_points(np.asarray(points, float), np.asarray(start),
+                                            packed, ref._face_grid(), **kw)
+
+
+def test_grid_search_from_any_start_face_finds_the_closest_face():
+    # the search is bounded by the start face's distance, however poor the start
+    mesh = _jittered_sphere(2)
+    rng = np.random.default_rng(6)
+    points = mesh.V[rng.integers(0, mesh.n_vertices, 40)] + 0.1 * rng.normal(size=(40, 3))
+    start = rng.integers(0, mesh.n_faces, 40)
+    d2, face, closest, found = _grid_search(mesh, points, start, max_cells=10**9)
+    assert found.all()
+    dist, tied, _ = brute_force_closest(points, mesh.V, mesh.F)
+    np.testing.assert_allclose(np.sqrt(d2), dist, rtol=0, atol=1e-14)
+    assert all(f in t for f, t in zip(face, tied))
+    np.testing.assert_allclose(np.linalg.norm(closest - points, axis=1), dist, atol=1e-14)
+
+
+def test_grid_search_leaves_far_points_and_missing_starts_to_the_tree():
+    mesh = _jittered_sphere(2)
+    near = mesh.V[:3] * 1.01
+    far = np.array([[40.0, 0.0, 0.0], [1e300, -1e300, 1e300]])  # cubes over the whole grid
+    points = np.vstack([near, far, near[:1]])
+    at = [int(np.flatnonzero((mesh.F == i).any(axis=1))[0]) for i in range(3)]  # a face at each
+    start = np.array(at + [0, 0, -1])
+    _, _, _, found = _grid_search(mesh, points, start)
+    assert found.tolist() == [True, True, True, False, False, False]
+    # allowed every cell, the far point is answered exactly too
+    d2, _, _, found = _grid_search(mesh, far[:1], [0], max_cells=10**9)
+    assert found.all()
+    assert np.sqrt(d2[0]) == pytest.approx(brute_force_closest(far[:1], mesh.V, mesh.F)[0][0],
+                                           rel=1e-14)
+
+
 def _sequence(mesh, method, steps, seed=0):
     noisy = add_noise(mesh, sigma=0.3, seed=seed)
     sm = smoother(noisy, method)
@@ -194,7 +217,7 @@ def test_tracker_follows_a_smoothing_run_exactly_on_real_meshes(shared_mesh, nam
     ref, noisy, states = _assert_tracker_matches(shared_mesh(name), "taubin", 4)
     # and the local search answers most queries of a moving mesh (the point of it)
     prev = ref._query(states[-2])[1]
-    *_, ok = proximity.warm_closest_points(states[-1], prev, *ref._local_index(1))
+    *_, ok = proximity.warm_closest_points(states[-1], prev, *ref._local_index())
     assert ok.mean() > 0.8
 
 

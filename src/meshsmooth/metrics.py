@@ -157,40 +157,48 @@ class Reference:
         """Squared distance to M and index (into the indexed faces) of the closest face."""
         return self._query(points, guess)[:2]
 
-    def _local_index(self, level: int):
-        """Packed faces, rings and clearances of one level of the local search (1: the rings
-        N(T), 2: the rings of the rings), built on first use."""
+    def _local_index(self):
+        """Packed faces, rings N(T) and clearances of the local search, built on first use."""
         from .kernels import proximity
 
         if self._local is None:
             edges = self._V[self._F] - self._V[np.roll(self._F, 1, axis=1)]
-            self._local = {"packed": proximity.pack_faces(self._V, self._F, self._normals),
-                           "h": float(np.linalg.norm(edges, axis=2).mean())}
-        if level not in self._local:
-            rings = (self._topology.face_rings if level == 1 else
-                     proximity.wider_rings(self._topology.face_rings, len(self._F)))
-            cap = CLEARANCE_CAP * level * self._local["h"]
-            self._local[level] = rings, proximity.clearances(self._V, self._F, rings, cap=cap)
-        return (self._local["packed"],) + self._local[level]
+            h = float(np.linalg.norm(edges, axis=2).mean())
+            rings = self._topology.face_rings
+            self._local = {"h": h, "index": (
+                proximity.pack_faces(self._V, self._F, self._normals), rings,
+                proximity.clearances(self._V, self._F, rings, cap=CLEARANCE_CAP * h))}
+        return self._local["index"]
+
+    def _face_grid(self):
+        """The faces of M binned in cubes of about one mean edge length, built on first use."""
+        from .kernels import proximity
+
+        self._local_index()
+        if "grid" not in self._local:
+            self._local["grid"] = proximity.face_grid(self._V, self._F, self._local["h"])
+        return self._local["grid"]
 
     def _query(self, points: np.ndarray, guess=None):
         """Squared distances (k,), closest faces (k,) and closest points (k, 3) of M.
 
         With ``guess`` (a face near each point, or -1), every answer the local search of
         :mod:`meshsmooth.kernels.proximity` certifies is taken from it (over the rings
-        N(T), then over the rings of the rings for the rest), the remaining ones from the
-        tree: the result is the tree's, to rounding, either way.
+        N(T)); the rest are searched in a grid of the faces within the distance of the face
+        the local search ended at, and those too far for that are left to the tree: the
+        result is the tree's, to rounding, either way.
         """
         if guess is None or len(guess) != len(points):
             d2, face, closest = self._tree.squared_distance(self._V, self._F, points)
             return np.maximum(d2, 0.0), face.astype(np.int64, copy=False), closest
-        from .kernels.proximity import warm_closest_points
+        from .kernels.proximity import bounded_closest_points, warm_closest_points
 
-        d2, face, closest, ok = warm_closest_points(points, guess, *self._local_index(1))
+        packed = self._local_index()[0]
+        d2, face, closest, ok = warm_closest_points(points, guess, *self._local_index())
         rest = np.flatnonzero(~ok)
         if len(rest):
-            d2r, fr, cr, okr = warm_closest_points(points[rest], face[rest],
-                                                   *self._local_index(2))
+            d2r, fr, cr, okr = bounded_closest_points(points[rest], face[rest], packed,
+                                                      self._face_grid())
             d2[rest], face[rest], closest[rest] = d2r, fr, cr
             rest = rest[~okr]
         if len(rest):

@@ -12,8 +12,11 @@ and any face S outside N(T),
     dist(p, S) >= dist(T, S) - d_T >= r(T) - d_T,
 
 so d* is the distance from p to M whenever d* <= r(T) - d_T. When it is not, the query
-walks to the closest face of the ring, if another one is closer, and tries again there; a
-query that cannot be certified within a few steps is left to the caller's spatial tree.
+walks to the closest face of the ring, if another one is closer, and tries again there. A
+query that cannot be certified within a few steps is searched in a uniform grid of the
+faces (:func:`bounded_closest_points`): the distance to the face it ended at bounds the
+search, which measures every face whose box comes nearer; a point too far from M for a
+small search is left to the caller's spatial tree.
 
 Clearances are exact triangle-triangle distances (the smallest of the vertex-triangle,
 edge-edge and edge-crossing distances, zero for intersecting faces) to the faces found in
@@ -32,13 +35,16 @@ on a triangle) and 5.1.9 (closest points of two segments).
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 from numba import prange
 
 from .jit import kernel, launch, serial_kernel
 
-__all__ = ["clearances", "pack_faces", "wider_rings", "warm_closest_points",
-           "clearances_numpy", "WALK_STEPS", "MARGIN"]
+__all__ = ["clearances", "pack_faces", "warm_closest_points", "FaceGrid",
+           "face_grid", "bounded_closest_points", "clearances_numpy", "WALK_STEPS", "MARGIN",
+           "GRID_SEARCH_CELLS"]
 
 #: Ring centres a query tries before it is left to the tree.
 WALK_STEPS = 4
@@ -179,12 +185,14 @@ def _triangle_triangle_d2(V, F, f, g):  # pragma: no cover - compiled
     return best
 
 
-# -- clearances ----------------------------------------------------------------------------
+# -- a uniform grid of the faces -----------------------------------------------------------
 @serial_kernel(inline="always")
-def _cells(lo_x, hi_x, origin, cell, n):  # pragma: no cover - compiled
-    """First and last cell index along one axis of the interval [lo_x, hi_x]."""
-    return (min(max(int((lo_x - origin) / cell), 0), n - 1),
-            min(max(int((hi_x - origin) / cell), 0), n - 1))
+def _cell_span(x_lo, x_hi, origin, cell, n):  # pragma: no cover - compiled
+    """First and last cell along one axis met by [x_lo, x_hi], clamped to the grid in
+    floating point first (a far point must not overflow the integer conversion)."""
+    a = min(max((x_lo - origin) / cell, 0.0), n - 1.0)
+    b = min(max((x_hi - origin) / cell, 0.0), n - 1.0)
+    return int(a), int(b)
 
 
 @serial_kernel
@@ -201,9 +209,9 @@ def _grid(lo, cell, dims, boxes_lo, boxes_hi):  # pragma: no cover - compiled
             fill = indptr[:-1].copy()
             faces = np.empty(indptr[-1], dtype=np.int64)
         for f in range(m):
-            i0, i1 = _cells(boxes_lo[f, 0], boxes_hi[f, 0], lo[0], cell, dims[0])
-            j0, j1 = _cells(boxes_lo[f, 1], boxes_hi[f, 1], lo[1], cell, ny)
-            k0, k1 = _cells(boxes_lo[f, 2], boxes_hi[f, 2], lo[2], cell, nz)
+            i0, i1 = _cell_span(boxes_lo[f, 0], boxes_hi[f, 0], lo[0], cell, dims[0])
+            j0, j1 = _cell_span(boxes_lo[f, 1], boxes_hi[f, 1], lo[1], cell, ny)
+            k0, k1 = _cell_span(boxes_lo[f, 2], boxes_hi[f, 2], lo[2], cell, nz)
             for i in range(i0, i1 + 1):
                 for j in range(j0, j1 + 1):
                     for k in range(k0, k1 + 1):
@@ -216,6 +224,61 @@ def _grid(lo, cell, dims, boxes_lo, boxes_hi):  # pragma: no cover - compiled
     return indptr, faces
 
 
+class FaceGrid(NamedTuple):
+    """The faces of M binned in a uniform grid of cubes, for :func:`bounded_closest_points`.
+
+    Attributes
+    ----------
+    lo : (3,) float64 array
+        The grid's corner (the smallest coordinates of M).
+    cell : float
+        Side of a cell.
+    dims : (3,) int64 array
+        Cells along each axis.
+    cell_ptr, cell_faces : int64 arrays
+        CSR pair: the faces whose bounding box meets each cell, cells numbered
+        ``(i * dims[1] + j) * dims[2] + k``.
+    boxes_lo, boxes_hi : (m, 3) float64 arrays
+        Each face's bounding box: its smallest and largest coordinates.
+    """
+
+    lo: np.ndarray
+    cell: float
+    dims: np.ndarray
+    cell_ptr: np.ndarray
+    cell_faces: np.ndarray
+    boxes_lo: np.ndarray
+    boxes_hi: np.ndarray
+
+
+def face_grid(V: np.ndarray, F: np.ndarray, cell: float) -> FaceGrid:
+    """Bin the faces of M in cubes of side ``cell`` (> 0), coarsened so that there are at
+    most about four cells per face.
+
+    Parameters
+    ----------
+    V : (n, 3) float64 array
+    F : (m, 3) int64 array
+    cell : float
+        Wanted side of a cell, e.g. the mean edge length of M.
+
+    Returns
+    -------
+    FaceGrid
+    """
+    V = np.ascontiguousarray(V, dtype=np.float64)
+    tri = V[np.ascontiguousarray(F, dtype=np.int64)]
+    boxes_lo, boxes_hi = tri.min(axis=1), tri.max(axis=1)
+    lo, hi = V.min(axis=0), V.max(axis=0)
+    cell = float(cell)
+    while np.prod(np.floor((hi - lo) / cell) + 1) > 4 * len(F) + 64:
+        cell *= 1.5
+    dims = (np.floor((hi - lo) / cell) + 1).astype(np.int64)
+    cell_ptr, cell_faces = _grid(lo, cell, dims, boxes_lo, boxes_hi)
+    return FaceGrid(lo, cell, dims, cell_ptr, cell_faces, boxes_lo, boxes_hi)
+
+
+# -- clearances ----------------------------------------------------------------------------
 @kernel
 def _clearances(V, F, ring_ptr, ring, boxes_lo, boxes_hi, lo, cell, dims, cell_ptr,
                 cell_faces, cap):  # pragma: no cover - compiled; see clearances_numpy
@@ -224,9 +287,9 @@ def _clearances(V, F, ring_ptr, ring, boxes_lo, boxes_hi, lo, cell, dims, cell_p
     out = np.empty(m)
     for f in prange(m):
         best2 = cap * cap
-        i0, i1 = _cells(boxes_lo[f, 0] - cap, boxes_hi[f, 0] + cap, lo[0], cell, nx)
-        j0, j1 = _cells(boxes_lo[f, 1] - cap, boxes_hi[f, 1] + cap, lo[1], cell, ny)
-        k0, k1 = _cells(boxes_lo[f, 2] - cap, boxes_hi[f, 2] + cap, lo[2], cell, nz)
+        i0, i1 = _cell_span(boxes_lo[f, 0] - cap, boxes_hi[f, 0] + cap, lo[0], cell, nx)
+        j0, j1 = _cell_span(boxes_lo[f, 1] - cap, boxes_hi[f, 1] + cap, lo[1], cell, ny)
+        k0, k1 = _cell_span(boxes_lo[f, 2] - cap, boxes_hi[f, 2] + cap, lo[2], cell, nz)
         for i in range(i0, i1 + 1):
             for j in range(j0, j1 + 1):
                 for k in range(k0, k1 + 1):
@@ -276,18 +339,10 @@ def clearances(V: np.ndarray, F: np.ndarray, rings: tuple[np.ndarray, np.ndarray
     """
     V = np.ascontiguousarray(V, dtype=np.float64)
     F = np.ascontiguousarray(F, dtype=np.int64)
-    tri = V[F]
-    boxes_lo, boxes_hi = tri.min(axis=1), tri.max(axis=1)
-    lo, hi = V.min(axis=0), V.max(axis=0)
-    # cells of side cap, coarsened so that there are at most about 4 per face
-    cell = float(cap)
-    while np.prod(np.floor((hi - lo) / cell) + 1) > 4 * len(F) + 64:
-        cell *= 1.5
-    dims = (np.floor((hi - lo) / cell) + 1).astype(np.int64)
-    cell_ptr, cell_faces = _grid(lo, cell, dims, boxes_lo, boxes_hi)
+    g = face_grid(V, F, cap)
     with launch(len(F)):
-        out = _clearances(V, F, rings[0], rings[1], boxes_lo, boxes_hi, lo, cell, dims,
-                          cell_ptr, cell_faces, float(cap))
+        out = _clearances(V, F, rings[0], rings[1], g.boxes_lo, g.boxes_hi, g.lo, g.cell,
+                          g.dims, g.cell_ptr, g.cell_faces, float(cap))
     return out * (1.0 - MARGIN)
 
 
@@ -349,19 +404,7 @@ def _warm_query(points, guess, order, tri, ring_ptr, ring, clearance, d2_out, fa
                 break
             T = best_face
         if not certified[q]:
-            face_out[q] = T  # the last ring centre: the guess for a wider search
-
-
-def wider_rings(rings: tuple[np.ndarray, np.ndarray], m: int):
-    """The rings of the rings: row T lists every face of N(S) for every S in N(T), by
-    increasing index (the faces within two vertex steps of T), as a CSR pair of int64."""
-    import scipy.sparse as sp
-
-    indptr, faces = rings
-    R = sp.csr_matrix((np.ones(len(faces), dtype=np.int8), faces, indptr), shape=(m, m))
-    R2 = (R @ R).tocsr()
-    R2.sort_indices()
-    return R2.indptr.astype(np.int64), R2.indices.astype(np.int64)
+            face_out[q] = T  # the last ring centre: the start of a wider search
 
 
 def pack_faces(V: np.ndarray, F: np.ndarray, normals: np.ndarray) -> np.ndarray:
@@ -391,8 +434,8 @@ def warm_closest_points(points, guess, packed, rings, clearance):
     d2 : (k,) float64 array
         Squared distance to M (where certified).
     face : (k,) int64 array
-        A closest face where certified; elsewhere the face the search ended at (a better
-        guess for a search over wider rings), or -1 for no guess.
+        A closest face where certified; elsewhere the face the search ended at (the start
+        of :func:`bounded_closest_points`), or -1 for no guess.
     closest : (k, 3) float64 array
         The closest point of M (where certified).
     certified : (k,) bool array
@@ -407,14 +450,103 @@ def warm_closest_points(points, guess, packed, rings, clearance):
     closest, certified = np.empty((k, 3)), np.empty(k, dtype=np.bool_)
     # queried in the order of their guesses, so that neighbouring queries read neighbouring
     # faces (the vertices of a test mesh guess faces all over M; its face centroids guess
-    # them in order already): the answers do not depend on the order. A few queries (those
-    # left to the wider rings) are not worth a pass over the faces' counters.
+    # them in order already): the answers do not depend on the order. A few queries are not
+    # worth a pass over the faces' counters.
     order = (_by_guess(guess, len(packed)) if 8 * k >= len(packed)
              else np.arange(k, dtype=np.int64))
     with launch(k):
         _warm_query(points, guess, order, packed, rings[0], rings[1], clearance, d2, face,
                     closest, certified)
     return d2, face, closest, certified
+
+
+# -- the search a local one could not certify ----------------------------------------------
+#: Grid cells a bounded search may visit; a query whose box covers more (a point far from
+#: M, or a poor start) is left to the caller's spatial tree.
+GRID_SEARCH_CELLS = 64
+
+
+@kernel
+def _bounded_query(points, start, tri, boxes_lo, boxes_hi, lo, cell, dims, cell_ptr,
+                   cell_faces, max_cells, d2_out, face_out, closest_out,
+                   found):  # pragma: no cover - compiled; see bounded_closest_points
+    k = points.shape[0]
+    ny, nz = dims[1], dims[2]
+    for q in prange(k):
+        found[q] = False
+        S0 = start[q]
+        if S0 < 0:
+            continue
+        px, py, pz = points[q, 0], points[q, 1], points[q, 2]
+        # the start face is a face of M: no closer face lies outside its distance
+        best = _packed_d2(px, py, pz, tri, S0)
+        best_face = S0
+        u = np.sqrt(best) * (1.0 + MARGIN)
+        i0, i1 = _cell_span(px - u, px + u, lo[0], cell, dims[0])
+        j0, j1 = _cell_span(py - u, py + u, lo[1], cell, ny)
+        k0, k1 = _cell_span(pz - u, pz + u, lo[2], cell, nz)
+        if (i1 - i0 + 1) * (j1 - j0 + 1) * (k1 - k0 + 1) > max_cells:
+            continue
+        for i in range(i0, i1 + 1):
+            for j in range(j0, j1 + 1):
+                for kk in range(k0, k1 + 1):
+                    c = (i * ny + j) * nz + kk
+                    for e in range(cell_ptr[c], cell_ptr[c + 1]):
+                        g = cell_faces[e]
+                        # the gap between p and the face's box bounds its distance below
+                        gx = max(boxes_lo[g, 0] - px, px - boxes_hi[g, 0], 0.0)
+                        gy = max(boxes_lo[g, 1] - py, py - boxes_hi[g, 1], 0.0)
+                        gz = max(boxes_lo[g, 2] - pz, pz - boxes_hi[g, 2], 0.0)
+                        if gx * gx + gy * gy + gz * gz >= best:
+                            continue
+                        d = _packed_d2(px, py, pz, tri, g)
+                        if d < best:
+                            best, best_face = d, g
+        qx, qy, qz = _closest_on_packed(px, py, pz, tri, best_face)
+        d2_out[q] = best
+        face_out[q] = best_face
+        closest_out[q, 0], closest_out[q, 1], closest_out[q, 2] = qx, qy, qz
+        found[q] = True
+
+
+def bounded_closest_points(points, start, packed, grid: FaceGrid, *,
+                           max_cells: int = GRID_SEARCH_CELLS):
+    """Closest points of M to ``points``, searched in a grid within the distance of a start
+    face: exact wherever the search box is small enough.
+
+    The distance from a point p to its start face S, a face of M, bounds its distance to M
+    from above, so that the closest face lies among the faces whose bounding boxes come
+    within that distance of p: those binned in the grid cells the cube of that half side
+    about p meets. Every such face whose box is nearer than the best distance found so far
+    is measured. A point whose cube meets more than ``max_cells`` cells (far from M, or
+    far from its start) is not searched.
+
+    Parameters
+    ----------
+    points : (k, 3) float64 array
+    start : (k,) int64 array
+        A face of M near each point (the face a local search ended at); -1: not searched.
+    packed : (m, 12) float64 array
+        From :func:`pack_faces`.
+    grid : FaceGrid
+        From :func:`face_grid` on the same faces.
+    max_cells : int
+
+    Returns
+    -------
+    d2, face, closest, found
+        As :func:`warm_closest_points`; ``found`` marks the exact answers.
+    """
+    points = np.require(points, dtype=np.float64, requirements=["C", "W"])
+    start = np.require(start, dtype=np.int64, requirements=["C", "W"])
+    k = len(points)
+    d2, face = np.empty(k), np.empty(k, dtype=np.int64)
+    closest, found = np.empty((k, 3)), np.empty(k, dtype=np.bool_)
+    with launch(k):
+        _bounded_query(points, start, packed, grid.boxes_lo, grid.boxes_hi, grid.lo, grid.cell,
+                       grid.dims, grid.cell_ptr, grid.cell_faces, int(max_cells), d2, face,
+                       closest, found)
+    return d2, face, closest, found
 
 
 # -- brute-force reference -----------------------------------------------------------------
