@@ -4,14 +4,14 @@ vertex update towards target normals (Step 2).
 The loops run in the mesh's own numbering (no renumbering) over CSR pairs of
 :class:`~meshsmooth.topology.Topology`:
 
-* :func:`vertex_update_step` — one update of every movable vertex ``i``,
+* :func:`vertex_fit` — one update of every movable vertex ``i``,
 
       x_i <- x_i + 1/|F_i| sum_{T in F_i} m_T (m_T . (c_T - x_i)),
 
   ``F_i`` the faces around ``i`` (``Topology.vertex_faces``) and ``c_T`` the centroid of
   ``T``, in one pass over the vertices that reads the two other corners of each face
-  (:func:`vertex_fit`, also the fit of the two-step filter of
-  :mod:`meshsmooth.kernels.two_step`);
+  (:func:`~meshsmooth.kernels.connectivity.next_corners`, computed once per mesh); also the
+  fit of the two-step filter of :mod:`meshsmooth.kernels.two_step`;
   the reference is ``VertexUpdate.reference_step`` of
   :mod:`meshsmooth.methods.vertex_update`;
 * :func:`face_geometry` — unit normals, areas and centroids of the faces in one pass;
@@ -44,11 +44,10 @@ import math
 import numpy as np
 from numba import prange
 
-from .connectivity import next_corners
 from .jit import BLOCK, kernel, launch, serial_kernel
 from .normals import _cross3, _edges
 
-__all__ = ["SUN", "BILATERAL", "CLAMPED", "vertex_update_step", "vertex_fit", "ring_filter",
+__all__ = ["SUN", "BILATERAL", "CLAMPED", "vertex_fit", "ring_filter",
            "face_geometry"]
 
 #: a face with |e1 x e2| <= this * |e1| |e2| gets a zero normal in :func:`face_geometry`
@@ -123,32 +122,6 @@ def vertex_fit(X, targets, vertex_faces, corners, movable, *, out) -> np.ndarray
     with launch(len(X)):
         _vertex_fit(indptr, vf, corners, movable, X, targets, out)
     return out
-
-
-def vertex_update_step(X: np.ndarray, targets: np.ndarray, vertex_faces, faces: np.ndarray,
-                       movable: np.ndarray) -> np.ndarray:
-    """One vertex update towards ``targets`` (module notes).
-
-    Parameters
-    ----------
-    X : (n, 3) float64 array
-        Positions (not modified).
-    targets : (m, 3) float64 array
-        Target unit normal of each face (a zero row pulls nothing).
-    vertex_faces : tuple of (n + 1,) and (3m,) int arrays
-        The faces around each vertex, CSR.
-    faces : (m, 3) int array
-    movable : (n,) uint8 array
-        1 for the vertices that move.
-
-    Returns
-    -------
-    (n, 3) float64 array
-    """
-    X = np.ascontiguousarray(X, dtype=np.float64)
-    M = np.ascontiguousarray(targets, dtype=np.float64)
-    corners = next_corners(vertex_faces, faces)
-    return vertex_fit(X, M, vertex_faces, corners, movable, out=np.empty_like(X))
 
 
 @kernel

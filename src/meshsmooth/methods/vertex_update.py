@@ -83,6 +83,7 @@ class VertexUpdate:
         self._inv_count = np.where(counts > 0, 1.0 / np.maximum(counts, 1), 0.0)
         self._vertex_faces = Topology(F, n_vertices).vertex_faces
         self._movable = self.free.astype(np.uint8)
+        self._next_corners = None
 
     def step(self, V: np.ndarray, targets: np.ndarray) -> np.ndarray:
         """One update of all free vertices (compiled kernel).
@@ -99,9 +100,22 @@ class VertexUpdate:
         (n, 3) float array
             New positions; fixed and unreferenced vertices unchanged.
         """
-        from ..kernels.normal_fields import vertex_update_step
+        from ..kernels.normal_fields import vertex_fit
 
-        return vertex_update_step(V, targets, self._vertex_faces, self.F, self._movable)
+        X = np.ascontiguousarray(V, dtype=np.float64)
+        return vertex_fit(X, np.ascontiguousarray(targets, dtype=np.float64),
+                          self._vertex_faces, self._corners, self._movable,
+                          out=np.empty_like(X))
+
+    @property
+    def _corners(self) -> np.ndarray:
+        """The two other corners of each face at each vertex (3m, 2), in the order of
+        ``vertex_faces``: computed on the first step, the same for every step."""
+        if self._next_corners is None:
+            from ..kernels.connectivity import next_corners
+
+            self._next_corners = next_corners(self._vertex_faces, self.F)
+        return self._next_corners
 
     def reference_step(self, V: np.ndarray, targets: np.ndarray) -> np.ndarray:
         """:meth:`step` with numpy and scipy.sparse (its reference): same arguments and
