@@ -9,9 +9,10 @@ import numpy as np
 import pytest
 
 from meshsmooth import add_noise, models
-from meshsmooth.study.compare import compare
+from meshsmooth.methods import registry
+from meshsmooth.study.compare import compare, submission_order
 from meshsmooth.study.executors import ReusablePool, local_executor
-from meshsmooth.study.jobs import run_jobs
+from meshsmooth.study.jobs import pool_for, run_jobs
 from meshsmooth.study.report import write_comparison
 
 VARIANTS = [("laplacian", "uniform"), ("taubin", "cotangent"), ("normal-mean", None),
@@ -81,3 +82,23 @@ def test_run_jobs_returns_results_by_key_and_raises_the_jobs_error():
         assert sorted(seen) == list(range(7))
         with pytest.raises(ValueError, match="job 2 failed"):
             run_jobs([(2, _fail, (2,), {})], ex)
+
+
+def test_the_denoisers_curves_are_submitted_first_the_rest_in_their_order():
+    names = ["laplacian", "bilateral-normal", "taubin", "l0", "simple", "guided-normal"]
+    order = submission_order([registry.get(n) for n in names])
+    assert [names[i] for i in order] == ["bilateral-normal", "l0", "guided-normal",
+                                         "laplacian", "taubin", "simple"]
+
+
+def test_a_started_pool_has_its_workers_running_before_any_job():
+    import multiprocessing
+
+    before = set(multiprocessing.active_children())
+    pool = pool_for(2, 5, start=True)
+    try:
+        assert len(set(multiprocessing.active_children()) - before) == 2
+        assert pool.submit(_pid, 0).result() != os.getpid()
+    finally:
+        pool.shutdown()
+    assert pool_for(3, 1, start=True) is None  # one job: run here

@@ -83,10 +83,8 @@ def parse_variants(text: str):
 
 def run(args) -> int:
     from ..methods import registry
-    from ..noise import add_noise
-    from ..study.compare import DEFAULT_MAX_ITERATIONS, compare
-    from ..study.report import default_up_axis, write_comparison
-    from .common import check_iterations_option, check_output_folder, load_mesh, print_table
+    from ..study.compare import DEFAULT_MAX_ITERATIONS
+    from .common import check_iterations_option, check_output_folder, print_table
 
     from ..errors import MeshsmoothError
     from ..study.jobs import pool_for
@@ -98,6 +96,31 @@ def run(args) -> int:
     check_output_folder(args.out)
     method_params = registry.parse_param_options(args.param)
     variants = with_params(parse_variants(args.methods), method_params)
+    # the workers start while the meshes are read and the noise is added
+    pool = pool_for(args.processes, len(variants), start=True)
+    try:
+        comparison, paths = _compare(args, variants, method_params, max_it, pool)
+    except BaseException:
+        if pool is not None:  # an error or Ctrl-C: leave the running curves behind
+            pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    if pool is not None:
+        pool.shutdown()
+    rows = [{"method": r.label, "tau": r.tau, "E_v(0)": r.E_v[0], "E_v(tau)": r.E_v_at_tau,
+             "E_n(0)": r.E_n[0], "E_n(tau)": r.E_n_at_tau, "E_n(5tau)": r.E_n_at_5tau if r.at_5tau_valid else f"({r.ended} at t={r.ended_at})",
+             "s/it": r.seconds_per_iteration} for r in comparison.results]
+    print_table(rows, list(rows[0]))
+    print(f"results: {paths['json']}" + (f"\nreport:  {paths['html']}" if "html" in paths else ""))
+    return 0
+
+
+def _compare(args, variants, method_params, max_it, pool):
+    """The comparison of ``run`` and the paths of what it wrote, on ``pool`` (or here)."""
+    from ..noise import add_noise
+    from ..study.compare import compare
+    from ..study.report import default_up_axis, write_comparison
+    from .common import load_mesh
+
     reference = load_mesh(args.reference)
     description = {"reference": args.reference, "method_params": method_params}
     if args.noisy:
@@ -116,23 +139,10 @@ def run(args) -> int:
                                 f"seed {args.seed}")
         description["noise"] = {"sigma": args.sigma, "direction": args.direction,
                                 "fraction": args.fraction, "kind": args.kind, "seed": args.seed}
-    pool = pool_for(args.processes, len(variants))
-    try:
-        comparison = compare(reference, noisy, variants=variants, max_iterations=max_it,
-                             description=description, progress=not args.quiet, executor=pool)
-        if not args.quiet:
-            print("writing figures and report ...", file=sys.stderr)
-        paths = write_comparison(comparison, args.out, figures=not args.no_figures,
-                                 up=args.up or default_up_axis(args.reference), executor=pool)
-    except BaseException:
-        if pool is not None:  # an error or Ctrl-C: leave the running curves behind
-            pool.shutdown(wait=False, cancel_futures=True)
-        raise
-    if pool is not None:
-        pool.shutdown()
-    rows = [{"method": r.label, "tau": r.tau, "E_v(0)": r.E_v[0], "E_v(tau)": r.E_v_at_tau,
-             "E_n(0)": r.E_n[0], "E_n(tau)": r.E_n_at_tau, "E_n(5tau)": r.E_n_at_5tau if r.at_5tau_valid else f"({r.ended} at t={r.ended_at})",
-             "s/it": r.seconds_per_iteration} for r in comparison.results]
-    print_table(rows, list(rows[0]))
-    print(f"results: {paths['json']}" + (f"\nreport:  {paths['html']}" if "html" in paths else ""))
-    return 0
+    comparison = compare(reference, noisy, variants=variants, max_iterations=max_it,
+                         description=description, progress=not args.quiet, executor=pool)
+    if not args.quiet:
+        print("writing figures and report ...", file=sys.stderr)
+    paths = write_comparison(comparison, args.out, figures=not args.no_figures,
+                             up=args.up or default_up_axis(args.reference), executor=pool)
+    return comparison, paths

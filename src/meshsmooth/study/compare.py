@@ -11,7 +11,7 @@ from ..progress import Progress
 from .protocol import CurveResult, run_curve, variant_label
 
 __all__ = ["Comparison", "compare", "best_weightings", "best_taubin", "improvement_score",
-           "DEFAULT_MAX_ITERATIONS"]
+           "submission_order", "DEFAULT_MAX_ITERATIONS"]
 
 DEFAULT_MAX_ITERATIONS = 300
 
@@ -151,10 +151,12 @@ def compare(reference, noisy, *, variants=None, max_iterations: int = DEFAULT_MA
             # the method's class, not its name: unpickling it in a worker imports the module
             # that defines (and registers) it, a plug-in's or a script's as well
             token = uuid.uuid4().hex
-            found = run_jobs([(i, _curve_job, (token, reference, noisy, registry.get(method),
-                                               weights, params, max_iterations,
+            classes = [registry.get(method) for method, _, _ in variants]
+            found = run_jobs([(i, _curve_job, (token, reference, noisy, classes[i], weights,
+                                               params, max_iterations,
                                                variant_label(method, weights, params)), {})
-                              for i, (method, weights, params) in enumerate(variants)],
+                              for i, (method, weights, params) in
+                              ((i, variants[i]) for i in submission_order(classes))],
                              executor, done=finished)
     finally:
         if bar:
@@ -162,6 +164,17 @@ def compare(reference, noisy, *, variants=None, max_iterations: int = DEFAULT_MA
     out = [found[i][0] for i in range(len(variants))]
     kept = [found[i][1] for i in range(len(variants))]
     return Comparison(reference, noisy, out, dict(description or {}), states=kept)
+
+
+def submission_order(classes) -> list[int]:
+    """The order in which the curves of methods ``classes`` go to an executor, as indices.
+
+    The denoisers first (every family but the vertex filters: their curves run the most
+    iterations, each the costliest), then the vertex filters, each group in its given
+    order, so that a pool working through them ends on short curves rather than waiting
+    for a long one started last.
+    """
+    return sorted(range(len(classes)), key=lambda i: classes[i].family == "vertex filters")
 
 
 def _curve(ref, noisy, method, weights, params, max_iterations, label, progress=None):

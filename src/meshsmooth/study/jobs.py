@@ -59,12 +59,34 @@ def run_jobs(jobs, executor=None, *, done=None) -> dict:
     return out
 
 
-def pool_for(processes: int | None, jobs: int):
+def pool_for(processes: int | None, jobs: int, *, start: bool = False):
     """A local process pool for ``jobs`` jobs (one worker per core, at most one per job,
-    ``processes`` if given), or None when one process is enough (run them here)."""
+    ``processes`` if given), or None when one process is enough (run them here).
+
+    With ``start``, the workers start now and import the modules a curve job needs (the
+    methods, numba, the metrics and libigl) while this process still prepares the jobs; a
+    pool starts a process only when a job is submitted otherwise.
+    """
     import os
 
     from .executors import local_executor
 
     n = min(processes or os.cpu_count() or 1, jobs)
-    return local_executor(n) if n > 1 else None
+    if n <= 1:
+        return None
+    pool = local_executor(n)
+    if start:
+        for _ in range(n):
+            pool.submit(_import_job_modules)
+    return pool
+
+
+def _import_job_modules() -> None:
+    """A worker's first job under ``pool_for(start=True)``: import what curve jobs use."""
+    from importlib import import_module
+
+    from ..methods import registry
+
+    for name in ("..metrics", ".compare"):
+        import_module(name, __package__)
+    registry.methods()

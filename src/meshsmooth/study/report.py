@@ -7,7 +7,7 @@ from pathlib import Path
 from .compare import Comparison, best_weightings, improvement_score
 from .protocol import shown_iterations, states_at
 
-__all__ = ["default_up_axis", "figure_results", "figure_results_of", "figure_jobs", "write_figures",
+__all__ = ["default_up_axis", "figure_results", "figure_results_of", "figure_jobs", "error_maps", "write_figures",
            "write_comparison", "write_comparisons", "comparison_sections", "TABLE_COLUMNS"]
 
 TABLE_COLUMNS = ["label", "tau", "E_v_0", "E_v_at_tau", "E_n_0", "E_n_at_tau", "E_v_at_5tau",
@@ -83,7 +83,6 @@ def figure_jobs(comparison: Comparison, out_dir, states, *, up: str = "z",
     :func:`meshsmooth.study.jobs.run_jobs`), each writing one PNG and returning its path:
     the curve plots, the render grid and the error maps. ``states`` is the output of
     :func:`figure_results`."""
-    from ..metrics import Reference
     from ..viz import figures
 
     out = Path(out_dir)
@@ -101,14 +100,30 @@ def figure_jobs(comparison: Comparison, out_dir, states, *, up: str = "z",
           "method": s["result"].method, "tau": s["result"].tau, "t_tau": s["t_tau"],
           "t_5tau": s["t_5tau"]} for s in states],
         out / "renders.png"), {"up": up, "azimuth": azimuth}))
-    reference = Reference(ref)
-    for field, fn in (("E_v", reference.vertex_distances), ("E_n", reference.face_normal_deviations)):
-        maps = [{"label": f"{s['label']} at τ={s['t_tau']}", "V": s["V_tau"], "F": s["F"],
-                 "values": fn(noisy.with_vertices(s["V_tau"]))} for s in states]
-        jobs.append((f"error_{field}", figures.render_error_maps,
-                     (maps, out / f"error_{field}.png"),
-                     {"field": field, "up": up, "azimuth": azimuth}))
-    return jobs
+    shown = [(f"{s['label']} at τ={s['t_tau']}", s["V_tau"]) for s in states]
+    for field in ("E_v", "E_n"):
+        # the fields are measured in the job, beside the other figures
+        jobs.append((f"error_{field}", error_maps, (ref, noisy, shown, field,
+                                                    out / f"error_{field}.png"),
+                     {"up": up, "azimuth": azimuth}))
+    # the longest first, so that the last job to start is a short one
+    return sorted(jobs, key=lambda job: job[0] != "renders")
+
+
+def error_maps(reference, noisy, shown, field: str, path, **options) -> Path:
+    """:func:`meshsmooth.viz.figures.render_error_maps` of the shown meshes, each field
+    measured here against ``reference``: the distance of every vertex to it (``"E_v"``)
+    or every face's normal deviation (``"E_n"``).
+
+    ``shown`` lists ``(label, V)`` pairs, meshes with the faces of ``noisy``."""
+    from ..metrics import Reference
+    from ..viz import figures
+
+    ref = Reference(reference)
+    measure = ref.vertex_distances if field == "E_v" else ref.face_normal_deviations
+    maps = [{"label": label, "V": V, "F": noisy.F, "values": measure(noisy.with_vertices(V))}
+            for label, V in shown]
+    return figures.render_error_maps(maps, path, field=field, **options)
 
 
 def write_figures(comparison: Comparison, out_dir, *, states=None, up: str = "z",
