@@ -167,6 +167,10 @@ def _timed_cli(*args) -> dict:
                     + " ".join(f"{x:.2f}" for x in os.getloadavg())}
 
 
+#: Timed runs of ``compare`` (a few seconds each): the row is the median one.
+COMPARE_RUNS = 5
+
+
 def reproduce(size: str) -> dict:
     """``meshsmooth reproduce`` and ``compare`` on the built-in models, timed (full size
     only): the full default reproduce (5 seeds, 3 noise levels), ``--quick`` (one seed) and
@@ -192,14 +196,19 @@ def reproduce(size: str) -> dict:
         with tempfile.TemporaryDirectory() as tmp:
             if command == "compare":  # warm: the kernels loaded once before
                 _timed_cli(command, "--out", str(Path(tmp) / "warm"), "--quiet")
-            run = _timed_cli(command, "--out", str(Path(tmp) / "out"), "--quiet", *extra)
-        ok = run["exit_code"] == 0
+            runs = [_timed_cli(command, "--out", str(Path(tmp) / f"out{i}"), "--quiet", *extra)
+                    for i in range(COMPARE_RUNS if command == "compare" else 1)]
+        run = sorted(runs, key=lambda r: r["seconds"])[len(runs) // 2]  # the median run
+        ok = all(r["exit_code"] == 0 for r in runs)
         rows.append({"task": f"meshsmooth {command} {' '.join(extra)}".strip()
                      + " (built-in models, figures)", "implementation": "meshsmooth",
                      "seconds": run["seconds"], "cpu_s": run["cpu_s"],
+                     "runs": " ".join(f"{r['seconds']:.1f}" for r in runs),
                      "load (start / end)": run["load"], "exit_code": run["exit_code"]})
         targets.append({"target": text, "measured": f"{run['seconds']:.0f} s" + ("" if ok else
                         " (failed)"), "met": ok and run["seconds"] < limit})
     notes = ["`cpu_s` is the CPU time (user + system) of the command and its worker processes; "
-             "on 2 cores the wall time is at least half of it."]
+             "on 2 cores the wall time is at least half of it.",
+             f"compare is run {COMPARE_RUNS} times after the warm-up run: its row is the median "
+             "run, `runs` lists every wall time in seconds."]
     return {"title": title, "rows": rows, "targets": targets, "notes": notes}
