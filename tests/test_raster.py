@@ -9,7 +9,7 @@ import pytest
 from meshsmooth import models
 from meshsmooth.kernels.raster import fill_triangles, fill_triangles_numpy
 from meshsmooth.viz import figures
-from meshsmooth.viz.render import fit_view, new_axes, render_mesh
+from meshsmooth.viz.render import fit_view, new_axes, render_mesh, render_panel
 
 
 @pytest.mark.parametrize("grow", [0.0, 0.25, 1.5])
@@ -85,8 +85,30 @@ def test_raster_render_matches_the_drawn_collection(name, scalars):
     assert np.abs(a - b).mean() < 2.0
 
 
-def test_study_figures_fill_their_faces_as_images():
+def test_study_figures_fill_their_faces_as_images_without_axes():
     m = models.get("cad-part")
     fig = figures.comparison_grid_figure(m, m, [{"label": "x", "V_tau": m.V, "V_5tau": m.V,
                                                  "F": m.F}])
-    assert all(len(ax.images) == 1 and not ax.collections for ax in fig.axes)
+    assert not fig.axes and len(fig.images) == 4  # reference, noisy, x at τ and at 5τ
+
+
+@pytest.mark.parametrize("name, scalars", [("cad-part", False), ("irregular-bunny", True)])
+def test_a_panel_is_the_raster_render_in_axes_of_its_rectangle_pixel_for_pixel(name, scalars):
+    # the panel places its image and title itself; matplotlib's axes (equal aspect, the
+    # image's extent, the title's pad) must give the same pixels
+    m = models.get(name)
+    view = fit_view([m.V], elevation=25, azimuth=-60)
+    s = np.linalg.norm(m.V, axis=1) if scalars else None
+    box = (0.05, 0.04, 0.9, 0.7)
+    images = []
+    for panel in (False, True):
+        fig = figures._new_figure(3.1, 2.7, dpi=120)
+        if panel:
+            render_panel(fig, box, m.V, m.F, view=view, scalars=s, title="(□) taubin\nτ = 3")
+        else:
+            render_mesh(m.V, m.F, ax=fig.add_axes(box), view=view, scalars=s, raster=True,
+                        title="(□) taubin\nτ = 3")
+        fig.canvas.draw()
+        images.append(np.asarray(fig.canvas.buffer_rgba())[..., :3].copy())
+    assert (images[0] != 255).any()
+    assert np.array_equal(images[0], images[1])

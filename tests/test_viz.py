@@ -383,10 +383,15 @@ def test_comparison_grid_shares_one_frame_and_titles_iterations(tmp_path):
     m = models.get("cad-part")
     results = smoothed_results(m)
     fig = figures.comparison_grid_figure(m, (m.V + 0.01, m.F), results)
-    assert len(fig.axes) == 2 * (len(results) + 1)
-    limits = {(ax.get_xlim(), ax.get_ylim()) for ax in fig.axes}
-    assert len(limits) == 1
-    titles = [ax.get_title() for ax in fig.axes]
+    assert len(fig.images) == 2 * (len(results) + 1) and not fig.axes
+    # one frame: panels of one size, each row on one line, the columns evenly spaced
+    assert len({im.get_array().shape for im in fig.images}) == 1
+    rows = sorted({im.oy for im in fig.images})
+    assert len(rows) == 2
+    for y in rows:
+        x = sorted(im.ox for im in fig.images if im.oy == y)
+        assert len(x) == len(results) + 1 and np.ptp(np.diff(x)) <= 1
+    titles = [t.get_text() for t in fig.texts]
     assert "(\u25cb) method 0\n\u03c4 = 12.5 (t = 13)" in titles
     assert "(\u25a1) method 1\n5\u03c4 = 67.5 (t = 68)" in titles
     out = figures.render_comparison_grid(m, (m.V + 0.01, m.F), results, tmp_path / "grid.png")
@@ -409,9 +414,10 @@ def test_error_maps_share_one_colour_scale(tmp_path):
     fig = figures.error_maps_figure(results, field="E_n", shading=0.0)
     img = pixels(fig)
     cmap = matplotlib.colormaps["viridis"]
-    for ax, end in zip(fig.axes[:2], (0.0, 1.0)):
-        x0, y0, x1, y1 = ax.get_window_extent().extents.astype(int)
-        crop = img[img.shape[0] - y1:img.shape[0] - y0, x0:x1]
+    assert len(fig.images) == 2 and len(fig.axes) == 1  # two panels and the colour bar
+    for im, end in zip(fig.images, (0.0, 1.0)):
+        h, w = im.get_array().shape[:2]
+        crop = img[img.shape[0] - im.oy - h:img.shape[0] - im.oy, im.ox:im.ox + w]
         fg = crop[foreground(crop)].astype(int)
         assert len(fg) > 0.2 * crop.shape[0] * crop.shape[1]
         assert np.abs(fg - np.round(np.array(cmap(end)[:3]) * 255)).max() <= 1

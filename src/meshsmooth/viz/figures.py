@@ -29,7 +29,7 @@ from ..mesh import as_mesh
 from ..methods import registry
 from ..methods.style import PlotStyle
 from ..tau import curve_argmin, iteration_at
-from .render import View, face_scalars, fit_view, render_mesh
+from .render import View, face_scalars, fit_view, render_mesh, render_panel
 
 __all__ = [
     "MethodStyle",
@@ -252,9 +252,11 @@ def _vf(obj, where: str) -> tuple[np.ndarray, np.ndarray]:
     return mesh.V, mesh.F
 
 
-def _panel_grid(nrows: int, ncols: int, view: View, *, panel_width: float, title_lines: int,
-                colorbar: bool = False, dpi: int = DPI):
-    """A figure of ``nrows x ncols`` equal panels shaped like the view, and their axes."""
+def _panel_layout(nrows: int, ncols: int, view: View, *, panel_width: float, title_lines: int,
+                  colorbar: bool = False, dpi: int = DPI):
+    """A figure of ``nrows x ncols`` equal panels shaped like the view, and the rectangle of
+    each panel (``(left, bottom, width, height)`` in figure fractions, an (nrows, ncols)
+    object array)."""
     xmin, xmax, ymin, ymax = view.extent
     aspect = float(np.clip((ymax - ymin) / (xmax - xmin), 0.4, 2.0))
     pw, ph = panel_width, panel_width * aspect
@@ -263,12 +265,23 @@ def _panel_grid(nrows: int, ncols: int, view: View, *, panel_width: float, title
     W = ncols * pw + (ncols + 1) * gap
     H = nrows * (ph + th) + gap + cb
     fig = _new_figure(W, H, dpi)
-    axes = np.empty((nrows, ncols), dtype=object)
+    boxes = np.empty((nrows, ncols), dtype=object)
     for r in range(nrows):
         for c in range(ncols):
             left = gap + c * (pw + gap)
             bottom = H - (r + 1) * (ph + th)
-            axes[r, c] = fig.add_axes((left / W, bottom / H, pw / W, ph / H))
+            boxes[r, c] = (left / W, bottom / H, pw / W, ph / H)
+    return fig, boxes
+
+
+def _panel_grid(nrows: int, ncols: int, view: View, *, panel_width: float, title_lines: int,
+                colorbar: bool = False, dpi: int = DPI):
+    """:func:`_panel_layout` with an axes in each panel."""
+    fig, boxes = _panel_layout(nrows, ncols, view, panel_width=panel_width,
+                               title_lines=title_lines, colorbar=colorbar, dpi=dpi)
+    axes = np.empty(boxes.shape, dtype=object)
+    for index, box in np.ndenumerate(boxes):
+        axes[index] = fig.add_axes(box)
     return fig, axes
 
 
@@ -307,15 +320,15 @@ def comparison_grid_figure(reference, noisy, results, *, elevation: float = 25.0
                      r.get("t_tau"), r.get("t_5tau")))
     view = fit_view([Vr, Vn] + [a for row in rows for a in row[2:4]], elevation=elevation,
                     azimuth=azimuth, up=up, distance=distance)
-    fig, axes = _panel_grid(2, len(rows) + 1, view, panel_width=panel_width, title_lines=2,
-                            dpi=dpi)
-    render_mesh(Vr, Fr, ax=axes[0, 0], view=view, title="reference\n", raster=True)
-    render_mesh(Vn, Fn, ax=axes[1, 0], view=view, title="noisy\n", raster=True)
+    fig, boxes = _panel_layout(2, len(rows) + 1, view, panel_width=panel_width,
+                               title_lines=2, dpi=dpi)
+    render_panel(fig, boxes[0, 0], Vr, Fr, view=view, title="reference\n")
+    render_panel(fig, boxes[1, 0], Vn, Fn, view=view, title="noisy\n")
     for c, (label, style, V1, V5, F, tau, t1, t5) in enumerate(rows, start=1):
-        render_mesh(V1, F, ax=axes[0, c], view=view, raster=True,
-                    title=_title(style, label, _iterations_text(1, tau, t1)))
-        render_mesh(V5, F, ax=axes[1, c], view=view, raster=True,
-                    title=_title(style, label, _iterations_text(5, tau, t5)))
+        render_panel(fig, boxes[0, c], V1, F, view=view,
+                     title=_title(style, label, _iterations_text(1, tau, t1)))
+        render_panel(fig, boxes[1, c], V5, F, view=view,
+                     title=_title(style, label, _iterations_text(5, tau, t5)))
     return fig
 
 
@@ -386,13 +399,11 @@ def error_maps_figure(results, *, field: str = "E_v", cmap: str = "viridis", vmi
                     distance=distance)
     ncols = max(1, min(ncols, len(panels)))
     nrows = math.ceil(len(panels) / ncols)
-    fig, axes = _panel_grid(nrows, ncols, view, panel_width=panel_width, title_lines=1,
-                            colorbar=True, dpi=dpi)
-    for ax, (label, style, V, F, s) in zip(axes.ravel(), panels):
-        render_mesh(V, F, ax=ax, view=view, scalars=s, scalars_on="faces", cmap=cmap, vmin=vmin,
-                    vmax=hi, shading=shading, title=_title(style, label), raster=True)
-    for ax in axes.ravel()[len(panels):]:
-        ax.set_axis_off()
+    fig, boxes = _panel_layout(nrows, ncols, view, panel_width=panel_width, title_lines=1,
+                               colorbar=True, dpi=dpi)
+    for box, (label, style, V, F, s) in zip(boxes.ravel(), panels):
+        render_panel(fig, box, V, F, view=view, scalars=s, scalars_on="faces", cmap=cmap,
+                     vmin=vmin, vmax=hi, shading=shading, title=_title(style, label))
     import matplotlib
     from matplotlib.cm import ScalarMappable
     from matplotlib.colors import Normalize

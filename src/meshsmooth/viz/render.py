@@ -393,24 +393,108 @@ def _auto_edge_width(ax, view: View, tri_xy: np.ndarray) -> float:
 FACE_EDGE_WIDTH = 0.3
 
 
-def _draw_raster(ax, tri_xy: np.ndarray, colors: np.ndarray) -> None:
-    """Faces (k, 3, 2) in screen coordinates, back to front, filled into one image that
-    covers the whole pixels under the axes, as the collection of :func:`render_mesh` would
-    draw them on Agg (pixel centres covered by the face or its outline)."""
+def _raster_image(P: np.ndarray, colors: np.ndarray, shape: tuple, dpi: float) -> np.ndarray:
+    """Faces (k, 3, 2) in image coordinates (columns, rows from the top), back to front,
+    filled into an RGBA image of ``shape`` (rows, columns) as the collection of
+    :func:`render_mesh` would draw them on Agg at ``dpi`` (pixel centres covered by the face
+    or its outline)."""
     from ..kernels.raster import fill_triangles
 
+    rgba = np.floor(np.clip(colors, 0.0, 1.0) * 255.0 + 0.5).astype(np.uint8)  # as Agg's rgba8
+    image = np.zeros((max(shape[0], 1), max(shape[1], 1), 4), dtype=np.uint8)
+    fill_triangles(P, rgba, image, grow=0.5 * FACE_EDGE_WIDTH * dpi / 72.0)
+    return image
+
+
+def _draw_raster(ax, tri_xy: np.ndarray, colors: np.ndarray) -> None:
+    """Faces (k, 3, 2) in screen coordinates, back to front, filled into one image that
+    covers the whole pixels under the axes (:func:`_raster_image`)."""
     ax.apply_aspect()
     box = ax.bbox  # display pixels, origin bottom left
     x0, y0 = int(np.floor(box.x0)), int(np.floor(box.y0))
     x1, y1 = int(np.ceil(box.x1)), int(np.ceil(box.y1))
     d = ax.transData.transform(tri_xy.reshape(-1, 2)).reshape(-1, 3, 2)
     P = np.stack([d[..., 0] - x0, y1 - d[..., 1]], axis=-1)  # columns, rows from the top
-    rgba = np.floor(np.clip(colors, 0.0, 1.0) * 255.0 + 0.5).astype(np.uint8)  # as Agg's rgba8
-    image = np.zeros((max(y1 - y0, 1), max(x1 - x0, 1), 4), dtype=np.uint8)
-    fill_triangles(P, rgba, image, grow=0.5 * FACE_EDGE_WIDTH * ax.figure.dpi / 72.0)
+    image = _raster_image(P, colors, (y1 - y0, x1 - x0), ax.figure.dpi)
     (left, bottom), (right, top) = ax.transData.inverted().transform([[x0, y0], [x1, y1]])
     ax.imshow(image, extent=(left, right, bottom, top), origin="upper",
               interpolation="nearest", resample=False)
+
+
+def _drawn_faces(V, F, view: View | None, *, scalars, scalars_on, cmap, vmin, vmax, shading,
+                 ambient, color, cull: bool):
+    """What :func:`render_mesh` draws of a filled surface: the view (framed), the visible
+    faces' projected corners (k, 3, 2), back to front, and their colours (k, 4)."""
+    if isinstance(V, Mesh) and F is None:
+        V, F = V.V, V.F
+    V, F = validate_arrays(_as_points(V), F)
+    s = None if scalars is None else face_scalars(scalars, len(V), len(F), F, on=scalars_on)
+    if view is None:
+        view = fit_view([V])
+    elif view.extent is None:
+        view = replace(view, extent=_fit_extent(V, view, 0.03))
+    xy, depth = project(V, view)
+    order = visible_faces(V, F, view, cull=cull, xy=xy, depth=depth)
+    Fo = F[order]
+    n = face_normals(V, Fo)
+    if view.distance is not None or not cull:
+        # normals of faces seen from behind are flipped so that both sides are lit alike
+        to_eye = (view.camera_position() - V[Fo[:, 0]]) if view.distance is not None else view.basis()[2]
+        n *= np.where(np.einsum("ij,ij->i", n, np.broadcast_to(to_eye, n.shape)) < 0, -1.0, 1.0)[:, None]
+    intensity = lambert(n, view.light_direction(), ambient=ambient)
+    colors = face_colors(intensity, scalars=None if s is None else s[order], cmap=cmap,
+                         vmin=vmin if vmin is not None or s is None else float(s.min()),
+                         vmax=vmax if vmax is not None or s is None else float(s.max()),
+                         shading=shading, color=color)
+    return view, xy[Fo], intensity, colors
+
+
+#: Gap (points) between a panel's top and its title's baseline, as matplotlib's axes titles.
+TITLE_PAD = 6.0
+
+
+def render_panel(fig, box, V, F, *, view: View, scalars=None, scalars_on: str = "auto",
+                 cmap="viridis", vmin=None, vmax=None, shading: float = 1.0,
+                 ambient: float = 0.3, color=BASE_COLOR, cull: bool = True,
+                 title: str | None = None, title_size: float = 10.0) -> None:
+    """Draw a filled mesh into the rectangle ``box`` of ``fig``, as one image, without axes.
+
+    What :func:`render_mesh` with ``raster=True`` draws into axes of that rectangle (the
+    view's extent fitted into it at an equal aspect, centred; the title above it), placed
+    pixel for pixel on the figure (``Figure.figimage``): a figure of many panels then needs
+    no axes, whose creation and drawing took most of its time. The figure must be saved at
+    its own resolution (``figure.dpi``).
+
+    Parameters
+    ----------
+    fig : matplotlib Figure
+    box : (left, bottom, width, height)
+        In figure fractions, as ``Figure.add_axes`` takes them.
+    V, F, view, scalars, scalars_on, cmap, vmin, vmax, shading, ambient, color, cull, title,
+    title_size
+        As :func:`render_mesh`; ``view`` must have an extent.
+    """
+    view, tri_xy, _, colors = _drawn_faces(
+        V, F, view, scalars=scalars, scalars_on=scalars_on, cmap=cmap, vmin=vmin, vmax=vmax,
+        shading=shading, ambient=ambient, color=color, cull=cull)
+    W, H = fig.get_size_inches() * fig.dpi
+    left, bottom, width, height = box
+    xmin, xmax, ymin, ymax = view.extent
+    # the box an equal aspect leaves (anchored at its centre), in display pixels
+    bw, bh = width * W, height * H
+    scale = min(bw / (xmax - xmin), bh / (ymax - ymin))
+    w, h = scale * (xmax - xmin), scale * (ymax - ymin)
+    bx0, by0 = left * W + 0.5 * (bw - w), bottom * H + 0.5 * (bh - h)
+    x0, y0 = int(np.floor(bx0)), int(np.floor(by0))
+    x1, y1 = int(np.ceil(bx0 + w)), int(np.ceil(by0 + h))
+    dx = bx0 + (tri_xy[..., 0] - xmin) * scale
+    dy = by0 + (tri_xy[..., 1] - ymin) * scale
+    P = np.stack([dx - x0, y1 - dy], axis=-1)  # columns, rows from the top
+    image = _raster_image(P, colors, (y1 - y0, x1 - x0), fig.dpi)
+    fig.figimage(image, xo=x0, yo=y0, origin="upper")
+    if title:
+        fig.text((bx0 + 0.5 * w) / W, (by0 + h + TITLE_PAD * fig.dpi / 72.0) / H, title,
+                 fontsize=title_size, ha="center", va="baseline")
 
 
 def render_mesh(V, F, *, ax=None, view: View | None = None, scalars=None, scalars_on: str = "auto",
@@ -459,38 +543,19 @@ def render_mesh(V, F, *, ax=None, view: View | None = None, scalars=None, scalar
     """
     from matplotlib.collections import PolyCollection
 
-    if isinstance(V, Mesh) and F is None:
-        V, F = V.V, V.F
-    V, F = validate_arrays(_as_points(V), F)
-    s = None if scalars is None else face_scalars(scalars, len(V), len(F), F, on=scalars_on)
-    if view is None:
-        view = fit_view([V])
-    elif view.extent is None:
-        view = replace(view, extent=_fit_extent(V, view, 0.03))
+    view, tri_xy, intensity, colors = _drawn_faces(
+        V, F, view, scalars=scalars, scalars_on=scalars_on, cmap=cmap, vmin=vmin, vmax=vmax,
+        shading=shading, ambient=ambient, color=color, cull=cull)
     if ax is None:
         ax = new_axes(title_space=0.3 if title else 0.0)
-
-    xy, depth = project(V, view)
-    order = visible_faces(V, F, view, cull=cull, xy=xy, depth=depth)
-    Fo = F[order]
-    n = face_normals(V, Fo)
-    if view.distance is not None or not cull:
-        # normals of faces seen from behind are flipped so that both sides are lit alike
-        to_eye = (view.camera_position() - V[Fo[:, 0]]) if view.distance is not None else view.basis()[2]
-        n *= np.where(np.einsum("ij,ij->i", n, np.broadcast_to(to_eye, n.shape)) < 0, -1.0, 1.0)[:, None]
-    intensity = lambert(n, view.light_direction(), ambient=ambient)
     if wireframe:
         if edge_width is None:
-            edge_width = _auto_edge_width(ax, view, xy[Fo])
+            edge_width = _auto_edge_width(ax, view, tri_xy)
         colors = face_colors(intensity, color=(1.0, 1.0, 1.0), shading=0.25 * shading)
-        coll = PolyCollection(xy[Fo], facecolors=colors, edgecolors=[edge_color],
+        coll = PolyCollection(tri_xy, facecolors=colors, edgecolors=[edge_color],
                               linewidths=edge_width, antialiaseds=True)
     else:
-        colors = face_colors(intensity, scalars=None if s is None else s[order], cmap=cmap,
-                             vmin=vmin if vmin is not None or s is None else float(s.min()),
-                             vmax=vmax if vmax is not None or s is None else float(s.max()),
-                             shading=shading, color=color)
-        coll = None if raster else PolyCollection(xy[Fo], facecolors=colors, edgecolors="face",
+        coll = None if raster else PolyCollection(tri_xy, facecolors=colors, edgecolors="face",
                                                   linewidths=FACE_EDGE_WIDTH,
                                                   antialiaseds=False)
     xmin, xmax, ymin, ymax = view.extent
@@ -498,7 +563,7 @@ def render_mesh(V, F, *, ax=None, view: View | None = None, scalars=None, scalar
     ax.set_ylim(ymin, ymax)
     ax.set_aspect("equal")
     if coll is None:
-        _draw_raster(ax, xy[Fo], colors)
+        _draw_raster(ax, tri_xy, colors)
         ax.set_xlim(xmin, xmax)  # the image's extent is a whole number of pixels
         ax.set_ylim(ymin, ymax)
     else:
