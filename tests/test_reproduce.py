@@ -223,3 +223,51 @@ def test_the_full_plan_runs_each_curve_once_and_the_beyond_methods_on_the_figure
             assert not beyond
         else:
             assert beyond == {(name, middle, exp.directions[0], s) for s in SEEDS}
+
+
+def test_the_run_shown_with_figures_keeps_its_meshes_and_the_others_do_not():
+    from meshsmooth.study.reproduce import EXPERIMENTS, _representative, build_tasks
+
+    tasks = build_tasks()
+    for name, exp in EXPERIMENTS.items():
+        mine = [(task, run) for task, run, _ in tasks if run[0] == name]
+        shown = _representative({run[1:]: None for _, run in mine}, exp)
+        assert {run[1:] for task, run in mine if task.keep_shown} == {shown}
+    # keeping them does not change a task's key (a store written before still resumes)
+    from dataclasses import replace
+
+    task = tasks[0][0]
+    assert replace(task, keep_shown=not task.keep_shown).key == task.key
+
+
+def test_a_task_keeping_its_shown_meshes_stores_those_a_rerun_gives(tmp_path):
+    from dataclasses import replace
+
+    from meshsmooth.study.protocol import shown_iterations, states_at
+    from meshsmooth.study.reproduce import (InProcessExecutor, build_tasks, kept_meshes,
+                                            result_from_row)
+    from meshsmooth.study.store import ResultStore
+    from meshsmooth.study.sweep import _noisy, execute_task, run_sweep
+
+    tasks = [(replace(t, max_iterations=8, extend_to=None), run, role)
+             for t, run, role in build_tasks(seeds=(1,), levels="middle",
+                                             directions=("normal",))
+             if run[0] == "sphere" and role.split(":")[0] in ("laplacian", "taubin")]
+    assert len(tasks) == 2 and all(t.keep_shown for t, _, _ in tasks)
+    with ResultStore(tmp_path / "s.sqlite") as store:
+        run_sweep([t for t, _, _ in tasks], store, InProcessExecutor)
+        rows = {r["task_key"]: r for r in store.rows()}
+    kept = kept_meshes(tasks, list(rows.values()))
+    assert len(kept) == len(tasks)
+    for task, run, role in tasks:
+        r = result_from_row(rows[task.key])
+        noisy = _noisy(task.mesh, task.sigma, task.direction, task.fraction, task.kind,
+                       task.seed, task.region)
+        rerun = states_at(noisy, r.method, list(shown_iterations(r)), weights=r.weights,
+                          params=r.params)
+        got = kept[(run[0], run[1:], role)]
+        assert sorted(got) == sorted(rerun)
+        for t in got:
+            assert np.array_equal(got[t], rerun[t])  # bit for bit
+    # a task without the flag keeps nothing
+    assert execute_task(replace(tasks[0][0], keep_shown=False))["shown_states"] is None

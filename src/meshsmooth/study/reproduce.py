@@ -41,8 +41,8 @@ from . import claims as C
 from .protocol import CurveResult, variant_label
 
 __all__ = ["EXPERIMENTS", "Experiment", "Variant", "SEEDS", "QUICK", "build_tasks",
-           "collect_runs", "evaluate_claims", "beyond_the_paper", "write_reproduction",
-           "InProcessExecutor"]
+           "collect_runs", "kept_meshes", "evaluate_claims", "beyond_the_paper",
+           "write_reproduction", "InProcessExecutor"]
 
 #: Seeds of the noise of every experiment and level.
 SEEDS = (1, 2, 3, 4, 5)
@@ -175,6 +175,8 @@ def build_tasks(*, models: dict | None = None, seeds=SEEDS, levels=None, directi
         # the methods beyond the paper's five run on the run shown with figures, over the
         # seeds: the level nearest the middle one, the first direction
         middle = min(sigmas, key=lambda s: abs(s - exp.sigmas[len(exp.sigmas) // 2]))
+        # the run shown with figures (_representative) keeps its meshes at τ and 5τ
+        shown = (middle, "normal" if "normal" in dirs else dirs[0], min(seeds))
         for sigma in sigmas:
             for direction in dirs:
                 variants = _variants(exp, method_params,
@@ -184,7 +186,8 @@ def build_tasks(*, models: dict | None = None, seeds=SEEDS, levels=None, directi
                         task = Task(spec, digest, float(sigma), direction, 1.0, "gaussian",
                                     int(seed), v.method, v.weights, v.params, cap,
                                     region=exp.region, min_iterations=v.min_iterations,
-                                    extend_to=extend)
+                                    extend_to=extend,
+                                    keep_shown=(sigma, direction, seed) == shown)
                         out.append((task, (name, float(sigma), direction, int(seed)), v.role))
     return out
 
@@ -217,6 +220,20 @@ def collect_runs(tasks, rows) -> dict:
         if row is not None:
             out.setdefault(name, {}).setdefault((sigma, direction, seed), {})[role] = \
                 result_from_row(row)
+    return out
+
+
+def kept_meshes(tasks, rows) -> dict:
+    """The meshes the rows kept at the shown iterations (tasks with ``keep_shown``):
+    ``{(experiment, (sigma, direction, seed), role): {t: (n, 3) array}}``, only those kept."""
+    from .store import unpack_states
+
+    by_key = {r["task_key"]: r for r in rows}
+    out = {}
+    for task, (name, sigma, direction, seed), role in tasks:
+        row = by_key.get(task.key)
+        if row is not None and row.get("shown_states"):
+            out[(name, (sigma, direction, seed), role)] = unpack_states(row["shown_states"])
     return out
 
 
@@ -358,7 +375,10 @@ def _representative(runs: dict, exp: Experiment) -> tuple:
     return keys[0]
 
 
-def _comparison(exp: Experiment, spec: str, key, run: dict, method_params: dict):
+def _comparison(exp: Experiment, spec: str, key, run: dict, method_params: dict,
+                kept: dict | None = None):
+    """The comparison shown for one experiment's run; ``kept``, role -> the meshes its task
+    kept (:func:`kept_meshes`), spares their figures a rerun."""
     from ..models import resolve
     from ..noise import add_noise
     from .compare import Comparison
@@ -368,13 +388,15 @@ def _comparison(exp: Experiment, spec: str, key, run: dict, method_params: dict)
     mesh = resolve(spec)
     noisy = add_noise(mesh, sigma=sigma, direction=direction, seed=seed,
                       region=NOISE_REGIONS[exp.region] if exp.region else None)
-    results = [r for role, r in run.items() if not role.startswith("mcf:dt=")]
+    roles = [role for role in run if not role.startswith("mcf:dt=")]
+    results = [run[role] for role in roles]
     noise = {"sigma": sigma, "direction": direction, "seed": seed, "region": exp.region}
     where = " on the upper half" if exp.region else ""
     desc = {"experiment": exp.name, "reference": spec, "noise": noise,
             "noisy": f"gaussian noise along {direction} directions, sigma {sigma:g} mean edge "
                      f"lengths{where}, seed {seed}", "method_params": method_params}
-    return Comparison(mesh, noisy, results, desc)
+    return Comparison(mesh, noisy, results, desc,
+                      states=[(kept or {}).get(role, {}) for role in roles])
 
 
 def write_reproduction(out_dir, *, sharp=None, bunny=None, quick: bool = False, seeds=None,
@@ -453,6 +475,7 @@ def _write_reproduction(out_dir, *, sharp, bunny, quick, seeds, method_params, m
     keys = {t.key for t, _, _ in tasks}
     summary["cpu_seconds"] = sum(r.get("cpu_seconds") or 0.0 for r in rows if r["task_key"] in keys)
     runs = collect_runs(tasks, rows)
+    kept = kept_meshes(tasks, rows)
     claims = evaluate_claims(runs)
     beyond = beyond_the_paper(runs)
     paths = {}
@@ -463,8 +486,9 @@ def _write_reproduction(out_dir, *, sharp, bunny, quick, seeds, method_params, m
     for name, exp in EXPERIMENTS.items():
         if runs.get(name):
             key = _representative(runs[name], exp)
+            roles = {role: m for (n, k, role), m in kept.items() if (n, k) == (name, key)}
             shown.append((name, _comparison(exp, specs[name], key, runs[name][key],
-                                            method_params)))
+                                            method_params, roles)))
     written = write_comparisons([(comp, out / name, default_up_axis(specs[name]))
                                  for name, comp in shown], figures=figures,
                                 executor=pool() if figures and pool is not None else None)

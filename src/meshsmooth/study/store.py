@@ -15,7 +15,7 @@ from pathlib import Path
 
 from ..errors import MeshsmoothError
 
-__all__ = ["COLUMNS", "ResultStore"]
+__all__ = ["COLUMNS", "ResultStore", "pack_states", "unpack_states"]
 
 #: Column name -> SQL type of the ``results`` table.
 COLUMNS = {
@@ -60,6 +60,7 @@ COLUMNS = {
     "curve_E_n": "TEXT",
     "curve_D": "TEXT",
     "curve_dN": "TEXT",
+    "shown_states": "BLOB",
     "worker": "TEXT",
     "attempts": "INTEGER",
     "error": "TEXT",
@@ -67,6 +68,30 @@ COLUMNS = {
     "meshsmooth_version": "TEXT",
     "task": "TEXT",
 }
+
+
+def pack_states(states: dict) -> bytes:
+    """Meshes ``{iteration: (n, 3) float64 array}`` as the bytes of a ``shown_states`` cell
+    (an uncompressed ``.npz``: the arrays exactly)."""
+    import io
+
+    import numpy as np
+
+    buf = io.BytesIO()
+    np.savez(buf, **{f"t{t}": np.asarray(V, dtype=np.float64) for t, V in states.items()})
+    return buf.getvalue()
+
+
+def unpack_states(data: bytes | None) -> dict:
+    """The meshes of a ``shown_states`` cell, ``{iteration: array}`` (empty for None)."""
+    import io
+
+    import numpy as np
+
+    if not data:
+        return {}
+    with np.load(io.BytesIO(data), allow_pickle=False) as z:
+        return {int(name[1:]): z[name] for name in z.files}
 
 
 class ResultStore:

@@ -28,7 +28,7 @@ from pathlib import Path
 from ..progress import Progress
 from .executors import ExecutorLostError
 from .lease import hold_lease
-from .store import ResultStore
+from .store import ResultStore, pack_states
 from .sweep_config import Task
 
 __all__ = ["execute_task", "run_sweep", "SweepSummary"]
@@ -88,9 +88,10 @@ def execute_task(task: Task, method=None) -> dict:
         noisy = _noisy(task.mesh, task.sigma, task.direction, task.fraction, task.kind,
                        task.seed, task.region)
     extra = {} if task.min_iterations is None else {"min_iterations": task.min_iterations}
+    states = {} if task.keep_shown else None
     r = run_curve(_reference(task.mesh), noisy, method or task.method, weights=task.weights,
                   params=dict(task.params), max_iterations=task.max_iterations, label=task.label,
-                  extend_to=task.extend_to, **extra)
+                  extend_to=task.extend_to, states=states, **extra)
     return {
         "status": "done",
         "tau": r.tau, "argmin_E_v": r.argmin_E_v, "argmin_E_n": r.argmin_E_n,
@@ -106,6 +107,7 @@ def execute_task(task: Task, method=None) -> dict:
         "auto_noise": r.auto_noise,
         "curve_E_v": r.E_v, "curve_E_n": r.E_n, "curve_D": r.discrepancy,
         "curve_dN": r.normal_change,
+        "shown_states": pack_states(states) if states else None,
         "seconds": time.perf_counter() - start,
         "cpu_seconds": time.process_time() - start_cpu,
         "worker": f"{socket.gethostname()}:{os.getpid()}",

@@ -97,6 +97,11 @@ class Task:
     noisy, noisy_hash : str, optional
         A given noisy mesh file (a pair: ``mesh`` is then its clean reference, and the noise
         fields are not used) and the SHA-256 of its arrays.
+    keep_shown : bool
+        Keep the meshes at the iterations a figure shows (τ and 5τ,
+        :func:`~meshsmooth.study.protocol.shown_iterations`) in the task's row, so that the
+        figures need no rerun. It does not change the result: it is not part of
+        :meth:`description` or the key.
 
     The optional fields enter :meth:`description` (and the key) only when set, so the keys
     of tasks without them do not change.
@@ -118,6 +123,7 @@ class Task:
     extend_to: int | None = None
     noisy: str | None = None
     noisy_hash: str | None = None
+    keep_shown: bool = False
 
     @property
     def label(self) -> str:
@@ -131,7 +137,7 @@ class Task:
         from .. import __version__
 
         d = {k: v for k, v in asdict(self).items()
-             if v is not None or k not in _OPTIONAL_FIELDS}
+             if (v is not None or k not in _OPTIONAL_FIELDS) and k != "keep_shown"}
         d["params"] = dict(self.params)
         d["mesh"] = Path(self.mesh).name if Path(self.mesh).suffix else self.mesh
         if self.noisy is not None:  # a pair is named by its folder and files
