@@ -204,7 +204,8 @@ def reproduce(size: str) -> dict:
                      + " (built-in models, figures)", "implementation": "meshsmooth",
                      "seconds": run["seconds"], "cpu_s": run["cpu_s"],
                      "runs": " ".join(f"{r['seconds']:.1f}" for r in runs),
-                     "load (start / end)": run["load"], "exit_code": run["exit_code"]})
+                     "load (start / end)": run["load"],
+                     "exit_code": next((r["exit_code"] for r in runs if r["exit_code"]), 0)})
         targets.append({"target": text, "measured": f"{run['seconds']:.0f} s" + ("" if ok else
                         " (failed)"), "met": ok and run["seconds"] < limit})
     notes = ["`cpu_s` is the CPU time (user + system) of the command and its worker processes; "

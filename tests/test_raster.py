@@ -85,11 +85,12 @@ def test_raster_render_matches_the_drawn_collection(name, scalars):
     assert np.abs(a - b).mean() < 2.0
 
 
-def test_study_figures_fill_their_faces_as_images_without_axes():
+def test_study_figures_fill_their_faces_as_images_in_one_axes():
     m = models.get("cad-part")
     fig = figures.comparison_grid_figure(m, m, [{"label": "x", "V_tau": m.V, "V_5tau": m.V,
                                                  "F": m.F}])
-    assert not fig.axes and len(fig.images) == 4  # reference, noisy, x at τ and at 5τ
+    (panels,) = fig.axes  # one axes for all panels: reference, noisy, x at τ and at 5τ
+    assert len(panels.images) == 4 and not panels.collections
 
 
 @pytest.mark.parametrize("name, scalars", [("cad-part", False), ("irregular-bunny", True)])

@@ -14,7 +14,8 @@ from meshsmooth.errors import MeshsmoothError, MeshValidationError
 from meshsmooth.geometry import face_centroids, face_normals
 from meshsmooth.methods.style import default_style
 from meshsmooth.viz import figures, render
-from meshsmooth.viz.render import View, fit_view, lambert, project, render_mesh, visible_faces
+from meshsmooth.viz.render import (PANELS_LABEL, View, fit_view, lambert, project, render_mesh,
+                                   visible_faces)
 from meshsmooth.viz.report import PNG_SIGNATURE, format_cell, write_report
 
 
@@ -253,6 +254,15 @@ def test_render_rejects_a_bad_mesh():
 # ---------------------------------------------------------------- whole renders
 
 
+def test_a_wireframe_ignores_the_colour_options_of_a_filled_surface():
+    m = models.icosphere(1)
+    view = fit_view([m.V])
+    plain = render_mesh(m.V, m.F, view=view, wireframe=True).collections[-1]
+    given = render_mesh(m.V, m.F, view=view, wireframe=True, scalars=np.arange(m.n_vertices),
+                        vmin=5.0, vmax=1.0, cmap="no such map", color="no colour").collections[-1]
+    assert np.array_equal(plain.get_facecolors(), given.get_facecolors())
+
+
 @pytest.mark.parametrize("name", ["cad-part", "sphere"])
 @pytest.mark.parametrize("wireframe", [False, True])
 def test_rendered_image_is_not_blank(name, wireframe):
@@ -383,13 +393,16 @@ def test_comparison_grid_shares_one_frame_and_titles_iterations(tmp_path):
     m = models.get("cad-part")
     results = smoothed_results(m)
     fig = figures.comparison_grid_figure(m, (m.V + 0.01, m.F), results)
-    assert len(fig.images) == 2 * (len(results) + 1) and not fig.axes
+    (panels,) = fig.axes  # one axes holds every panel's image
+    assert panels.get_label() == PANELS_LABEL
+    assert len(panels.images) == 2 * (len(results) + 1)
     # one frame: panels of one size, each row on one line, the columns evenly spaced
-    assert len({im.get_array().shape for im in fig.images}) == 1
-    rows = sorted({im.oy for im in fig.images})
+    assert len({im.get_array().shape for im in panels.images}) == 1
+    extents = [im.get_extent() for im in panels.images]  # left, right, bottom, top (pixels)
+    rows = sorted({e[2] for e in extents})
     assert len(rows) == 2
     for y in rows:
-        x = sorted(im.ox for im in fig.images if im.oy == y)
+        x = sorted(e[0] for e in extents if e[2] == y)
         assert len(x) == len(results) + 1 and np.ptp(np.diff(x)) <= 1
     titles = [t.get_text() for t in fig.texts]
     assert "(\u25cb) method 0\n\u03c4 = 12.5 (t = 13)" in titles
@@ -414,18 +427,29 @@ def test_error_maps_share_one_colour_scale(tmp_path):
     fig = figures.error_maps_figure(results, field="E_n", shading=0.0)
     img = pixels(fig)
     cmap = matplotlib.colormaps["viridis"]
-    assert len(fig.images) == 2 and len(fig.axes) == 1  # two panels and the colour bar
-    for im, end in zip(fig.images, (0.0, 1.0)):
-        h, w = im.get_array().shape[:2]
-        crop = img[img.shape[0] - im.oy - h:img.shape[0] - im.oy, im.ox:im.ox + w]
+    panels, colorbar = fig.axes  # the panels' axes and the colour bar
+    assert len(panels.images) == 2
+    for im, end in zip(panels.images, (0.0, 1.0)):
+        x0, x1, y0, y1 = (int(v) for v in im.get_extent())
+        crop = img[img.shape[0] - y1:img.shape[0] - y0, x0:x1]
         fg = crop[foreground(crop)].astype(int)
         assert len(fg) > 0.2 * crop.shape[0] * crop.shape[1]
         assert np.abs(fg - np.round(np.array(cmap(end)[:3]) * 255)).max() <= 1
-    colorbar = fig.axes[-1]
     assert "normal deviation" in colorbar.get_xlabel()
     assert colorbar.get_xlim() == pytest.approx((0.0, 1.0))
     out = figures.render_error_maps(results, tmp_path / "maps.png", field="E_v")
     assert read_png(out).shape[1] > 300
+    # saved at twice the resolution, the panels are twice as large (nothing drawn at a
+    # fixed pixel size), and a tight box keeps both of them
+    big = tmp_path / "maps2.png"
+    fig.savefig(big, dpi=2 * fig.dpi)
+    small, large = (foreground(img).any(axis=0) for img in (pixels(fig), read_png(big)))
+    span = [np.ptp(np.flatnonzero(c)) for c in (small, large)]
+    assert span[1] == pytest.approx(2 * span[0], abs=4)
+    tight = tmp_path / "tight.png"
+    fig.savefig(tight, bbox_inches="tight")
+    assert np.ptp(np.flatnonzero(foreground(read_png(tight)).any(axis=0))) \
+        == pytest.approx(span[0], abs=4)
 
 
 def test_error_maps_bad_input(tmp_path):

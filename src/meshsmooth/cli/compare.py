@@ -84,7 +84,7 @@ def parse_variants(text: str):
 def run(args) -> int:
     from ..methods import registry
     from ..study.compare import DEFAULT_MAX_ITERATIONS
-    from .common import check_iterations_option, check_output_folder, print_table
+    from .common import check_iterations_option, check_output_folder, load_mesh, print_table
 
     from ..errors import MeshsmoothError
     from ..study.jobs import pool_for
@@ -96,10 +96,13 @@ def run(args) -> int:
     check_output_folder(args.out)
     method_params = registry.parse_param_options(args.param)
     variants = with_params(parse_variants(args.methods), method_params)
-    # the workers start while the meshes are read and the noise is added
+    reference = load_mesh(args.reference)
+    noisy = load_mesh(args.noisy) if args.noisy else None
+    # the workers start while the noise is added
     pool = pool_for(args.processes, len(variants), start=True)
     try:
-        comparison, paths = _compare(args, variants, method_params, max_it, pool)
+        comparison, paths = _compare(args, variants, method_params, max_it, pool, reference,
+                                     noisy)
     except BaseException:
         if pool is not None:  # an error or Ctrl-C: leave the running curves behind
             pool.shutdown(wait=False, cancel_futures=True)
@@ -114,17 +117,15 @@ def run(args) -> int:
     return 0
 
 
-def _compare(args, variants, method_params, max_it, pool):
-    """The comparison of ``run`` and the paths of what it wrote, on ``pool`` (or here)."""
+def _compare(args, variants, method_params, max_it, pool, reference, noisy):
+    """The comparison of ``run`` and the paths of what it wrote, on ``pool`` (or here);
+    ``noisy`` None: the reference with the noise of the options."""
     from ..noise import add_noise
     from ..study.compare import compare
     from ..study.report import default_up_axis, write_comparison
-    from .common import load_mesh
 
-    reference = load_mesh(args.reference)
     description = {"reference": args.reference, "method_params": method_params}
-    if args.noisy:
-        noisy = load_mesh(args.noisy)
+    if noisy is not None:
         description["noisy"] = args.noisy
         if (noisy.n_vertices, noisy.n_faces) != (reference.n_vertices, reference.n_faces):
             warnings.warn(

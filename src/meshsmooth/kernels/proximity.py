@@ -230,7 +230,7 @@ class FaceGrid(NamedTuple):
     Attributes
     ----------
     lo : (3,) float64 array
-        The grid's corner (the smallest coordinates of M).
+        The grid's corner (the smallest coordinates of M's faces).
     cell : float
         Side of a cell.
     dims : (3,) int64 array
@@ -269,7 +269,8 @@ def face_grid(V: np.ndarray, F: np.ndarray, cell: float) -> FaceGrid:
     V = np.ascontiguousarray(V, dtype=np.float64)
     tri = V[np.ascontiguousarray(F, dtype=np.int64)]
     boxes_lo, boxes_hi = tri.min(axis=1), tri.max(axis=1)
-    lo, hi = V.min(axis=0), V.max(axis=0)
+    # the faces' extent: a vertex no face uses (far away, say) must not stretch the cells
+    lo, hi = boxes_lo.min(axis=0), boxes_hi.max(axis=0)
     cell = float(cell)
     while np.prod(np.floor((hi - lo) / cell) + 1) > 4 * len(F) + 64:
         cell *= 1.5
@@ -478,6 +479,8 @@ def _bounded_query(points, start, tri, boxes_lo, boxes_hi, lo, cell, dims, cell_
         if S0 < 0:
             continue
         px, py, pz = points[q, 0], points[q, 1], points[q, 2]
+        if not np.isfinite(px + py + pz):
+            continue
         # the start face is a face of M: no closer face lies outside its distance
         best = _packed_d2(px, py, pz, tri, S0)
         best_face = S0
@@ -525,7 +528,8 @@ def bounded_closest_points(points, start, packed, grid: FaceGrid, *,
     ----------
     points : (k, 3) float64 array
     start : (k,) int64 array
-        A face of M near each point (the face a local search ended at); -1: not searched.
+        A face of M near each point (the face a local search ended at); -1: not searched
+        (nor is a point with a non-finite coordinate).
     packed : (m, 12) float64 array
         From :func:`pack_faces`.
     grid : FaceGrid

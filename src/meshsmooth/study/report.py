@@ -116,9 +116,12 @@ def error_maps(reference, noisy, shown, field: str, path, **options) -> Path:
     or every face's normal deviation (``"E_n"``).
 
     ``shown`` lists ``(label, V)`` pairs, meshes with the faces of ``noisy``."""
+    from ..errors import MeshsmoothError
     from ..metrics import Reference
     from ..viz import figures
 
+    if field not in ("E_v", "E_n"):
+        raise MeshsmoothError(f"field must be 'E_v' or 'E_n', got {field!r}")
     ref = Reference(reference)
     measure = ref.vertex_distances if field == "E_v" else ref.face_normal_deviations
     maps = [{"label": label, "V": V, "F": noisy.F, "values": measure(noisy.with_vertices(V))}
@@ -212,6 +215,7 @@ def write_comparisons(items, *, figures: bool = True, azimuth: float = -60.0,
         jobs = [((k, name), fn, args, kwargs)
                 for k, ((c, _, up), out, s) in enumerate(zip(items, outs, states))
                 for name, fn, args, kwargs in figure_jobs(c, out, s, up=up, azimuth=azimuth)]
+        jobs.sort(key=lambda job: job[0][1] != "renders")  # the longest figures first
         for (k, name), path in run_jobs(jobs, executor).items():
             paths[k][name] = path
     for (comparison, _, _), out, p in zip(items, outs, paths):

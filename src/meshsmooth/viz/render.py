@@ -34,6 +34,9 @@ from ..mesh import Mesh, validate_arrays
 __all__ = [
     "View",
     "UP_AXES",
+    "render_panel",
+    "PANELS_LABEL",
+    "TITLE_PAD",
     "fit_view",
     "project",
     "visible_faces",
@@ -422,9 +425,11 @@ def _draw_raster(ax, tri_xy: np.ndarray, colors: np.ndarray) -> None:
 
 
 def _drawn_faces(V, F, view: View | None, *, scalars, scalars_on, cmap, vmin, vmax, shading,
-                 ambient, color, cull: bool):
-    """What :func:`render_mesh` draws of a filled surface: the view (framed), the visible
-    faces' projected corners (k, 3, 2), back to front, and their colours (k, 4)."""
+                 ambient, color, cull: bool, wireframe: bool = False):
+    """What :func:`render_mesh` draws: the view (framed), the visible faces' projected
+    corners (k, 3, 2), back to front, and their colours (k, 4), those of the filled surface
+    or, with ``wireframe``, the nearly white ones under the edges (the colour options are
+    then not used)."""
     if isinstance(V, Mesh) and F is None:
         V, F = V.V, V.F
     V, F = validate_arrays(_as_points(V), F)
@@ -442,28 +447,54 @@ def _drawn_faces(V, F, view: View | None, *, scalars, scalars_on, cmap, vmin, vm
         to_eye = (view.camera_position() - V[Fo[:, 0]]) if view.distance is not None else view.basis()[2]
         n *= np.where(np.einsum("ij,ij->i", n, np.broadcast_to(to_eye, n.shape)) < 0, -1.0, 1.0)[:, None]
     intensity = lambert(n, view.light_direction(), ambient=ambient)
+    if wireframe:
+        return view, xy[Fo], face_colors(intensity, color=(1.0, 1.0, 1.0),
+                                         shading=0.25 * shading)
     colors = face_colors(intensity, scalars=None if s is None else s[order], cmap=cmap,
                          vmin=vmin if vmin is not None or s is None else float(s.min()),
                          vmax=vmax if vmax is not None or s is None else float(s.max()),
                          shading=shading, color=color)
-    return view, xy[Fo], intensity, colors
+    return view, xy[Fo], colors
 
 
 #: Gap (points) between a panel's top and its title's baseline, as matplotlib's axes titles.
 TITLE_PAD = 6.0
 
 
+#: The label of the axes that holds a figure's panels (:func:`render_panel`).
+PANELS_LABEL = "meshsmooth panels"
+
+
+def _panel_axes(fig):
+    """The figure's one axes for panels, made on first use: it spans the figure, its data
+    units are the figure's pixels at ``fig.dpi``, and it draws nothing but its images."""
+    for ax in fig.axes:
+        if ax.get_label() == PANELS_LABEL:
+            return ax
+    W, H = fig.get_size_inches() * fig.dpi
+    ax = fig.add_axes((0.0, 0.0, 1.0, 1.0), label=PANELS_LABEL)
+    ax.set_axis_off()
+    ax.set_autoscale_on(False)
+    ax.set_xlim(0.0, W)
+    ax.set_ylim(0.0, H)
+    return ax
+
+
 def render_panel(fig, box, V, F, *, view: View, scalars=None, scalars_on: str = "auto",
                  cmap="viridis", vmin=None, vmax=None, shading: float = 1.0,
                  ambient: float = 0.3, color=BASE_COLOR, cull: bool = True,
                  title: str | None = None, title_size: float = 10.0) -> None:
-    """Draw a filled mesh into the rectangle ``box`` of ``fig``, as one image, without axes.
+    """Draw a filled mesh into the rectangle ``box`` of ``fig`` as one image, without an
+    axes of its own.
 
     What :func:`render_mesh` with ``raster=True`` draws into axes of that rectangle (the
-    view's extent fitted into it at an equal aspect, centred; the title above it), placed
-    pixel for pixel on the figure (``Figure.figimage``): a figure of many panels then needs
-    no axes, whose creation and drawing took most of its time. The figure must be saved at
-    its own resolution (``figure.dpi``).
+    view's extent fitted into it at an equal aspect, centred; the title above it): the
+    image covers whole pixels of the figure at ``fig.dpi`` and is placed in one axes that
+    spans the figure and holds every panel (:data:`PANELS_LABEL`); the title is figure
+    text. A figure of many panels then needs one axes instead of one per panel, whose
+    creation and drawing took most of its time. Saved at ``fig.dpi`` the pixels are those
+    of the axes drawing; at another resolution (or with a tight box) the images are
+    resampled like any axes image.
 
     Parameters
     ----------
@@ -474,13 +505,13 @@ def render_panel(fig, box, V, F, *, view: View, scalars=None, scalars_on: str = 
     title_size
         As :func:`render_mesh`; ``view`` must have an extent.
     """
-    view, tri_xy, _, colors = _drawn_faces(
+    view, tri_xy, colors = _drawn_faces(
         V, F, view, scalars=scalars, scalars_on=scalars_on, cmap=cmap, vmin=vmin, vmax=vmax,
         shading=shading, ambient=ambient, color=color, cull=cull)
     W, H = fig.get_size_inches() * fig.dpi
     left, bottom, width, height = box
     xmin, xmax, ymin, ymax = view.extent
-    # the box an equal aspect leaves (anchored at its centre), in display pixels
+    # the box an equal aspect leaves (anchored at its centre), in pixels
     bw, bh = width * W, height * H
     scale = min(bw / (xmax - xmin), bh / (ymax - ymin))
     w, h = scale * (xmax - xmin), scale * (ymax - ymin)
@@ -491,7 +522,9 @@ def render_panel(fig, box, V, F, *, view: View, scalars=None, scalars_on: str = 
     dy = by0 + (tri_xy[..., 1] - ymin) * scale
     P = np.stack([dx - x0, y1 - dy], axis=-1)  # columns, rows from the top
     image = _raster_image(P, colors, (y1 - y0, x1 - x0), fig.dpi)
-    fig.figimage(image, xo=x0, yo=y0, origin="upper")
+    _panel_axes(fig).imshow(image, extent=(x0, x0 + image.shape[1], y0, y0 + image.shape[0]),
+                            origin="upper", interpolation="nearest", resample=False,
+                            aspect="auto")
     if title:
         fig.text((bx0 + 0.5 * w) / W, (by0 + h + TITLE_PAD * fig.dpi / 72.0) / H, title,
                  fontsize=title_size, ha="center", va="baseline")
@@ -543,15 +576,14 @@ def render_mesh(V, F, *, ax=None, view: View | None = None, scalars=None, scalar
     """
     from matplotlib.collections import PolyCollection
 
-    view, tri_xy, intensity, colors = _drawn_faces(
+    view, tri_xy, colors = _drawn_faces(
         V, F, view, scalars=scalars, scalars_on=scalars_on, cmap=cmap, vmin=vmin, vmax=vmax,
-        shading=shading, ambient=ambient, color=color, cull=cull)
+        shading=shading, ambient=ambient, color=color, cull=cull, wireframe=wireframe)
     if ax is None:
         ax = new_axes(title_space=0.3 if title else 0.0)
     if wireframe:
         if edge_width is None:
             edge_width = _auto_edge_width(ax, view, tri_xy)
-        colors = face_colors(intensity, color=(1.0, 1.0, 1.0), shading=0.25 * shading)
         coll = PolyCollection(tri_xy, facecolors=colors, edgecolors=[edge_color],
                               linewidths=edge_width, antialiaseds=True)
     else:
