@@ -67,8 +67,9 @@ def _metrics_section(size: str, repeats: int) -> dict | None:
     return {"title": "Error metrics (E_v, E_n)", "rows": rows + curve_rows, "targets": targets,
             "notes": ["From `benchmarks/bench_metrics.py`. A curve point is E_v and E_n after "
                       "one Taubin iteration, its queries started from the previous iteration's "
-                      "answers and certified by the clearances of the reference (else answered "
-                      "by the tree): the values are the tree's to rounding."]}
+                      "answers and certified by the clearances of the reference (else searched "
+                      "in a grid of its faces, or, far from it, by the tree): the values are the "
+                      "tree's to rounding. The local search's build row includes the grid."]}
 
 
 def run(size: str = "full", output: str | Path = "BENCHMARKS.md", *, repeats: int = 5,
