@@ -81,6 +81,10 @@ def test_clearances_match_all_pairs(cap):
     slow = proximity.clearances_numpy(V, F, rings, cap=cap)
     np.testing.assert_allclose(fast, slow, rtol=1e-15, atol=0)
     assert fast.max() <= cap
+    # a grid of other cells (a caller's) gives the same clearances
+    for cell in (0.3 * cap, 2.0):
+        grid = proximity.face_grid(V, F, cell)
+        assert np.array_equal(proximity.clearances(V, F, rings, cap=cap, grid=grid), fast)
 
 
 def test_clearance_is_zero_where_the_surface_meets_itself():

@@ -165,18 +165,17 @@ class Reference:
             edges = self._V[self._F] - self._V[np.roll(self._F, 1, axis=1)]
             h = float(np.linalg.norm(edges, axis=2).mean())
             rings = self._topology.face_rings
-            self._local = {"h": h, "index": (
+            # one grid of the faces, cells of about an edge, for the clearances and the search
+            grid = proximity.face_grid(self._V, self._F, h)
+            self._local = {"grid": grid, "index": (
                 proximity.pack_faces(self._V, self._F, self._normals), rings,
-                proximity.clearances(self._V, self._F, rings, cap=CLEARANCE_CAP * h))}
+                proximity.clearances(self._V, self._F, rings, cap=CLEARANCE_CAP * h,
+                                     grid=grid))}
         return self._local["index"]
 
     def _face_grid(self):
         """The faces of M binned in cubes of about one mean edge length, built on first use."""
-        from .kernels import proximity
-
         self._local_index()
-        if "grid" not in self._local:
-            self._local["grid"] = proximity.face_grid(self._V, self._F, self._local["h"])
         return self._local["grid"]
 
     def _query(self, points: np.ndarray, guess=None):

@@ -318,7 +318,7 @@ def _clearances(V, F, ring_ptr, ring, boxes_lo, boxes_hi, lo, cell, dims, cell_p
 
 
 def clearances(V: np.ndarray, F: np.ndarray, rings: tuple[np.ndarray, np.ndarray], *,
-               cap: float) -> np.ndarray:
+               cap: float, grid: FaceGrid | None = None) -> np.ndarray:
     """A lower bound on the distance from each face to every face outside its ring.
 
     Parameters
@@ -331,6 +331,9 @@ def clearances(V: np.ndarray, F: np.ndarray, rings: tuple[np.ndarray, np.ndarray
         :attr:`meshsmooth.topology.Topology.face_rings`.
     cap : float
         Largest clearance reported (> 0): faces farther than ``cap`` are not looked for.
+    grid : FaceGrid, optional
+        The faces binned by :func:`face_grid` (any cell size; default: cells of ``cap``),
+        e.g. the grid a caller keeps for :func:`bounded_closest_points`.
 
     Returns
     -------
@@ -340,7 +343,7 @@ def clearances(V: np.ndarray, F: np.ndarray, rings: tuple[np.ndarray, np.ndarray
     """
     V = np.ascontiguousarray(V, dtype=np.float64)
     F = np.ascontiguousarray(F, dtype=np.int64)
-    g = face_grid(V, F, cap)
+    g = grid if grid is not None else face_grid(V, F, cap)
     with launch(len(F)):
         out = _clearances(V, F, rings[0], rings[1], g.boxes_lo, g.boxes_hi, g.lo, g.cell,
                           g.dims, g.cell_ptr, g.cell_faces, float(cap))
