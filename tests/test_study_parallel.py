@@ -37,11 +37,22 @@ def test_curves_on_worker_processes_equal_those_of_one_process(meshes, pool):
     there = compare(ref, noisy, variants=VARIANTS, max_iterations=40, executor=pool)
     assert [r.label for r in there.results] == [r.label for r in here.results]
     for a, b, sa, sb in zip(here.results, there.results, here.states, there.states):
-        assert a.E_v == b.E_v and a.E_n == b.E_n  # bit for bit
+        # bit for bit (the message names the first iteration that differs)
+        assert a.E_v == b.E_v and a.E_n == b.E_n, (a.label, _first_difference(a, b))
         assert (a.tau, a.E_n_at_5tau, a.discrepancy) == (b.tau, b.E_n_at_5tau, b.discrepancy)
         assert sorted(sa) == sorted(sb)
         for t in sa:
             assert np.array_equal(sa[t], sb[t])
+
+
+def _first_difference(a, b):
+    """The first iteration where two results' curves differ, with both values."""
+    for name in ("E_v", "E_n"):
+        x, y = getattr(a, name), getattr(b, name)
+        t = next((t for t, (u, v) in enumerate(zip(x, y)) if u != v), min(len(x), len(y)))
+        if t < max(len(x), len(y)):
+            return name, t, x[t:t + 1], y[t:t + 1], len(x), len(y)
+    return None
 
 
 def test_figures_drawn_on_worker_processes_are_the_same_files(meshes, pool, tmp_path):
