@@ -258,15 +258,14 @@ def test_a_task_keeping_its_shown_meshes_stores_those_a_rerun_gives(tmp_path):
         run_sweep([t for t, _, _ in tasks], store, InProcessExecutor)
         rows = {r["task_key"]: r for r in store.rows()}
     kept = kept_meshes(tasks, list(rows.values()))
-    assert len(kept) == len(tasks)
     for task, run, role in tasks:
         r = result_from_row(rows[task.key])
         noisy = _noisy(task.mesh, task.sigma, task.direction, task.fraction, task.kind,
                        task.seed, task.region)
         rerun = states_at(noisy, r.method, list(shown_iterations(r)), weights=r.weights,
                           params=r.params)
-        got = kept[(run[0], run[1:], role)]
-        assert sorted(got) == sorted(rerun)
+        got = kept[run[0]][run[1:]][role]
+        assert got and sorted(got) == sorted(rerun)
         for t in got:
             assert np.array_equal(got[t], rerun[t])  # bit for bit
     # a task without the flag keeps nothing

@@ -192,11 +192,11 @@ class Reference:
             return np.maximum(d2, 0.0), face.astype(np.int64, copy=False), closest
         from .kernels.proximity import bounded_closest_points, warm_closest_points
 
-        packed = self._local_index()[0]
-        d2, face, closest, ok = warm_closest_points(points, guess, *self._local_index())
+        index = self._local_index()  # packed faces, rings, clearances
+        d2, face, closest, ok = warm_closest_points(points, guess, *index)
         rest = np.flatnonzero(~ok)
         if len(rest):
-            d2r, fr, cr, okr = bounded_closest_points(points[rest], face[rest], packed,
+            d2r, fr, cr, okr = bounded_closest_points(points[rest], face[rest], index[0],
                                                       self._face_grid())
             d2[rest], face[rest], closest[rest] = d2r, fr, cr
             rest = rest[~okr]

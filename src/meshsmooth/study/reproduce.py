@@ -210,31 +210,25 @@ def result_from_row(row: dict) -> CurveResult:
     )
 
 
-def collect_runs(tasks, rows) -> dict:
+def collect_runs(tasks, rows, of=result_from_row) -> dict:
     """Group the store's rows into runs: ``{experiment: {(sigma, direction, seed): {role:
-    CurveResult}}}``; a task without a done row is missing from its run."""
+    of(row)}}}`` (a :class:`CurveResult` by default); a task without a done row is missing
+    from its run."""
     by_key = {r["task_key"]: r for r in rows}
     out: dict = {}
     for task, (name, sigma, direction, seed), role in tasks:
         row = by_key.get(task.key)
         if row is not None:
-            out.setdefault(name, {}).setdefault((sigma, direction, seed), {})[role] = \
-                result_from_row(row)
+            out.setdefault(name, {}).setdefault((sigma, direction, seed), {})[role] = of(row)
     return out
 
 
 def kept_meshes(tasks, rows) -> dict:
-    """The meshes the rows kept at the shown iterations (tasks with ``keep_shown``):
-    ``{(experiment, (sigma, direction, seed), role): {t: (n, 3) array}}``, only those kept."""
+    """:func:`collect_runs` of the meshes the rows kept at the shown iterations (tasks with
+    ``keep_shown``): ``{t: (n, 3) array}`` per role, empty where none were kept."""
     from .store import unpack_states
 
-    by_key = {r["task_key"]: r for r in rows}
-    out = {}
-    for task, (name, sigma, direction, seed), role in tasks:
-        row = by_key.get(task.key)
-        if row is not None and row.get("shown_states"):
-            out[(name, (sigma, direction, seed), role)] = unpack_states(row["shown_states"])
-    return out
+    return collect_runs(tasks, rows, of=lambda row: unpack_states(row.get("shown_states")))
 
 
 class InProcessExecutor:
@@ -378,7 +372,7 @@ def _representative(runs: dict, exp: Experiment) -> tuple:
 def _comparison(exp: Experiment, spec: str, key, run: dict, method_params: dict,
                 kept: dict | None = None):
     """The comparison shown for one experiment's run; ``kept``, role -> the meshes its task
-    kept (:func:`kept_meshes`), spares their figures a rerun."""
+    kept (the run's entry of :func:`kept_meshes`), spares their figures a rerun."""
     from ..models import resolve
     from ..noise import add_noise
     from .compare import Comparison
@@ -486,9 +480,8 @@ def _write_reproduction(out_dir, *, sharp, bunny, quick, seeds, method_params, m
     for name, exp in EXPERIMENTS.items():
         if runs.get(name):
             key = _representative(runs[name], exp)
-            roles = {role: m for (n, k, role), m in kept.items() if (n, k) == (name, key)}
             shown.append((name, _comparison(exp, specs[name], key, runs[name][key],
-                                            method_params, roles)))
+                                            method_params, kept[name][key])))
     written = write_comparisons([(comp, out / name, default_up_axis(specs[name]))
                                  for name, comp in shown], figures=figures,
                                 executor=pool() if figures and pool is not None else None)
