@@ -386,8 +386,8 @@ def test_checked_gathers_renumber_and_give_numpys_box_and_the_first_bad_vertex(r
 @pytest.mark.parametrize("weights", WEIGHTS)
 def test_passes_asked_for_boxes_give_numpys_box_of_their_result_and_the_same_result(
         weights, monkeypatch):
-    """The box a pass takes on the rows it writes (uniform weights) or in a pass of its own
-    (the others, frozen weights too) is numpy's min/max of the result, over several blocks
+    """The box a pass takes on the rows it writes (uniform and frozen weights) or in a pass
+    of its own (weights recomputed) is numpy's min/max of the result, over several blocks
     on all threads; the result is bit for bit that of the pass without it; a non-finite row
     in any block is seen."""
     from meshsmooth.kernels import jit
@@ -422,6 +422,10 @@ def test_passes_asked_for_boxes_give_numpys_box_of_their_result_and_the_same_res
             parts = block_parts(len(X))
             av.averaging_step(W, topo, weights, 0.6, parts=parts)
             assert not merge(parts).finite
+            if frozen is not None:
+                parts = block_parts(len(X))
+                av.averaging_step(W, topo, weights, 0.6, weights_at=frozen, parts=parts)
+                assert not merge(parts).finite
     assert len(block_parts(0)) == 0 and merge(block_parts(0)).finite
 
 

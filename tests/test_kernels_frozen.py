@@ -88,3 +88,35 @@ def test_uniform_weights_are_not_frozen():
     topo = CompactTopology(mesh.topology, reorder=None)
     with pytest.raises(ValueError, match="inverse-distance or cotangent"):
         FrozenWeights(topo, "uniform", mesh.V)
+
+
+@pytest.mark.parametrize("degree", [0, 1, 5, 6, 7, 9])
+def test_weighted_sum_is_the_loops_whatever_the_degree(degree):
+    """Rows of six take an unrolled path: it must give the plain loop's sum bit for bit,
+    the loop compiled with the kernels' options (fused multiply-adds allowed), and agree with
+    the sum in Python floats to rounding."""
+    import numba
+
+    from meshsmooth.kernels.frozen import _weighted_sum
+
+    @numba.njit(fastmath={"contract"}, error_model="numpy")
+    def loop(indices, coeff, a, b, Y):
+        s0 = s1 = s2 = 0.0
+        for k in range(a, b):
+            c = coeff[k]
+            j = indices[k]
+            s0 += c * Y[j, 0]
+            s1 += c * Y[j, 1]
+            s2 += c * Y[j, 2]
+        return s0, s1, s2
+
+    rng = np.random.default_rng(degree)
+    indices = rng.choice(50, size=degree + 4, replace=False).astype(np.uint32)
+    for _ in range(200):  # many draws: a different fusion would show in some of them
+        Y = rng.standard_normal((50, 3)) * 10.0 ** rng.integers(-8, 8, size=(50, 1))
+        coeff = rng.random(degree + 4)
+        a, b = np.uint32(2), np.uint32(2 + degree)
+        got = _weighted_sum(indices, coeff, a, b, Y)
+        assert got == loop(indices, coeff, a, b, Y)
+        want = coeff[a:b] @ Y[indices[a:b]] if degree else np.zeros(3)
+        np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-300)

@@ -59,6 +59,14 @@ __all__ = [
 _NO_PARTS = np.empty((0, 7))
 
 @serial_kernel(inline="always")
+def six_from(values, a):
+    """``values[a:a + 6]`` as six scalars: the entries of a row of six neighbours, read by
+    the unrolled paths of the passes."""
+    return (values[a], values[a + 1], values[a + 2], values[a + 3], values[a + 4],
+            values[a + 5])
+
+
+@serial_kernel(inline="always")
 def _neighbour_sum(indices, a, b, Y):
     """Sum of ``Y[indices[a:b]]`` in order, as three scalars.
 
@@ -69,12 +77,7 @@ def _neighbour_sum(indices, a, b, Y):
     never guessed wrong and the row costs about a third fewer instructions.
     """
     if b - a == 6:
-        j0 = indices[a]
-        j1 = indices[a + 1]
-        j2 = indices[a + 2]
-        j3 = indices[a + 3]
-        j4 = indices[a + 4]
-        j5 = indices[a + 5]
+        j0, j1, j2, j3, j4, j5 = six_from(indices, a)
         s0 = Y[j0, 0] + Y[j1, 0] + Y[j2, 0] + Y[j3, 0] + Y[j4, 0] + Y[j5, 0]
         s1 = Y[j0, 1] + Y[j1, 1] + Y[j2, 1] + Y[j3, 1] + Y[j4, 1] + Y[j5, 1]
         s2 = Y[j0, 2] + Y[j1, 2] + Y[j2, 2] + Y[j3, 2] + Y[j4, 2] + Y[j5, 2]
@@ -359,8 +362,8 @@ def laplacian_pass(Y, topo: CompactTopology, weights: str, lam: float, *, P=None
         Receives the per-block bounding boxes of the result, for the divergence check
         (:func:`~meshsmooth.kernels.bounds.block_parts` makes one,
         :func:`~meshsmooth.kernels.bounds.merge` reads it): computed by the pass itself on
-        the rows it has just written for uniform weights, by a pass of their own for the
-        others.
+        the rows it has just written for uniform and frozen weights, by a pass of their own
+        for the others.
 
     Returns
     -------
@@ -368,6 +371,10 @@ def laplacian_pass(Y, topo: CompactTopology, weights: str, lam: float, *, P=None
         Rows of fixed and unreferenced vertices are ``base`` (or zero).
     """
     _check_weights(weights)
+    if weights != "uniform" and P is not None and not isinstance(P, np.ndarray):
+        from .frozen import frozen_pass
+
+        return frozen_pass(Y, topo, P, lam, base=base, out=out, parts=parts)
     if weights != "uniform":
         out = _weighted_pass(Y, topo, weights, lam, P, base, out)
         if parts is not None:
@@ -387,11 +394,8 @@ def laplacian_pass(Y, topo: CompactTopology, weights: str, lam: float, *, P=None
 
 
 def _weighted_pass(Y, topo: CompactTopology, weights: str, lam: float, P, base, out):
-    """:func:`laplacian_pass` for inverse-distance and cotangent weights."""
-    if P is not None and not isinstance(P, np.ndarray):
-        from .frozen import frozen_pass
-
-        return frozen_pass(Y, topo, P, lam, base=base, out=out)
+    """:func:`laplacian_pass` for inverse-distance and cotangent weights evaluated from
+    positions ``P``."""
     P = Y if P is None else P
     use_base = base is not None
     b = base if use_base else Y

@@ -28,9 +28,10 @@ import numpy as np
 from numba import prange
 
 from ..operators import _LENGTH_FLOOR, _ROW_SUM_FLOOR
-from .averaging import _distance, _finish_row, corner_weights, mean_edge_length
+from .averaging import _NO_PARTS, _distance, corner_weights, mean_edge_length, six_from
+from .bounds import box_rows
 from .connectivity import CompactTopology
-from .jit import kernel, launch, serial_kernel
+from .jit import BLOCK, kernel, launch, serial_kernel
 
 __all__ = ["FrozenWeights", "frozen_pass"]
 
@@ -96,19 +97,89 @@ def _cotangent_coefficients(vf_indptr, corners, indptr, indices, movable, P, coe
         _normalize(coeff, a, b, ws, active, r)
 
 
-@kernel
-def _frozen_pass(indptr, indices, coeff, active, Y, lam, base, use_base, out):
-    for r in prange(len(indptr) - 1):
-        s0 = s1 = s2 = ws = 0.0
+@serial_kernel(inline="always")
+def _weighted_sum(indices, coeff, a, b, Y):
+    """``sum_k coeff[k] * Y[indices[k]]`` over ``k`` in ``a:b``, in order, as three scalars;
+    rows of six neighbours take an unrolled path with the same left-to-right order and the
+    same fused multiply-adds (the loop's result bit for bit), as
+    :func:`~meshsmooth.kernels.averaging._neighbour_sum` does for the uniform sum."""
+    if b - a == 6:
+        j0, j1, j2, j3, j4, j5 = six_from(indices, a)
+        c0, c1, c2, c3, c4, c5 = six_from(coeff, a)
+        # accumulated term by term from zero, as the loop does: a product and the running
+        # sum fuse into one multiply-add (``contract``), and from ``c0 * y0 + c1 * y1`` the
+        # compiler may fuse either product; from zero it makes the loop's fusions
+        s0 = 0.0
+        s1 = 0.0
+        s2 = 0.0
+        s0 += c0 * Y[j0, 0]
+        s1 += c0 * Y[j0, 1]
+        s2 += c0 * Y[j0, 2]
+        s0 += c1 * Y[j1, 0]
+        s1 += c1 * Y[j1, 1]
+        s2 += c1 * Y[j1, 2]
+        s0 += c2 * Y[j2, 0]
+        s1 += c2 * Y[j2, 1]
+        s2 += c2 * Y[j2, 2]
+        s0 += c3 * Y[j3, 0]
+        s1 += c3 * Y[j3, 1]
+        s2 += c3 * Y[j3, 2]
+        s0 += c4 * Y[j4, 0]
+        s1 += c4 * Y[j4, 1]
+        s2 += c4 * Y[j4, 2]
+        s0 += c5 * Y[j5, 0]
+        s1 += c5 * Y[j5, 1]
+        s2 += c5 * Y[j5, 2]
+        return s0, s1, s2
+    s0 = 0.0
+    s1 = 0.0
+    s2 = 0.0
+    for k in range(a, b):
+        c = coeff[k]
+        j = indices[k]
+        s0 += c * Y[j, 0]
+        s1 += c * Y[j, 1]
+        s2 += c * Y[j, 2]
+    return s0, s1, s2
+
+
+# The frozen pass has the shape of the uniform one (:mod:`meshsmooth.kernels.averaging`): a
+# parallel loop over blocks of rows, each handed to a serial function with an unsigned row
+# index, and the block's bounding box taken on the rows just written when ``parts`` asks.
+@serial_kernel
+def _frozen_rows(start, stop, indptr, indices, coeff, active, Y, lam, base, use_base, out):
+    for r in range(np.uint64(start), np.uint64(stop)):
         if active[r]:
-            for k in range(indptr[r], indptr[r + 1]):
-                c = coeff[k]
-                j = indices[k]
-                s0 += c * Y[j, 0]
-                s1 += c * Y[j, 1]
-                s2 += c * Y[j, 2]
-            ws = 1.0
-        _finish_row(out, r, Y, base, use_base, lam, s0, s1, s2, ws)
+            s0, s1, s2 = _weighted_sum(indices, coeff, indptr[r], indptr[r + np.uint64(1)],
+                                       Y)
+            d0 = lam * (s0 - Y[r, 0])
+            d1 = lam * (s1 - Y[r, 1])
+            d2 = lam * (s2 - Y[r, 2])
+            if use_base:
+                d0 += base[r, 0]
+                d1 += base[r, 1]
+                d2 += base[r, 2]
+            out[r, 0] = d0
+            out[r, 1] = d1
+            out[r, 2] = d2
+        elif use_base:
+            out[r, 0] = base[r, 0]
+            out[r, 1] = base[r, 1]
+            out[r, 2] = base[r, 2]
+        else:
+            out[r, 0] = 0.0
+            out[r, 1] = 0.0
+            out[r, 2] = 0.0
+
+
+@kernel
+def _frozen_pass(indptr, indices, coeff, active, Y, lam, base, use_base, out, parts):
+    n = len(indptr) - 1
+    for b in prange((n + BLOCK - 1) // BLOCK):
+        start, stop = b * BLOCK, min(n, (b + 1) * BLOCK)
+        _frozen_rows(start, stop, indptr, indices, coeff, active, Y, lam, base, use_base, out)
+        if len(parts):
+            box_rows(out, start, stop, parts, b)
 
 
 class FrozenWeights:
@@ -150,7 +221,7 @@ class FrozenWeights:
 
 
 def frozen_pass(Y, topo: CompactTopology, frozen: FrozenWeights, lam: float, *, base=None,
-                out=None) -> np.ndarray:
+                out=None, parts=None) -> np.ndarray:
     """``base + lam * L Y`` (``lam * L Y`` without ``base``) with frozen coefficients.
 
     Parameters
@@ -163,6 +234,9 @@ def frozen_pass(Y, topo: CompactTopology, frozen: FrozenWeights, lam: float, *, 
     base : (n, 3) float64 array, optional
     out : (n, 3) float64 array, optional
         Must not be ``Y`` or ``base``; a new array by default.
+    parts : (blocks, 7) float64 array, optional
+        Receives the per-block bounding boxes of the result, taken by the pass on the rows
+        it has just written (:func:`~meshsmooth.kernels.bounds.block_parts`).
 
     Returns
     -------
@@ -173,5 +247,6 @@ def frozen_pass(Y, topo: CompactTopology, frozen: FrozenWeights, lam: float, *, 
         out = np.empty_like(Y)
     with launch(topo.n_vertices):
         _frozen_pass(topo.indptr, topo.indices, frozen.coeff, frozen.active, Y, float(lam),
-                     base if use_base else Y, use_base, out)
+                     base if use_base else Y, use_base, out,
+                     _NO_PARTS if parts is None else parts)
     return out
