@@ -313,6 +313,9 @@ def test_default_tie_rule_is_invariant_on_a_sharp_pair(shared_mesh):
     after = Reference(moved).metrics(noisy.with_vertices(noisy.V @ R.T + t))
     assert after["E_v"] == pytest.approx(before["E_v"], abs=1e-9)
     assert after["E_n"] == pytest.approx(before["E_n"], abs=1e-9)
+    # the faces reordered alone: the same values bit for bit (the reference indexes its
+    # faces in an order of its own, whatever theirs)
+    assert Reference(Mesh(original.V, original.F[perm])).metrics(noisy) == before
 
 
 # -- bad input -----------------------------------------------------------------------------
