@@ -120,3 +120,44 @@ def test_weighted_sum_is_the_loops_whatever_the_degree(degree):
         assert got == loop(indices, coeff, a, b, Y)
         want = coeff[a:b] @ Y[indices[a:b]] if degree else np.zeros(3)
         np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-300)
+
+
+@pytest.mark.parametrize("weights", FROZEN)
+def test_a_frozen_pass_is_a_plain_loop_bit_for_bit(weights):
+    """The pass (blocks, unrolled rows of six) gives what one plain loop over the rows gives,
+    compiled with the kernels' options (fused multiply-adds allowed), with and without a
+    base, on a mesh whose rows are mostly of six neighbours."""
+    import numba
+
+    @numba.njit(fastmath={"contract"}, error_model="numpy")
+    def plain(indptr, indices, coeff, active, Y, lam, base, use_base, out):
+        for r in range(len(indptr) - 1):
+            if active[r]:
+                s0 = s1 = s2 = 0.0
+                for k in range(indptr[r], indptr[r + 1]):
+                    c = coeff[k]
+                    j = indices[k]
+                    s0 += c * Y[j, 0]
+                    s1 += c * Y[j, 1]
+                    s2 += c * Y[j, 2]
+                d0, d1, d2 = lam * (s0 - Y[r, 0]), lam * (s1 - Y[r, 1]), lam * (s2 - Y[r, 2])
+                if use_base:
+                    d0, d1, d2 = base[r, 0] + d0, base[r, 1] + d1, base[r, 2] + d2
+                out[r, 0], out[r, 1], out[r, 2] = d0, d1, d2
+            elif use_base:
+                for c in range(3):
+                    out[r, c] = base[r, c]
+            else:
+                for c in range(3):
+                    out[r, c] = 0.0
+
+    mesh = grid_mesh(40, 30, jitter=0.3, seed=4)
+    topo = CompactTopology(mesh.topology, fixed=fixed_mask(mesh), reorder="bfs")
+    assert np.mean(np.diff(topo.indptr.astype(np.int64)) == 6) > 0.8
+    frozen = FrozenWeights(topo, weights, topo.to_internal(bumpy(mesh, seed=2)))
+    Y, B = topo.to_internal(bumpy(mesh, seed=3)), topo.to_internal(bumpy(mesh, seed=4))
+    for base in (None, Y, B):
+        want = np.empty_like(Y)
+        plain(topo.indptr, topo.indices, frozen.coeff, frozen.active, Y, 0.6,
+              Y if base is None else base, base is not None, want)
+        assert np.array_equal(frozen_pass(Y, topo, frozen, 0.6, base=base), want)

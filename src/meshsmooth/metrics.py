@@ -52,8 +52,8 @@ class Reference:
         Which triangle of M is paired with T' in E_n when several are equally close to the
         centroid of T' (see Notes). ``"best"`` (default): the one whose normal is closest to
         n(T'). ``"first"``: the one the spatial index happens to return; slightly faster,
-        but arbitrary, so E_n can then change (by ~1e-3 relative near sharp edges) under a
-        rigid motion or a reordering of the faces.
+        but arbitrary, so E_n can then change (by 1e-3 to 3e-3 relative on meshes with sharp
+        edges) under a rigid motion or a reordering of the faces.
 
     Attributes
     ----------
@@ -174,7 +174,10 @@ class Reference:
         from .kernels import proximity
 
         if self._local is None:
-            edges = self._V[self._F] - self._V[np.roll(self._F, 1, axis=1)]
+            # the mean edge length over the faces in their input order (the sum's rounding
+            # as it always was: it sizes the clearances' cap and the grid)
+            F = self._F[np.argsort(self._input_faces)]
+            edges = self._V[F] - self._V[np.roll(F, 1, axis=1)]
             h = float(np.linalg.norm(edges, axis=2).mean())
             rings = self._topology.face_rings
             # one grid of the faces, cells of about an edge, for the clearances and the search

@@ -58,6 +58,7 @@ __all__ = [
 #: The ``parts`` argument of the uniform passes that asks for no bounding boxes.
 _NO_PARTS = np.empty((0, 7))
 
+
 @serial_kernel(inline="always")
 def six_from(values, a):
     """``values[a:a + 6]`` as six scalars: the entries of a row of six neighbours, read by

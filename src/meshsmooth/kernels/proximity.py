@@ -42,9 +42,9 @@ from numba import prange
 
 from .jit import kernel, launch, serial_kernel
 
-__all__ = ["clearances", "pack_faces", "warm_closest_points", "FaceGrid",
-           "face_grid", "morton_order", "bounded_closest_points", "clearances_numpy", "WALK_STEPS", "MARGIN",
-           "GRID_SEARCH_CELLS"]
+__all__ = ["clearances", "pack_faces", "warm_closest_points", "FaceGrid", "face_grid",
+           "morton_order", "bounded_closest_points", "clearances_numpy", "WALK_STEPS",
+           "MARGIN", "GRID_SEARCH_CELLS"]
 
 #: Ring centres a query tries before it is left to the tree.
 WALK_STEPS = 4
@@ -300,8 +300,8 @@ def morton_order(points: np.ndarray) -> np.ndarray:
     Returns
     -------
     (k,) int64 array
-        A permutation: ``points[order]`` is in Z-order (points of one code in a fixed,
-        unspecified order).
+        A permutation: ``points[order]`` is in Z-order (points of one cell in index order;
+        non-finite coordinates, or a span beyond the float range, give some permutation).
 
     Examples
     --------
@@ -312,13 +312,15 @@ def morton_order(points: np.ndarray) -> np.ndarray:
     points = np.asarray(points, dtype=np.float64)
     if len(points) == 0:
         return np.zeros(0, dtype=np.int64)
-    lo = points.min(axis=0)
-    span = float((points.max(axis=0) - lo).max())
-    scale = (2**21 - 1) / span if span > 0 else 0.0
-    q = ((points - lo) * scale).astype(np.uint64)
+    top = 2**21 - 1
+    with np.errstate(over="ignore", invalid="ignore"):  # a span beyond the float range
+        lo = points.min(axis=0)
+        span = float((points.max(axis=0) - lo).max())
+        cells = (points - lo) / span * top if span > 0 else np.zeros_like(points)
+    q = np.clip(np.nan_to_num(cells, nan=0.0, posinf=top, neginf=0.0), 0, top).astype(np.uint64)
     code = (_spread_bits(q[:, 0]) | (_spread_bits(q[:, 1]) << np.uint64(1))
             | (_spread_bits(q[:, 2]) << np.uint64(2)))
-    return np.argsort(code)
+    return np.argsort(code, kind="stable")
 
 
 # -- clearances ----------------------------------------------------------------------------
