@@ -13,8 +13,7 @@ import numpy as np
 import pytest
 
 from conftest import grid_mesh
-from meshsmooth import (Mesh, MeshsmoothError, MeshValidationError, Reference, add_noise,
-                        error_metrics, models, smoother)
+from meshsmooth import Mesh, MeshsmoothError, MeshValidationError, Reference, error_metrics, models
 from meshsmooth.models import _midpoint_subdivide
 
 SRC = str(Path(__file__).resolve().parents[1] / "src")
@@ -314,37 +313,6 @@ def test_default_tie_rule_is_invariant_on_a_sharp_pair(shared_mesh):
     after = Reference(moved).metrics(noisy.with_vertices(noisy.V @ R.T + t))
     assert after["E_v"] == pytest.approx(before["E_v"], abs=1e-9)
     assert after["E_n"] == pytest.approx(before["E_n"], abs=1e-9)
-
-
-def test_the_reference_face_order_changes_no_value(monkeypatch):
-    """Reference indexes its faces in the Z-order of their centroids: the values, the
-    per-face fields and a tracked run are those of the faces in their input order, bit for
-    bit (E_v is a minimum over faces, E_n resolves ties by normals); with ties="first",
-    E_v still is, and E_n moves by the ties alone (documented)."""
-    from meshsmooth.kernels import proximity
-
-    mesh = models.get("cad-part")  # sharp edges: many centroids closest to an edge of M
-    noisy = add_noise(mesh, sigma=0.3, seed=3)
-    sm = smoother(noisy, "taubin")
-    tests = [noisy]
-    for _ in range(3):
-        tests.append(noisy.with_vertices(sm.step(tests[-1].V)))
-
-    def measure(ties="best"):
-        ref = Reference(mesh, ties=ties)
-        track = ref.tracker()
-        return ([ref.metrics(t) for t in tests], [track.metrics(t) for t in tests],
-                ref.face_normal_deviations(tests[-1]), ref.vertex_distances(tests[-1]))
-
-    zordered, first = measure(), measure("first")
-    monkeypatch.setattr(proximity, "morton_order", lambda points: np.arange(len(points)))
-    as_given, first_as_given = measure(), measure("first")
-    assert zordered[:2] == as_given[:2]
-    for a, b in zip(zordered[2:], as_given[2:]):
-        assert np.array_equal(a, b)
-    assert [v["E_v"] for v in first[0]] == [v["E_v"] for v in first_as_given[0]]
-    for a, b in zip(first[0], first_as_given[0]):
-        assert a["E_n"] == pytest.approx(b["E_n"], rel=1e-2)  # 3e-3 here
 
 
 # -- bad input -----------------------------------------------------------------------------

@@ -152,17 +152,10 @@ def test_thin_shell_is_answered_exactly():
 
 
 def _grid_search(mesh, points, start, **kw):
-    """The grid search of ``Reference(mesh)`` from faces of ``mesh.F`` (-1: none); the
-    faces found as rows of ``mesh.F`` too (the reference indexes its faces in its own
-    order, ``_input_faces``)."""
     ref = Reference(mesh)
-    rank = np.empty(mesh.n_faces, dtype=np.int64)
-    rank[ref._input_faces] = np.arange(len(ref._input_faces))
-    start = np.asarray(start)
-    d2, face, closest, found = proximity.bounded_closest_points(
-        np.asarray(points, float), np.where(start >= 0, rank[start], -1),
-        ref._local_index()[0], ref._face_grid(), **kw)
-    return d2, ref._input_faces[face], closest, found
+    packed = ref._local_index()[0]
+    return proximity.bounded_closest_points(np.asarray(points, float), np.asarray(start),
+                                            packed, ref._face_grid(), **kw)
 
 
 def test_grid_search_from_any_start_face_finds_the_closest_face():
@@ -248,23 +241,3 @@ def test_queries_are_taken_in_the_stable_order_of_their_guesses():
     guess = rng.integers(-1, 50, size=1000)
     np.testing.assert_array_equal(_by_guess(guess, 50), np.argsort(guess, kind="stable"))
     assert len(_by_guess(np.empty(0, dtype=np.int64), 50)) == 0
-
-
-def test_morton_order_sorts_the_interleaved_bits_of_the_grid_cells():
-    # an independent Z-order: the cell indices' bits interleaved one by one in Python
-    rng = np.random.default_rng(11)
-    points = rng.uniform(-3.0, 5.0, size=(500, 3)) * [1.0, 0.5, 0.25]
-    lo, span = points.min(axis=0), float(np.ptp(points, axis=0).max())
-    cells = ((points - lo) * ((2**21 - 1) / span)).astype(np.int64)
-
-    def code(c):
-        return sum(((int(c[a]) >> b) & 1) << (3 * b + a) for b in range(21) for a in range(3))
-
-    codes = np.array([code(c) for c in cells], dtype=object)
-    order = proximity.morton_order(points)
-    assert sorted(order.tolist()) == list(range(len(points)))
-    assert all(codes[order][i] <= codes[order][i + 1] for i in range(len(points) - 1))
-    # a single point, coincident points and no points
-    assert proximity.morton_order(points[:1]).tolist() == [0]
-    assert sorted(proximity.morton_order(np.zeros((4, 3))).tolist()) == [0, 1, 2, 3]
-    assert len(proximity.morton_order(np.zeros((0, 3)))) == 0

@@ -126,25 +126,13 @@ class Reference:
             raise MeshValidationError(
                 f"reference mesh: all {mesh.n_faces} faces are degenerate (zero area)"
             )
-        from .kernels.proximity import morton_order
-
         self._V = np.ascontiguousarray(mesh.V)
-        F = mesh.F[keep]
-        normals, double_area, centroids = _face_geometry(self._V, F)
+        self._F = np.ascontiguousarray(mesh.F[keep])
+        self._topology = mesh.topology if keep.all() else Topology(self._F, len(self._V))
+        self._normals, double_area, _ = _face_geometry(self._V, self._F)
         self.area = 0.5 * float(double_area.sum())
         if not np.isfinite(self.area):
             raise MeshValidationError("reference mesh: its area overflows; coordinates too large")
-        # the indexed faces in the Z-order of their centroids: a local search reads the ring
-        # of its face, and the queries of neighbouring points read neighbouring faces, from
-        # nearby memory (a vertex query took 0.43 -> 0.24 us on a subdivided bunny, whose
-        # faces come in four interleaved streams). No value depends on the order: E_v is a
-        # minimum over faces and E_n resolves ties by normals (ties="first" excepted, as
-        # documented).
-        order = morton_order(centroids)
-        self._input_faces = np.flatnonzero(keep)[order]  # row of mesh.F of each indexed face
-        self._F = np.ascontiguousarray(F[order])
-        self._normals = np.ascontiguousarray(normals[order])
-        self._topology = Topology(self._F, len(self._V))
         self._tree = igl.AABB()
         self._tree.init(self._V, self._F)
         self._local = None  # rings and clearances, built on the first warm-started query
@@ -174,10 +162,7 @@ class Reference:
         from .kernels import proximity
 
         if self._local is None:
-            # the mean edge length over the faces in their input order (the sum's rounding
-            # as it always was: it sizes the clearances' cap and the grid)
-            F = self._F[np.argsort(self._input_faces)]
-            edges = self._V[F] - self._V[np.roll(F, 1, axis=1)]
+            edges = self._V[self._F] - self._V[np.roll(self._F, 1, axis=1)]
             h = float(np.linalg.norm(edges, axis=2).mean())
             rings = self._topology.face_rings
             # one grid of the faces, cells of about an edge, for the clearances and the search

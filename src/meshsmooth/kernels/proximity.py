@@ -42,9 +42,9 @@ from numba import prange
 
 from .jit import kernel, launch, serial_kernel
 
-__all__ = ["clearances", "pack_faces", "warm_closest_points", "FaceGrid", "face_grid",
-           "morton_order", "bounded_closest_points", "clearances_numpy", "WALK_STEPS",
-           "MARGIN", "GRID_SEARCH_CELLS"]
+__all__ = ["clearances", "pack_faces", "warm_closest_points", "FaceGrid",
+           "face_grid", "bounded_closest_points", "clearances_numpy", "WALK_STEPS", "MARGIN",
+           "GRID_SEARCH_CELLS"]
 
 #: Ring centres a query tries before it is left to the tree.
 WALK_STEPS = 4
@@ -277,50 +277,6 @@ def face_grid(V: np.ndarray, F: np.ndarray, cell: float) -> FaceGrid:
     dims = (np.floor((hi - lo) / cell) + 1).astype(np.int64)
     cell_ptr, cell_faces = _grid(lo, cell, dims, boxes_lo, boxes_hi)
     return FaceGrid(lo, cell, dims, cell_ptr, cell_faces, boxes_lo, boxes_hi)
-
-
-def _spread_bits(x: np.ndarray) -> np.ndarray:
-    """The low 21 bits of ``x`` (uint64) moved to every third bit (bit ``i`` to ``3 i``)."""
-    x = x & np.uint64(0x1FFFFF)
-    for shift, mask in ((32, 0x1F00000000FFFF), (16, 0x1F0000FF0000FF),
-                        (8, 0x100F00F00F00F00F), (4, 0x10C30C30C30C30C3),
-                        (2, 0x1249249249249249)):
-        x = (x | (x << np.uint64(shift))) & np.uint64(mask)
-    return x
-
-
-def morton_order(points: np.ndarray) -> np.ndarray:
-    """The points in the order of their Morton (Z-order) codes on a 2**21 grid over their box:
-    points close in space come close in the order.
-
-    Parameters
-    ----------
-    points : (k, 3) float64 array, finite
-
-    Returns
-    -------
-    (k,) int64 array
-        A permutation: ``points[order]`` is in Z-order (points of one cell in index order;
-        non-finite coordinates, or a span beyond the float range, give some permutation).
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> morton_order(np.array([[1.0, 1.0, 1.0], [0.0, 0.0, 0.0], [1.0, 0.0, 0.0]])).tolist()
-    [1, 2, 0]
-    """
-    points = np.asarray(points, dtype=np.float64)
-    if len(points) == 0:
-        return np.zeros(0, dtype=np.int64)
-    top = 2**21 - 1
-    with np.errstate(over="ignore", invalid="ignore"):  # a span beyond the float range
-        lo = points.min(axis=0)
-        span = float((points.max(axis=0) - lo).max())
-        cells = (points - lo) / span * top if span > 0 else np.zeros_like(points)
-    q = np.clip(np.nan_to_num(cells, nan=0.0, posinf=top, neginf=0.0), 0, top).astype(np.uint64)
-    code = (_spread_bits(q[:, 0]) | (_spread_bits(q[:, 1]) << np.uint64(1))
-            | (_spread_bits(q[:, 2]) << np.uint64(2)))
-    return np.argsort(code, kind="stable")
 
 
 # -- clearances ----------------------------------------------------------------------------
