@@ -176,12 +176,12 @@ def _unit_edge(X, r, j, floor):
     return (X[j, 0] - X[r, 0]) * inv, (X[j, 1] - X[r, 1]) * inv, (X[j, 2] - X[r, 2]) * inv, d
 
 
-@kernel
-def _scale_dependent_pass(indptr, indices, counts, movable, X, D, floor, out):
-    for r in prange(len(indptr) - 1):
+@serial_kernel
+def _scale_dependent_rows(start, stop, indptr, indices, counts, movable, X, D, floor, out):
+    for r in range(np.uint64(start), np.uint64(stop)):
         s0 = s1 = s2 = length = 0.0
         if movable[r]:
-            for k in range(indptr[r], indptr[r + 1]):
+            for k in range(indptr[r], indptr[r + np.uint64(1)]):
                 c = float(counts[k])
                 u0, u1, u2, d = _unit_edge(X, r, indices[k], floor)
                 s0 += c * u0
@@ -190,13 +190,17 @@ def _scale_dependent_pass(indptr, indices, counts, movable, X, D, floor, out):
                 length += c * d
         if length > 0:
             g = D / length
-            out[r, 0] = X[r, 0] + g * s0
-            out[r, 1] = X[r, 1] + g * s1
-            out[r, 2] = X[r, 2] + g * s2
+            _store_row(out, r, X[r, 0] + g * s0, X[r, 1] + g * s1, X[r, 2] + g * s2)
         else:
-            out[r, 0] = X[r, 0]
-            out[r, 1] = X[r, 1]
-            out[r, 2] = X[r, 2]
+            _store_row(out, r, X[r, 0], X[r, 1], X[r, 2])
+
+
+@kernel
+def _scale_dependent_pass(indptr, indices, counts, movable, X, D, floor, out):
+    n = len(indptr) - 1
+    for k in prange((n + BLOCK - 1) // BLOCK):
+        _scale_dependent_rows(k * BLOCK, min(n, (k + 1) * BLOCK), indptr, indices, counts,
+                              movable, X, D, floor, out)
 
 
 def edge_face_counts(topo: CompactTopology) -> np.ndarray:
