@@ -94,7 +94,7 @@ def test_uniform_weights_are_not_frozen():
 def test_weighted_sum_is_the_loops_whatever_the_degree(degree):
     """Rows of six take an unrolled path: it must give the plain loop's sum bit for bit,
     the loop compiled with the kernels' options (fused multiply-adds allowed), and agree with
-    the sum in Python floats to rounding."""
+    numpy's dot product to rounding."""
     import numba
 
     from meshsmooth.kernels.frozen import _weighted_sum

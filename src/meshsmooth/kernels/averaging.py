@@ -55,7 +55,7 @@ __all__ = [
 ]
 
 # -- shared pieces ------------------------------------------------------------------------
-#: The ``parts`` argument of the uniform passes that asks for no bounding boxes.
+#: The ``parts`` argument of the uniform and frozen passes that asks for no bounding boxes.
 _NO_PARTS = np.empty((0, 7))
 
 

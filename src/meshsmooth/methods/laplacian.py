@@ -91,6 +91,10 @@ def laplacian_step(V: np.ndarray, L: sp.spmatrix, lam: float) -> np.ndarray:
 #: frozen cotangent call took 246–273 ms renumbered against 210–223 in the input numbering
 #: at 10 iterations, 289–342 against 272–278 at 20 and 336–359 against 335–346 at 30
 #: (in-process, interleaved, 11 runs each), so the numbering pays after 30 to 40 iterations.
+#: With the frozen pass in blocks of rows (2026-12-17), two series of 7 interleaved calls
+#: gave, renumbered against not: 436/344 and 261/212 ms at 10 iterations, 517/509 and
+#: 317/271 at 20, 335/342 at 25, 562/577 and 363/404 at 30, 362/350 at 35, 648/727 at 40:
+#: the break-even still lies between 25 and 40.
 RENUMBER_AFTER = {"uniform": 12, "frozen": 40, "inverse-distance": 12, "cotangent": 2}
 
 #: Taubin iterations of one call from which the reverse Cuthill–McKee numbering with

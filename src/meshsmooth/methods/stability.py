@@ -28,7 +28,7 @@ the cheapest kernel step (a uniform Laplacian pass over a 556k-vertex mesh), or 
 own where a pass the run makes anyway computes it on the way: the copy or gather into and
 out of the kernels' numbering (the start of a run, its result, every state :meth:`iterate`
 hands out), the automatic stop's discrepancy, the finiteness check of a result kept in
-the input numbering, or the last pass of an iteration (the uniform averaging passes,
+the input numbering, or the last pass of an iteration (the uniform and frozen averaging passes,
 ``kernel_bounds`` of :class:`~meshsmooth.methods.base.Smoother`: on rows still in cache, at
 about two thirds of the cost of a pass of its own). :meth:`Smoother.run` on the kernel path
 checks every :data:`CHECK_STRIDE`-th iteration and always the last: a divergence is caught
