@@ -206,7 +206,7 @@ def reproduce(size: str) -> dict:
                      "runs": " ".join(f"{r['seconds']:.1f}" for r in runs),
                      "load (start / end)": run["load"],
                      "exit_code": next((r["exit_code"] for r in runs if r["exit_code"]), 0)})
-        targets.append({"target": text, "measured": f"{run['seconds']:.0f} s" + ("" if ok else
+        targets.append({"target": text, "measured": f"{run['seconds']:.3g} s" + ("" if ok else
                         " (failed)"), "met": ok and run["seconds"] < limit})
     notes = ["`cpu_s` is the CPU time (user + system) of the command and its worker processes; "
              "on 2 cores the wall time is at least half of it.",
