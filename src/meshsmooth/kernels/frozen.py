@@ -155,7 +155,7 @@ def _frozen_rows(start, stop, indptr, indices, coeff, active, Y, lam, base, use_
             d0 = lam * (s0 - Y[r, 0])
             d1 = lam * (s1 - Y[r, 1])
             d2 = lam * (s2 - Y[r, 2])
-            if use_base:
+            if use_base:  # in a branch of its own, the add stays unfused, as it always was
                 d0 += base[r, 0]
                 d1 += base[r, 1]
                 d2 += base[r, 2]
