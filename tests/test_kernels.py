@@ -405,9 +405,10 @@ def test_passes_asked_for_boxes_give_numpys_box_of_their_result_and_the_same_res
         "lam L": lambda **kw: av.laplacian_pass(X, topo, weights, 0.6, **kw),
         "taubin": lambda **kw: av.taubin_iteration(X, topo, weights, 0.6, -0.65, **kw),
         "bilaplacian": lambda **kw: av.bilaplacian_step(X, topo, weights, 0.3, **kw),
-        "frozen step": lambda **kw: av.averaging_step(X, topo, weights, 0.6,
-                                                      weights_at=frozen, **kw),
     }
+    if frozen is not None:  # uniform weights have no frozen form ("step" above)
+        steps["frozen step"] = lambda **kw: av.averaging_step(X, topo, weights, 0.6,
+                                                              weights_at=frozen, **kw)
     for name, step in steps.items():
         parts = block_parts(len(X))
         Y = step(parts=parts)
