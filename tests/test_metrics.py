@@ -276,6 +276,22 @@ def test_compiled_kernels_agree_with_their_numpy_versions():
     on = mm._on_feature(closest, ref._V, ref._F, face)
     assert np.array_equal(on, mm._on_feature_numpy(closest, ref._V, ref._F, face))
     assert on.any(axis=1).sum() > 100 and (on.sum(axis=1) == 2).sum() > 10
+    # ties: the kernel picks the faces the numpy version picks, for normals that favour one
+    # face of the feature and for equal normals (the first of equals in the vertex faces)
+    vf = ref._topology.vertex_faces
+    rng = np.random.default_rng(1)
+    for n_test in (rng.normal(size=(len(P), 3)), np.tile([0.0, 0.0, 1.0], (len(P), 1))):
+        n_test /= np.linalg.norm(n_test, axis=1)[:, None]
+        want = mm._best_of_ties_numpy(on, ref._F, face, vf, ref._normals, n_test)
+        got = mm._best_of_ties(closest, ref._V, ref._F, face, vf, ref._normals, n_test)
+        assert np.array_equal(got, want)
+        assert (got != face).sum() > 20  # ties that moved to another face
+    # the normal deviations: numpy's einsum of the differences, bit for bit
+    area = np.where(rng.random(len(P)) < 0.1, 0.0, 1.0)
+    diff = ref._normals[face] - n_test
+    want = np.einsum("ij,ij->i", diff, diff)
+    want[area == 0.0] = 0.0
+    assert np.array_equal(mm._normal_deviations(ref._normals, face, n_test, area), want)
 
 
 # -- the shared pairs ----------------------------------------------------------------------

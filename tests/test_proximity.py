@@ -172,6 +172,34 @@ def test_grid_search_from_any_start_face_finds_the_closest_face():
     np.testing.assert_allclose(np.linalg.norm(closest - points, axis=1), dist, atol=1e-14)
 
 
+def test_one_pass_with_the_grid_equals_the_rings_then_the_grid():
+    # warm_closest_points(grid=...) searches the grid from where the rings stopped, in the
+    # same pass: the answers of the two passes, bit for bit
+    mesh = _jittered_sphere(2)
+    ref = Reference(mesh)
+    packed, rings, clearance = ref._local_index()
+    grid = ref._face_grid()
+    rng = np.random.default_rng(7)
+    points = mesh.V[rng.integers(0, mesh.n_vertices, 400)] + 0.05 * rng.normal(size=(400, 3))
+    points[:2] = [[np.nan, 0.0, 0.0], [0.0, 0.0, 0.0]]  # no answer; the centre
+    guess = rng.integers(-1, mesh.n_faces, 400)  # poor guesses: many fail the rings
+    guess[:2] = 0
+    d2, face, closest, ok = proximity.warm_closest_points(points, guess, packed, rings,
+                                                          clearance)
+    rest = np.flatnonzero(~ok & (guess >= 0))
+    assert 50 < len(rest) < 390
+    ended = face.copy()  # where the rings stopped: the start of the grid search
+    r = proximity.bounded_closest_points(points[rest], face[rest], packed, grid)
+    d2[rest], face[rest], closest[rest] = r[0], r[1], r[2]
+    ok[rest] = r[3]
+    got = proximity.warm_closest_points(points, guess, packed, rings, clearance, grid=grid)
+    assert np.array_equal(got[3], ok)
+    assert not ok[0]  # and the centre, its cube over every cell, is left to the tree
+    for a, b in zip(got[:3], (d2, face, closest)):
+        assert np.array_equal(a[ok], b[ok])
+    assert np.array_equal(got[1][~ok], ended[~ok])  # where a wider search would start
+
+
 def test_grid_search_leaves_far_points_and_missing_starts_to_the_tree():
     mesh = _jittered_sphere(2)
     near = mesh.V[:3] * 1.01

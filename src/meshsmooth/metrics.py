@@ -190,16 +190,13 @@ class Reference:
         if guess is None or len(guess) != len(points):
             d2, face, closest = self._tree.squared_distance(self._V, self._F, points)
             return np.maximum(d2, 0.0), face.astype(np.int64, copy=False), closest
-        from .kernels.proximity import bounded_closest_points, warm_closest_points
+        from .kernels.proximity import warm_closest_points
 
         index = self._local_index()  # packed faces, rings, clearances
-        d2, face, closest, ok = warm_closest_points(points, guess, *index)
+        # the rings first, then the grid where they cannot certify, in one pass
+        d2, face, closest, ok = warm_closest_points(points, guess, *index,
+                                                    grid=self._face_grid())
         rest = np.flatnonzero(~ok)
-        if len(rest):
-            d2r, fr, cr, okr = bounded_closest_points(points[rest], face[rest], index[0],
-                                                      self._face_grid())
-            d2[rest], face[rest], closest[rest] = d2r, fr, cr
-            rest = rest[~okr]
         if len(rest):
             d2r, fr, cr = self._tree.squared_distance(self._V, self._F, points[rest])
             d2[rest], face[rest], closest[rest] = np.maximum(d2r, 0.0), fr, cr
@@ -218,30 +215,8 @@ class Reference:
             return face
         # the closest point lies on an edge or a vertex of its face when a barycentric
         # coordinate vanishes: every face sharing that edge or vertex is equally close
-        on = _on_feature(closest, self._V, self._F, face)
-        tied = np.flatnonzero(on[:, 0] | on[:, 1] | on[:, 2])  # (a tenth of on.any(axis=1))
-        if len(tied) == 0:
-            return face
-        corners = self._F[face[tied]]  # (t, 3)
-        keep_corner = ~on[tied]
-        # the feature: an edge (two corners kept) or a vertex (one kept)
-        u = np.where(keep_corner[:, 0], corners[:, 0],
-                     np.where(keep_corner[:, 1], corners[:, 1], corners[:, 2]))
-        w = np.where(keep_corner.sum(axis=1) == 2,
-                     np.where(keep_corner[:, 2], corners[:, 2], corners[:, 1]), -1)
-        # candidates: the faces around u that also contain w (edge uw) or all of them (w = -1)
-        indptr, vf = self._topology.vertex_faces
-        start, count = indptr[u], indptr[u + 1] - indptr[u]
-        owner = np.repeat(np.arange(len(tied)), count)
-        cand = vf[np.repeat(start - np.cumsum(count) + count, count) + np.arange(count.sum())]
-        shares = (w[owner] < 0) | (self._F[cand] == w[owner, None]).any(axis=1)
-        owner, cand = owner[shares], cand[shares]
-        score = np.einsum("ij,ij->i", self._normals[cand], n_test[tied[owner]])
-        order = np.lexsort((-score, owner))  # best score first within each tied centroid
-        first_of_owner = np.flatnonzero(np.r_[True, np.diff(owner[order]) != 0])
-        out = face.copy()
-        out[tied] = cand[order[first_of_owner]]
-        return out
+        return _best_of_ties(closest, self._V, self._F, face, self._topology.vertex_faces,
+                             self._normals, n_test)
 
     def _evaluate(self, test, *, vertices: bool, normals: bool, guesses=None) -> dict:
         """The per-vertex and per-face terms of E_v and E_n; ``guesses`` (a dict, keys
@@ -263,10 +238,8 @@ class Reference:
             found = {}
             face = self._closest_faces(centroids, n_test, g.get("centroids"), found)
             g["centroids"] = found["faces"]
-            diff = self._normals[face] - n_test
-            dev2 = np.einsum("ij,ij->i", diff, diff)
-            dev2[double_area == 0.0] = 0.0  # no normal, and zero weight in E_n
-            out["dev2"] = dev2
+            # |n(T) - n(T')|^2, zero for a face of no area (no normal, and zero weight)
+            out["dev2"] = _normal_deviations(self._normals, face, n_test, double_area)
         out["F"] = F
         return out
 
@@ -460,27 +433,32 @@ def _face_geometry(V: np.ndarray, F: np.ndarray):
     return normals, double_area, centroids
 
 
+@kernel(contract=False, parallel=False, inline="always")
+def _kept_corners(points, q, V, F, f):  # pragma: no cover - compiled
+    """Whether each barycentric coordinate of ``points[q]`` in face ``f`` is at least
+    ``_ON_FEATURE`` (the negation of one row of :func:`_on_feature_numpy`)."""
+    a, b, c = F[f, 0], F[f, 1], F[f, 2]
+    d11 = d12 = d22 = dp1 = dp2 = 0.0
+    for x in range(3):
+        e1 = V[b, x] - V[a, x]
+        e2 = V[c, x] - V[a, x]
+        ep = points[q, x] - V[a, x]
+        d11 += e1 * e1
+        d12 += e1 * e2
+        d22 += e2 * e2
+        dp1 += ep * e1
+        dp2 += ep * e2
+    denom = d11 * d22 - d12 * d12
+    v = (d22 * dp1 - d12 * dp2) / denom
+    w = (d11 * dp2 - d12 * dp1) / denom
+    return not (1.0 - v - w < _ON_FEATURE), not (v < _ON_FEATURE), not (w < _ON_FEATURE)
+
+
 @kernel(contract=False)
 def _on_feature_rows(points, V, F, face, out):  # pragma: no cover - compiled
     for q in prange(points.shape[0]):
-        f = face[q]
-        a, b, c = F[f, 0], F[f, 1], F[f, 2]
-        d11 = d12 = d22 = dp1 = dp2 = 0.0
-        for x in range(3):
-            e1 = V[b, x] - V[a, x]
-            e2 = V[c, x] - V[a, x]
-            ep = points[q, x] - V[a, x]
-            d11 += e1 * e1
-            d12 += e1 * e2
-            d22 += e2 * e2
-            dp1 += ep * e1
-            dp2 += ep * e2
-        denom = d11 * d22 - d12 * d12
-        v = (d22 * dp1 - d12 * dp2) / denom
-        w = (d11 * dp2 - d12 * dp1) / denom
-        out[q, 0] = 1.0 - v - w < _ON_FEATURE
-        out[q, 1] = v < _ON_FEATURE
-        out[q, 2] = w < _ON_FEATURE
+        keep0, keep1, keep2 = _kept_corners(points, q, V, F, face[q])
+        out[q, 0], out[q, 1], out[q, 2] = not keep0, not keep1, not keep2
 
 
 def _on_feature(points: np.ndarray, V: np.ndarray, F: np.ndarray, face: np.ndarray):
@@ -488,6 +466,97 @@ def _on_feature(points: np.ndarray, V: np.ndarray, F: np.ndarray, face: np.ndarr
     out = np.empty((len(points), 3), dtype=np.bool_)
     with launch(len(points)):
         _on_feature_rows(points, V, F, face, out)
+    return out
+
+
+def _best_of_ties_numpy(on, F, face, vertex_faces, normals, n_test):
+    """The faces ``face`` (k,) of M with every tie resolved (``ties="best"``): where ``on``
+    (k, 3, from :func:`_on_feature_numpy`) puts the closest point on an edge or a vertex of
+    its face, the face sharing that feature whose normal is closest to ``n_test`` (k, 3),
+    the first in the order of ``vertex_faces`` among equals."""
+    tied = np.flatnonzero(on[:, 0] | on[:, 1] | on[:, 2])  # (a tenth of on.any(axis=1))
+    if len(tied) == 0:
+        return face
+    corners = F[face[tied]]  # (t, 3)
+    keep_corner = ~on[tied]
+    # the feature: an edge (two corners kept) or a vertex (one kept)
+    u = np.where(keep_corner[:, 0], corners[:, 0],
+                 np.where(keep_corner[:, 1], corners[:, 1], corners[:, 2]))
+    w = np.where(keep_corner.sum(axis=1) == 2,
+                 np.where(keep_corner[:, 2], corners[:, 2], corners[:, 1]), -1)
+    # candidates: the faces around u that also contain w (edge uw) or all of them (w = -1)
+    indptr, vf = vertex_faces
+    start, count = indptr[u], indptr[u + 1] - indptr[u]
+    owner = np.repeat(np.arange(len(tied)), count)
+    cand = vf[np.repeat(start - np.cumsum(count) + count, count) + np.arange(count.sum())]
+    shares = (w[owner] < 0) | (F[cand] == w[owner, None]).any(axis=1)
+    owner, cand = owner[shares], cand[shares]
+    score = np.einsum("ij,ij->i", normals[cand], n_test[tied[owner]])
+    order = np.lexsort((-score, owner))  # best score first within each tied centroid
+    first_of_owner = np.flatnonzero(np.r_[True, np.diff(owner[order]) != 0])
+    out = face.copy()
+    out[tied] = cand[order[first_of_owner]]
+    return out
+
+
+@kernel(contract=False, parallel=False, inline="always")
+def _dot3(a, i, b, j):  # pragma: no cover - compiled
+    """``a[i] . b[j]`` summed as numpy's ``einsum("ij,ij->i")`` sums a row of three (its
+    vector loop adds the first and the third product, then the second): the same bits."""
+    return (a[i, 0] * b[j, 0] + a[i, 2] * b[j, 2]) + a[i, 1] * b[j, 1]
+
+
+@kernel(contract=False)
+def _tie_rows(points, V, F, face, vf_indptr, vf, normals, n_test,
+              out):  # pragma: no cover - compiled; see _best_of_ties_numpy
+    for q in prange(points.shape[0]):
+        f = face[q]
+        out[q] = f
+        keep0, keep1, keep2 = _kept_corners(points, q, V, F, f)
+        kept = int(keep0) + int(keep1) + int(keep2)
+        if kept == 3:
+            continue
+        c0, c1, c2 = F[f, 0], F[f, 1], F[f, 2]
+        u = c0 if keep0 else (c1 if keep1 else c2)
+        w = (c2 if keep2 else c1) if kept == 2 else -1
+        best = -np.inf
+        for t in range(vf_indptr[u], vf_indptr[u + 1]):
+            g = vf[t]
+            if w >= 0 and F[g, 0] != w and F[g, 1] != w and F[g, 2] != w:
+                continue
+            score = _dot3(normals, g, n_test, q)
+            if score > best:  # the first of equal scores
+                best = score
+                out[q] = g
+
+
+def _best_of_ties(points, V, F, face, vertex_faces, normals, n_test):
+    """:func:`_best_of_ties_numpy` (with the flags of :func:`_on_feature`) in one parallel
+    pass over the points: the same faces."""
+    out = np.empty(len(face), dtype=np.int64)
+    with launch(len(points)):
+        _tie_rows(points, V, F, face, vertex_faces[0], vertex_faces[1], normals, n_test, out)
+    return out
+
+
+@kernel(contract=False)
+def _deviation_rows(normals, face, n_test, double_area, out):  # pragma: no cover - compiled
+    for q in prange(face.shape[0]):
+        if double_area[q] == 0.0:
+            out[q] = 0.0
+            continue
+        d0 = normals[face[q], 0] - n_test[q, 0]
+        d1 = normals[face[q], 1] - n_test[q, 1]
+        d2 = normals[face[q], 2] - n_test[q, 2]
+        out[q] = (d0 * d0 + d2 * d2) + d1 * d1  # einsum's order (see _dot3)
+
+
+def _normal_deviations(normals, face, n_test, double_area):
+    """``|normals[face] - n_test|^2`` (k,), 0 where ``double_area`` is 0: the einsum of
+    ``normals[face] - n_test`` with itself in one parallel pass (the same bits)."""
+    out = np.empty(len(face))
+    with launch(len(face)):
+        _deviation_rows(normals, face, n_test, double_area, out)
     return out
 
 

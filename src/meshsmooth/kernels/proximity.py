@@ -279,6 +279,16 @@ def face_grid(V: np.ndarray, F: np.ndarray, cell: float) -> FaceGrid:
     return FaceGrid(lo, cell, dims, cell_ptr, cell_faces, boxes_lo, boxes_hi)
 
 
+#: Grid cells a bounded search may visit; a query whose box covers more (a point far from
+#: M, or a poor start) is left to the caller's spatial tree.
+GRID_SEARCH_CELLS = 64
+
+#: The grid arguments of a query without a grid (typed as a grid's, so that both compile
+#: to one specialization).
+_NO_GRID = FaceGrid(np.zeros(3), 1.0, np.ones(3, dtype=np.int64), np.zeros(1, dtype=np.int64),
+                    np.zeros(0, dtype=np.int64), np.zeros((0, 3)), np.zeros((0, 3)))
+
+
 # -- clearances ----------------------------------------------------------------------------
 @kernel
 def _clearances(V, F, ring_ptr, ring, boxes_lo, boxes_hi, lo, cell, dims, cell_ptr,
@@ -368,11 +378,54 @@ def _by_guess(guess, m):  # pragma: no cover - compiled; a counting sort
     return order
 
 
+@serial_kernel(inline="always")
+def _grid_search(px, py, pz, S0, tri, boxes_lo, boxes_hi, lo, cell, dims, cell_ptr,
+                 cell_faces, max_cells):  # pragma: no cover - compiled
+    """The search of :func:`bounded_closest_points` from face ``S0``: ``(found, d2,
+    face)``."""
+    if not np.isfinite(px + py + pz):
+        return False, 0.0, S0
+    ny, nz = dims[1], dims[2]
+    # the start face is a face of M: no closer face lies outside its distance
+    best = _packed_d2(px, py, pz, tri, S0)
+    best_face = S0
+    u = np.sqrt(best) * (1.0 + MARGIN)
+    i0, i1 = _cell_span(px - u, px + u, lo[0], cell, dims[0])
+    j0, j1 = _cell_span(py - u, py + u, lo[1], cell, ny)
+    k0, k1 = _cell_span(pz - u, pz + u, lo[2], cell, nz)
+    if (i1 - i0 + 1) * (j1 - j0 + 1) * (k1 - k0 + 1) > max_cells:
+        return False, 0.0, S0
+    for i in range(i0, i1 + 1):
+        for j in range(j0, j1 + 1):
+            for kk in range(k0, k1 + 1):
+                c = (i * ny + j) * nz + kk
+                for e in range(cell_ptr[c], cell_ptr[c + 1]):
+                    g = cell_faces[e]
+                    # the gap between p and the face's box bounds its distance below
+                    gx = max(boxes_lo[g, 0] - px, px - boxes_hi[g, 0], 0.0)
+                    gy = max(boxes_lo[g, 1] - py, py - boxes_hi[g, 1], 0.0)
+                    gz = max(boxes_lo[g, 2] - pz, pz - boxes_hi[g, 2], 0.0)
+                    if gx * gx + gy * gy + gz * gz >= best:
+                        continue
+                    d = _packed_d2(px, py, pz, tri, g)
+                    if d < best:
+                        best, best_face = d, g
+    return True, best, best_face
+
+
+@serial_kernel(inline="always")
+def _answer(q, px, py, pz, tri, d2, face, d2_out, face_out, closest_out):  # pragma: no cover
+    qx, qy, qz = _closest_on_packed(px, py, pz, tri, face)
+    d2_out[q] = d2
+    face_out[q] = face
+    closest_out[q, 0], closest_out[q, 1], closest_out[q, 2] = qx, qy, qz
+
+
 @kernel
-def _warm_query(points, guess, order, tri, ring_ptr, ring, clearance, d2_out, face_out,
+def _warm_query(points, guess, order, tri, ring_ptr, ring, clearance, search_grid, boxes_lo,
+                boxes_hi, lo, cell, dims, cell_ptr, cell_faces, max_cells, d2_out, face_out,
                 closest_out, certified):  # pragma: no cover - compiled; see the module notes
-    k = points.shape[0]
-    for i in prange(k):
+    for i in prange(points.shape[0]):
         q = order[i]
         certified[q] = False
         T = guess[q]
@@ -398,17 +451,21 @@ def _warm_query(points, guess, order, tri, ring_ptr, ring, clearance, d2_out, fa
                     best, best_face = d, S
             bound = clearance[T] - np.sqrt(dT) * (1.0 + MARGIN)
             if bound > 0.0 and best * (1.0 + MARGIN) <= bound * bound:
-                qx, qy, qz = _closest_on_packed(px, py, pz, tri, best_face)
-                d2_out[q] = best
-                face_out[q] = best_face
-                closest_out[q, 0], closest_out[q, 1], closest_out[q, 2] = qx, qy, qz
+                _answer(q, px, py, pz, tri, best, best_face, d2_out, face_out, closest_out)
                 certified[q] = True
                 break
             if best_face == T:
                 break
             T = best_face
-        if not certified[q]:
-            face_out[q] = T  # the last ring centre: the start of a wider search
+        if certified[q]:
+            continue
+        face_out[q] = T  # the last ring centre: the start of a wider search
+        if search_grid:
+            ok, best, face = _grid_search(px, py, pz, T, tri, boxes_lo, boxes_hi, lo, cell,
+                                          dims, cell_ptr, cell_faces, max_cells)
+            if ok:
+                _answer(q, px, py, pz, tri, best, face, d2_out, face_out, closest_out)
+                certified[q] = True
 
 
 def pack_faces(V: np.ndarray, F: np.ndarray, normals: np.ndarray) -> np.ndarray:
@@ -417,7 +474,8 @@ def pack_faces(V: np.ndarray, F: np.ndarray, normals: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(np.concatenate([V[F].reshape(len(F), 9), normals], axis=1))
 
 
-def warm_closest_points(points, guess, packed, rings, clearance):
+def warm_closest_points(points, guess, packed, rings, clearance, *,
+                        grid: FaceGrid | None = None, max_cells: int | None = None):
     """Closest points of M to ``points``, started from guessed faces, where certified.
 
     Parameters
@@ -432,6 +490,12 @@ def warm_closest_points(points, guess, packed, rings, clearance):
         The ring N(T) of every face.
     clearance : (m,) float64 array
         From :func:`clearances`.
+    grid : FaceGrid, optional
+        The faces binned by :func:`face_grid`: a query the rings cannot certify is then
+        searched in it in the same pass, as :func:`bounded_closest_points` would from the
+        face the local search ended at (the same answers, without a second pass).
+    max_cells : int, optional
+        The grid search's limit (default :data:`GRID_SEARCH_CELLS`).
 
     Returns
     -------
@@ -443,7 +507,8 @@ def warm_closest_points(points, guess, packed, rings, clearance):
     closest : (k, 3) float64 array
         The closest point of M (where certified).
     certified : (k,) bool array
-        Where the answer is exact; the other entries are undefined.
+        Where the answer is exact (by the rings or the grid); the other entries are
+        undefined.
     """
     # writable arrays (copies only where needed): a read-only input (Mesh.V) would compile a
     # second specialization
@@ -458,61 +523,31 @@ def warm_closest_points(points, guess, packed, rings, clearance):
     # worth a pass over the faces' counters.
     order = (_by_guess(guess, len(packed)) if 8 * k >= len(packed)
              else np.arange(k, dtype=np.int64))
+    g = _NO_GRID if grid is None else grid
+    cells = GRID_SEARCH_CELLS if max_cells is None else int(max_cells)
     with launch(k):
-        _warm_query(points, guess, order, packed, rings[0], rings[1], clearance, d2, face,
-                    closest, certified)
+        _warm_query(points, guess, order, packed, rings[0], rings[1], clearance,
+                    grid is not None, g.boxes_lo, g.boxes_hi, g.lo, float(g.cell), g.dims,
+                    g.cell_ptr, g.cell_faces, cells, d2, face, closest, certified)
     return d2, face, closest, certified
 
 
 # -- the search a local one could not certify ----------------------------------------------
-#: Grid cells a bounded search may visit; a query whose box covers more (a point far from
-#: M, or a poor start) is left to the caller's spatial tree.
-GRID_SEARCH_CELLS = 64
-
-
 @kernel
 def _bounded_query(points, start, tri, boxes_lo, boxes_hi, lo, cell, dims, cell_ptr,
                    cell_faces, max_cells, d2_out, face_out, closest_out,
                    found):  # pragma: no cover - compiled; see bounded_closest_points
-    k = points.shape[0]
-    ny, nz = dims[1], dims[2]
-    for q in prange(k):
+    for q in prange(points.shape[0]):
         found[q] = False
         S0 = start[q]
         if S0 < 0:
             continue
         px, py, pz = points[q, 0], points[q, 1], points[q, 2]
-        if not np.isfinite(px + py + pz):
-            continue
-        # the start face is a face of M: no closer face lies outside its distance
-        best = _packed_d2(px, py, pz, tri, S0)
-        best_face = S0
-        u = np.sqrt(best) * (1.0 + MARGIN)
-        i0, i1 = _cell_span(px - u, px + u, lo[0], cell, dims[0])
-        j0, j1 = _cell_span(py - u, py + u, lo[1], cell, ny)
-        k0, k1 = _cell_span(pz - u, pz + u, lo[2], cell, nz)
-        if (i1 - i0 + 1) * (j1 - j0 + 1) * (k1 - k0 + 1) > max_cells:
-            continue
-        for i in range(i0, i1 + 1):
-            for j in range(j0, j1 + 1):
-                for kk in range(k0, k1 + 1):
-                    c = (i * ny + j) * nz + kk
-                    for e in range(cell_ptr[c], cell_ptr[c + 1]):
-                        g = cell_faces[e]
-                        # the gap between p and the face's box bounds its distance below
-                        gx = max(boxes_lo[g, 0] - px, px - boxes_hi[g, 0], 0.0)
-                        gy = max(boxes_lo[g, 1] - py, py - boxes_hi[g, 1], 0.0)
-                        gz = max(boxes_lo[g, 2] - pz, pz - boxes_hi[g, 2], 0.0)
-                        if gx * gx + gy * gy + gz * gz >= best:
-                            continue
-                        d = _packed_d2(px, py, pz, tri, g)
-                        if d < best:
-                            best, best_face = d, g
-        qx, qy, qz = _closest_on_packed(px, py, pz, tri, best_face)
-        d2_out[q] = best
-        face_out[q] = best_face
-        closest_out[q, 0], closest_out[q, 1], closest_out[q, 2] = qx, qy, qz
-        found[q] = True
+        ok, best, face = _grid_search(px, py, pz, S0, tri, boxes_lo, boxes_hi, lo, cell, dims,
+                                      cell_ptr, cell_faces, max_cells)
+        if ok:
+            _answer(q, px, py, pz, tri, best, face, d2_out, face_out, closest_out)
+            found[q] = True
 
 
 def bounded_closest_points(points, start, packed, grid: FaceGrid, *,
