@@ -378,11 +378,15 @@ def _by_guess(guess, m):  # pragma: no cover - compiled; a counting sort
     return order
 
 
-@serial_kernel(inline="always")
+@serial_kernel
 def _grid_search(px, py, pz, S0, tri, boxes_lo, boxes_hi, lo, cell, dims, cell_ptr,
                  cell_faces, max_cells):  # pragma: no cover - compiled
     """The search of :func:`bounded_closest_points` from face ``S0``: ``(found, d2,
-    face)``."""
+    face)``.
+
+    Not inlined: both kernels that search the grid call this one compiled function, so that
+    a query gets the same bits from either (inlined, each caller's code may fuse other
+    products and sums into multiply-adds: ``kernels.jit``)."""
     if not np.isfinite(px + py + pz):
         return False, 0.0, S0
     ny, nz = dims[1], dims[2]
