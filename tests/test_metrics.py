@@ -292,6 +292,9 @@ def test_compiled_kernels_agree_with_their_numpy_versions():
     want = np.einsum("ij,ij->i", diff, diff)
     want[area == 0.0] = 0.0
     assert np.array_equal(mm._normal_deviations(ref._normals, face, n_test, area), want)
+    # E_v's corner sums: numpy's, bit for bit
+    d2 = rng.random(len(V))
+    assert np.array_equal(mm._corner_sums(d2, F), d2[F[:, 0]] + d2[F[:, 1]] + d2[F[:, 2]])
 
 
 # -- the shared pairs ----------------------------------------------------------------------

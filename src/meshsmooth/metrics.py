@@ -246,9 +246,8 @@ class Reference:
     @staticmethod
     def _E_v(ev: dict) -> float:
         # sum_P A(P) d(P)^2 = sum_T A(T) (d0^2 + d1^2 + d2^2): each face once per corner
-        # (the corners added in order, as .sum(axis=1) does, in a fifth of its time)
-        d2, F = ev["d2"], ev["F"]
-        per_face = d2[F[:, 0]] + d2[F[:, 1]] + d2[F[:, 2]]
+        # (the corners added in order, as .sum(axis=1) does)
+        per_face = _corner_sums(ev["d2"], ev["F"])
         return _finite_sqrt(0.5 * (ev["double_area"] @ per_face) / (3.0 * ev["area"]), "E_v")
 
     @staticmethod
@@ -557,6 +556,21 @@ def _normal_deviations(normals, face, n_test, double_area):
     out = np.empty(len(face))
     with launch(len(face)):
         _deviation_rows(normals, face, n_test, double_area, out)
+    return out
+
+
+@kernel
+def _corner_sum_rows(values, F, out):  # pragma: no cover - compiled
+    for f in prange(F.shape[0]):
+        out[f] = (values[F[f, 0]] + values[F[f, 1]]) + values[F[f, 2]]
+
+
+def _corner_sums(values, F):
+    """``values[F[:, 0]] + values[F[:, 1]] + values[F[:, 2]]`` (m,) in one parallel pass (sums
+    only: the same bits)."""
+    out = np.empty(len(F))
+    with launch(len(F)):
+        _corner_sum_rows(values, F, out)
     return out
 
 
