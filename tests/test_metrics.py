@@ -277,21 +277,27 @@ def test_compiled_kernels_agree_with_their_numpy_versions():
     assert np.array_equal(on, mm._on_feature_numpy(closest, ref._V, ref._F, face))
     assert on.any(axis=1).sum() > 100 and (on.sum(axis=1) == 2).sum() > 10
     # ties: the kernel picks the faces the numpy version picks, for normals that favour one
-    # face of the feature and for equal normals (the first of equals in the vertex faces)
+    # face of the feature, for equal scores (the first of equals in the vertex faces) and
+    # for NaN scores (a NaN only where every score is one)
     vf = ref._topology.vertex_faces
     rng = np.random.default_rng(1)
-    for n_test in (rng.normal(size=(len(P), 3)), np.tile([0.0, 0.0, 1.0], (len(P), 1))):
-        n_test /= np.linalg.norm(n_test, axis=1)[:, None]
-        want = mm._best_of_ties_numpy(on, ref._F, face, vf, ref._normals, n_test)
-        got = mm._best_of_ties(closest, ref._V, ref._F, face, vf, ref._normals, n_test)
+    n_random = rng.normal(size=(len(P), 3))
+    n_random /= np.linalg.norm(n_random, axis=1)[:, None]
+    n_nan = n_random.copy()
+    n_nan[::7] = np.nan
+    flat = np.tile([0.0, 0.0, 1.0], (len(ref._F), 1))  # every face scores the same
+    for normals, n_test, moved in ((ref._normals, n_random, 20), (flat, n_random, 20),
+                                   (ref._normals, n_nan, 20)):
+        want = mm._best_of_ties_numpy(on, ref._F, face, vf, normals, n_test)
+        got = mm._best_of_ties(closest, ref._V, ref._F, face, vf, normals, n_test)
         assert np.array_equal(got, want)
-        assert (got != face).sum() > 20  # ties that moved to another face
-    # the normal deviations: numpy's einsum of the differences, bit for bit
+        assert (got != face).sum() > moved  # ties that moved to another face
+    # the normal deviations, summed as (d0^2 + d2^2) + d1^2 (numpy's einsum on x86)
     area = np.where(rng.random(len(P)) < 0.1, 0.0, 1.0)
-    diff = ref._normals[face] - n_test
-    want = np.einsum("ij,ij->i", diff, diff)
+    d = ref._normals[face] - n_random
+    want = (d[:, 0] * d[:, 0] + d[:, 2] * d[:, 2]) + d[:, 1] * d[:, 1]
     want[area == 0.0] = 0.0
-    assert np.array_equal(mm._normal_deviations(ref._normals, face, n_test, area), want)
+    assert np.array_equal(mm._normal_deviations(ref._normals, face, n_random, area), want)
     # E_v's corner sums: numpy's, bit for bit
     d2 = rng.random(len(V))
     assert np.array_equal(mm._corner_sums(d2, F), d2[F[:, 0]] + d2[F[:, 1]] + d2[F[:, 2]])

@@ -190,11 +190,12 @@ def test_one_pass_with_the_grid_equals_the_rings_then_the_grid():
     assert 50 < len(rest) < 390
     ended = face.copy()  # where the rings stopped: the start of the grid search
     r = proximity.bounded_closest_points(points[rest], face[rest], packed, grid)
+    assert 20 < r[3].sum() < len(rest)  # answered by the grid, and left to the tree
     d2[rest], face[rest], closest[rest] = r[0], r[1], r[2]
     ok[rest] = r[3]
     got = proximity.warm_closest_points(points, guess, packed, rings, clearance, grid=grid)
     assert np.array_equal(got[3], ok)
-    assert not ok[0]  # and the centre, its cube over every cell, is left to the tree
+    assert not ok[:2].any()  # the NaN point; the centre, its cube over every cell
     for a, b in zip(got[:3], (d2, face, closest)):
         assert np.array_equal(a[ok], b[ok])
     assert np.array_equal(got[1][~ok], ended[~ok])  # where a wider search would start

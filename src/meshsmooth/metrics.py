@@ -338,10 +338,10 @@ class Tracker:
 
     Every closest-point query starts from the face of M found for the same vertex or face
     centroid in the previous mesh, and keeps the answer of the local search only where
-    the clearances of the reference certify it (:mod:`meshsmooth.kernels.proximity`); the
-    tree answers the rest. The values are those of :meth:`Reference.metrics`, to rounding.
-    The first mesh, and a mesh whose vertex or face count differs from the previous one,
-    is measured with the tree alone.
+    the clearances of the reference certify it (:mod:`meshsmooth.kernels.proximity`); a
+    search in a grid of its faces, or the tree, answers the rest. The values are those of
+    :meth:`Reference.metrics`, to rounding. The first mesh, and a mesh whose vertex or face
+    count differs from the previous one, is measured with the tree alone.
 
     Parameters
     ----------
@@ -490,7 +490,8 @@ def _best_of_ties_numpy(on, F, face, vertex_faces, normals, n_test):
     cand = vf[np.repeat(start - np.cumsum(count) + count, count) + np.arange(count.sum())]
     shares = (w[owner] < 0) | (F[cand] == w[owner, None]).any(axis=1)
     owner, cand = owner[shares], cand[shares]
-    score = np.einsum("ij,ij->i", normals[cand], n_test[tied[owner]])
+    a, b = normals[cand], n_test[tied[owner]]
+    score = (a[:, 0] * b[:, 0] + a[:, 2] * b[:, 2]) + a[:, 1] * b[:, 1]  # as _dot3 sums
     order = np.lexsort((-score, owner))  # best score first within each tied centroid
     first_of_owner = np.flatnonzero(np.r_[True, np.diff(owner[order]) != 0])
     out = face.copy()
@@ -500,8 +501,9 @@ def _best_of_ties_numpy(on, F, face, vertex_faces, normals, n_test):
 
 @kernel(contract=False, parallel=False, inline="always")
 def _dot3(a, i, b, j):  # pragma: no cover - compiled
-    """``a[i] . b[j]`` summed as numpy's ``einsum("ij,ij->i")`` sums a row of three (its
-    vector loop adds the first and the third product, then the second): the same bits."""
+    """``a[i] . b[j]`` summed as ``(a0 b0 + a2 b2) + a1 b1``: the order in which numpy's
+    ``einsum("ij,ij->i")`` sums a row of three on x86 (its two-lane loop adds the first and
+    the third product, then the second; on aarch64 it fuses them), which E_n used before."""
     return (a[i, 0] * b[j, 0] + a[i, 2] * b[j, 2]) + a[i, 1] * b[j, 1]
 
 
@@ -519,14 +521,17 @@ def _tie_rows(points, V, F, face, vf_indptr, vf, normals, n_test,
         u = c0 if keep0 else (c1 if keep1 else c2)
         w = (c2 if keep2 else c1) if kept == 2 else -1
         best = -np.inf
+        chosen = -1
         for t in range(vf_indptr[u], vf_indptr[u + 1]):
             g = vf[t]
             if w >= 0 and F[g, 0] != w and F[g, 1] != w and F[g, 2] != w:
                 continue
             score = _dot3(normals, g, n_test, q)
-            if score > best:  # the first of equal scores
+            # the largest score, the first of equals; a NaN only where all are (as lexsort)
+            if chosen < 0 or score > best or (best != best and score == score):
                 best = score
-                out[q] = g
+                chosen = g
+        out[q] = chosen if chosen >= 0 else f  # (f itself is always a candidate)
 
 
 def _best_of_ties(points, V, F, face, vertex_faces, normals, n_test):
@@ -547,12 +552,13 @@ def _deviation_rows(normals, face, n_test, double_area, out):  # pragma: no cove
         d0 = normals[face[q], 0] - n_test[q, 0]
         d1 = normals[face[q], 1] - n_test[q, 1]
         d2 = normals[face[q], 2] - n_test[q, 2]
-        out[q] = (d0 * d0 + d2 * d2) + d1 * d1  # einsum's order (see _dot3)
+        out[q] = (d0 * d0 + d2 * d2) + d1 * d1  # the order of _dot3
 
 
 def _normal_deviations(normals, face, n_test, double_area):
-    """``|normals[face] - n_test|^2`` (k,), 0 where ``double_area`` is 0: the einsum of
-    ``normals[face] - n_test`` with itself in one parallel pass (the same bits)."""
+    """``|normals[face] - n_test|^2`` (k,), 0 where ``double_area`` is 0, in one parallel
+    pass (summed as :func:`_dot3`: numpy's einsum of the differences with itself on x86, to
+    the bit)."""
     out = np.empty(len(face))
     with launch(len(face)):
         _deviation_rows(normals, face, n_test, double_area, out)

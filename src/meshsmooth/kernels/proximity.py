@@ -46,7 +46,7 @@ __all__ = ["clearances", "pack_faces", "warm_closest_points", "FaceGrid",
            "face_grid", "bounded_closest_points", "clearances_numpy", "WALK_STEPS", "MARGIN",
            "GRID_SEARCH_CELLS"]
 
-#: Ring centres a query tries before it is left to the tree.
+#: Ring centres a query tries before it is left to the grid search (or the tree).
 WALK_STEPS = 4
 
 #: Relative margin taken off every clearance (and a point's distances) against rounding.
@@ -284,7 +284,7 @@ def face_grid(V: np.ndarray, F: np.ndarray, cell: float) -> FaceGrid:
 GRID_SEARCH_CELLS = 64
 
 #: The grid arguments of a query without a grid (typed as a grid's, so that both compile
-#: to one specialization).
+#: to one specialization; never read: its one cell's pointers are not a valid CSR).
 _NO_GRID = FaceGrid(np.zeros(3), 1.0, np.ones(3, dtype=np.int64), np.zeros(1, dtype=np.int64),
                     np.zeros(0, dtype=np.int64), np.zeros((0, 3)), np.zeros((0, 3)))
 
@@ -381,14 +381,15 @@ def _by_guess(guess, m):  # pragma: no cover - compiled; a counting sort
 @serial_kernel
 def _grid_search(px, py, pz, S0, tri, boxes_lo, boxes_hi, lo, cell, dims, cell_ptr,
                  cell_faces, max_cells):  # pragma: no cover - compiled
-    """The search of :func:`bounded_closest_points` from face ``S0``: ``(found, d2,
-    face)``.
+    """The search of :func:`bounded_closest_points` from face ``S0``: ``(found, d2, face,
+    qx, qy, qz)``, the last three the closest point.
 
-    Not inlined: both kernels that search the grid call this one compiled function, so that
-    a query gets the same bits from either (inlined, each caller's code may fuse other
-    products and sums into multiply-adds: ``kernels.jit``)."""
+    Not inlined by numba: both kernels that search the grid call this one compiled
+    function, the closest point included, so that a query gets the same answer from either
+    (inlined, each caller's code may fuse other products and sums into multiply-adds:
+    ``kernels.jit``)."""
     if not np.isfinite(px + py + pz):
-        return False, 0.0, S0
+        return False, 0.0, S0, 0.0, 0.0, 0.0
     ny, nz = dims[1], dims[2]
     # the start face is a face of M: no closer face lies outside its distance
     best = _packed_d2(px, py, pz, tri, S0)
@@ -398,7 +399,7 @@ def _grid_search(px, py, pz, S0, tri, boxes_lo, boxes_hi, lo, cell, dims, cell_p
     j0, j1 = _cell_span(py - u, py + u, lo[1], cell, ny)
     k0, k1 = _cell_span(pz - u, pz + u, lo[2], cell, nz)
     if (i1 - i0 + 1) * (j1 - j0 + 1) * (k1 - k0 + 1) > max_cells:
-        return False, 0.0, S0
+        return False, 0.0, S0, 0.0, 0.0, 0.0
     for i in range(i0, i1 + 1):
         for j in range(j0, j1 + 1):
             for kk in range(k0, k1 + 1):
@@ -414,12 +415,13 @@ def _grid_search(px, py, pz, S0, tri, boxes_lo, boxes_hi, lo, cell, dims, cell_p
                     d = _packed_d2(px, py, pz, tri, g)
                     if d < best:
                         best, best_face = d, g
-    return True, best, best_face
+    qx, qy, qz = _closest_on_packed(px, py, pz, tri, best_face)
+    return True, best, best_face, qx, qy, qz
 
 
 @serial_kernel(inline="always")
-def _answer(q, px, py, pz, tri, d2, face, d2_out, face_out, closest_out):  # pragma: no cover
-    qx, qy, qz = _closest_on_packed(px, py, pz, tri, face)
+def _store_answer(q, d2, face, qx, qy, qz, d2_out, face_out,
+                  closest_out):  # pragma: no cover - compiled
     d2_out[q] = d2
     face_out[q] = face
     closest_out[q, 0], closest_out[q, 1], closest_out[q, 2] = qx, qy, qz
@@ -455,7 +457,8 @@ def _warm_query(points, guess, order, tri, ring_ptr, ring, clearance, search_gri
                     best, best_face = d, S
             bound = clearance[T] - np.sqrt(dT) * (1.0 + MARGIN)
             if bound > 0.0 and best * (1.0 + MARGIN) <= bound * bound:
-                _answer(q, px, py, pz, tri, best, best_face, d2_out, face_out, closest_out)
+                qx, qy, qz = _closest_on_packed(px, py, pz, tri, best_face)
+                _store_answer(q, best, best_face, qx, qy, qz, d2_out, face_out, closest_out)
                 certified[q] = True
                 break
             if best_face == T:
@@ -465,10 +468,11 @@ def _warm_query(points, guess, order, tri, ring_ptr, ring, clearance, search_gri
             continue
         face_out[q] = T  # the last ring centre: the start of a wider search
         if search_grid:
-            ok, best, face = _grid_search(px, py, pz, T, tri, boxes_lo, boxes_hi, lo, cell,
-                                          dims, cell_ptr, cell_faces, max_cells)
+            ok, best, face, qx, qy, qz = _grid_search(px, py, pz, T, tri, boxes_lo, boxes_hi,
+                                                      lo, cell, dims, cell_ptr, cell_faces,
+                                                      max_cells)
             if ok:
-                _answer(q, px, py, pz, tri, best, face, d2_out, face_out, closest_out)
+                _store_answer(q, best, face, qx, qy, qz, d2_out, face_out, closest_out)
                 certified[q] = True
 
 
@@ -499,15 +503,16 @@ def warm_closest_points(points, guess, packed, rings, clearance, *,
         searched in it in the same pass, as :func:`bounded_closest_points` would from the
         face the local search ended at (the same answers, without a second pass).
     max_cells : int, optional
-        The grid search's limit (default :data:`GRID_SEARCH_CELLS`).
+        The grid search's limit (default :data:`GRID_SEARCH_CELLS`); unused without a grid.
 
     Returns
     -------
     d2 : (k,) float64 array
         Squared distance to M (where certified).
     face : (k,) int64 array
-        A closest face where certified; elsewhere the face the search ended at (the start
-        of :func:`bounded_closest_points`), or -1 for no guess.
+        A closest face where certified; elsewhere the face the ring search ended at (where
+        a wider search starts: :func:`bounded_closest_points`, the tree), or -1 for no
+        guess.
     closest : (k, 3) float64 array
         The closest point of M (where certified).
     certified : (k,) bool array
@@ -547,10 +552,10 @@ def _bounded_query(points, start, tri, boxes_lo, boxes_hi, lo, cell, dims, cell_
         if S0 < 0:
             continue
         px, py, pz = points[q, 0], points[q, 1], points[q, 2]
-        ok, best, face = _grid_search(px, py, pz, S0, tri, boxes_lo, boxes_hi, lo, cell, dims,
-                                      cell_ptr, cell_faces, max_cells)
+        ok, best, face, qx, qy, qz = _grid_search(px, py, pz, S0, tri, boxes_lo, boxes_hi, lo,
+                                                  cell, dims, cell_ptr, cell_faces, max_cells)
         if ok:
-            _answer(q, px, py, pz, tri, best, face, d2_out, face_out, closest_out)
+            _store_answer(q, best, face, qx, qy, qz, d2_out, face_out, closest_out)
             found[q] = True
 
 
