@@ -174,7 +174,9 @@ def test_grid_search_from_any_start_face_finds_the_closest_face():
 
 def test_one_pass_with_the_grid_equals_the_rings_then_the_grid():
     # warm_closest_points(grid=...) searches the grid from where the rings stopped, in the
-    # same pass: the answers of the two passes, bit for bit
+    # same pass: the answers of the two passes, to rounding (here bit for bit; a clean CI
+    # compile once differed in the last bit of some distances: the kernels may fuse
+    # products and sums into multiply-adds differently, kernels.jit)
     mesh = _jittered_sphere(2)
     ref = Reference(mesh)
     packed, rings, clearance = ref._local_index()
@@ -191,13 +193,16 @@ def test_one_pass_with_the_grid_equals_the_rings_then_the_grid():
     ended = face.copy()  # where the rings stopped: the start of the grid search
     r = proximity.bounded_closest_points(points[rest], face[rest], packed, grid)
     assert 20 < r[3].sum() < len(rest)  # answered by the grid, and left to the tree
+    assert np.array_equal(r[1][~r[3]], face[rest][~r[3]])  # the start, where not found
     d2[rest], face[rest], closest[rest] = r[0], r[1], r[2]
     ok[rest] = r[3]
     got = proximity.warm_closest_points(points, guess, packed, rings, clearance, grid=grid)
     assert np.array_equal(got[3], ok)
     assert not ok[:2].any()  # the NaN point; the centre, its cube over every cell
-    for a, b in zip(got[:3], (d2, face, closest)):
-        assert np.array_equal(a[ok], b[ok])
+    np.testing.assert_allclose(got[0][ok], d2[ok], rtol=1e-14, atol=0)
+    np.testing.assert_allclose(got[2][ok], closest[ok], rtol=0, atol=1e-14)
+    other = ok & (got[1] != face)  # another face only where both are as close (a tie)
+    np.testing.assert_allclose(got[0][other], d2[other], rtol=1e-14, atol=0)
     assert np.array_equal(got[1][~ok], ended[~ok])  # where a wider search would start
 
 

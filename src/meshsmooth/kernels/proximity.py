@@ -549,6 +549,7 @@ def _bounded_query(points, start, tri, boxes_lo, boxes_hi, lo, cell, dims, cell_
     for q in prange(points.shape[0]):
         found[q] = False
         S0 = start[q]
+        face_out[q] = S0  # where not found: the start, as warm_closest_points leaves it
         if S0 < 0:
             continue
         px, py, pz = points[q, 0], points[q, 1], points[q, 2]
@@ -586,7 +587,8 @@ def bounded_closest_points(points, start, packed, grid: FaceGrid, *,
     Returns
     -------
     d2, face, closest, found
-        As :func:`warm_closest_points`; ``found`` marks the exact answers.
+        As :func:`warm_closest_points`; ``found`` marks the exact answers, ``face`` is the
+        start face where there is none.
     """
     points = np.require(points, dtype=np.float64, requirements=["C", "W"])
     start = np.require(start, dtype=np.int64, requirements=["C", "W"])
