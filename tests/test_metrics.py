@@ -273,8 +273,7 @@ def test_compiled_kernels_agree_with_their_numpy_versions():
     ref = Reference(m)
     P = np.random.default_rng(0).normal(scale=0.8, size=(3000, 3))
     _, face, closest = ref._query(P)
-    on = mm._on_feature(closest, ref._V, ref._F, face)
-    assert np.array_equal(on, mm._on_feature_numpy(closest, ref._V, ref._F, face))
+    on = mm._on_feature_numpy(closest, ref._V, ref._F, face)
     assert on.any(axis=1).sum() > 100 and (on.sum(axis=1) == 2).sum() > 10
     # ties: the kernel picks the faces the numpy version picks, for normals that favour one
     # face of the feature, for equal scores (the first of equals in the vertex faces) and
@@ -286,12 +285,11 @@ def test_compiled_kernels_agree_with_their_numpy_versions():
     n_nan = n_random.copy()
     n_nan[::7] = np.nan
     flat = np.tile([0.0, 0.0, 1.0], (len(ref._F), 1))  # every face scores the same
-    for normals, n_test, moved in ((ref._normals, n_random, 20), (flat, n_random, 20),
-                                   (ref._normals, n_nan, 20)):
-        want = mm._best_of_ties_numpy(on, ref._F, face, vf, normals, n_test)
-        got = mm._best_of_ties(closest, ref._V, ref._F, face, vf, normals, n_test)
-        assert np.array_equal(got, want)
-        assert (got != face).sum() > moved  # ties that moved to another face
+    for normals, n_test in ((ref._normals, n_random), (flat, n_random), (ref._normals, n_nan)):
+        args = (closest, ref._V, ref._F, face, vf, normals, n_test)
+        got = mm._best_of_ties(*args)
+        assert np.array_equal(got, mm._best_of_ties_numpy(*args))
+        assert (got != face).sum() > 20  # ties that moved to another face
     # the normal deviations, summed as (d0^2 + d2^2) + d1^2 (numpy's einsum on x86)
     area = np.where(rng.random(len(P)) < 0.1, 0.0, 1.0)
     d = ref._normals[face] - n_random

@@ -435,7 +435,8 @@ def _face_geometry(V: np.ndarray, F: np.ndarray):
 @kernel(contract=False, parallel=False, inline="always")
 def _kept_corners(points, q, V, F, f):  # pragma: no cover - compiled
     """Whether each barycentric coordinate of ``points[q]`` in face ``f`` is at least
-    ``_ON_FEATURE`` (the negation of one row of :func:`_on_feature_numpy`)."""
+    ``_ON_FEATURE`` (the negation of one row of :func:`_on_feature_numpy`, its sums taken
+    in order)."""
     a, b, c = F[f, 0], F[f, 1], F[f, 2]
     d11 = d12 = d22 = dp1 = dp2 = 0.0
     for x in range(3):
@@ -453,26 +454,12 @@ def _kept_corners(points, q, V, F, f):  # pragma: no cover - compiled
     return not (1.0 - v - w < _ON_FEATURE), not (v < _ON_FEATURE), not (w < _ON_FEATURE)
 
 
-@kernel(contract=False)
-def _on_feature_rows(points, V, F, face, out):  # pragma: no cover - compiled
-    for q in prange(points.shape[0]):
-        keep0, keep1, keep2 = _kept_corners(points, q, V, F, face[q])
-        out[q, 0], out[q, 1], out[q, 2] = not keep0, not keep1, not keep2
-
-
-def _on_feature(points: np.ndarray, V: np.ndarray, F: np.ndarray, face: np.ndarray):
-    """:func:`_on_feature_numpy` in one parallel pass over the points."""
-    out = np.empty((len(points), 3), dtype=np.bool_)
-    with launch(len(points)):
-        _on_feature_rows(points, V, F, face, out)
-    return out
-
-
-def _best_of_ties_numpy(on, F, face, vertex_faces, normals, n_test):
-    """The faces ``face`` (k,) of M with every tie resolved (``ties="best"``): where ``on``
-    (k, 3, from :func:`_on_feature_numpy`) puts the closest point on an edge or a vertex of
-    its face, the face sharing that feature whose normal is closest to ``n_test`` (k, 3),
-    the first in the order of ``vertex_faces`` among equals."""
+def _best_of_ties_numpy(points, V, F, face, vertex_faces, normals, n_test):
+    """The faces ``face`` (k,) of M with every tie resolved (``ties="best"``): where the
+    closest point ``points`` (k, 3) lies on an edge or a vertex of its face
+    (:func:`_on_feature_numpy`), the face sharing that feature whose normal is closest to
+    ``n_test`` (k, 3), the first in the order of ``vertex_faces`` among equals."""
+    on = _on_feature_numpy(points, V, F, face)
     tied = np.flatnonzero(on[:, 0] | on[:, 1] | on[:, 2])  # (a tenth of on.any(axis=1))
     if len(tied) == 0:
         return face
@@ -535,8 +522,7 @@ def _tie_rows(points, V, F, face, vf_indptr, vf, normals, n_test,
 
 
 def _best_of_ties(points, V, F, face, vertex_faces, normals, n_test):
-    """:func:`_best_of_ties_numpy` (with the flags of :func:`_on_feature`) in one parallel
-    pass over the points: the same faces."""
+    """:func:`_best_of_ties_numpy` in one parallel pass over the points: the same faces."""
     out = np.empty(len(face), dtype=np.int64)
     with launch(len(points)):
         _tie_rows(points, V, F, face, vertex_faces[0], vertex_faces[1], normals, n_test, out)
