@@ -385,9 +385,9 @@ def _grid_search(px, py, pz, S0, tri, boxes_lo, boxes_hi, lo, cell, dims, cell_p
     qx, qy, qz)``, the last three the closest point.
 
     Not inlined by numba: both kernels that search the grid call this one compiled
-    function, the closest point included, so that a query gets the same answer from either
-    (inlined, each caller's code may fuse other products and sums into multiply-adds:
-    ``kernels.jit``)."""
+    function, the closest point included (inlined, each caller's code may fuse other
+    products and sums into multiply-adds: ``kernels.jit``); their answers agree to rounding
+    (``test_proximity.py``; bit for bit here, not in every compile)."""
     if not np.isfinite(px + py + pz):
         return False, 0.0, S0, 0.0, 0.0, 0.0
     ny, nz = dims[1], dims[2]
@@ -501,7 +501,8 @@ def warm_closest_points(points, guess, packed, rings, clearance, *,
     grid : FaceGrid, optional
         The faces binned by :func:`face_grid`: a query the rings cannot certify is then
         searched in it in the same pass, as :func:`bounded_closest_points` would from the
-        face the local search ended at (the same answers, without a second pass).
+        face the local search ended at (the same answers to rounding, without a second
+        pass).
     max_cells : int, optional
         The grid search's limit (default :data:`GRID_SEARCH_CELLS`); unused without a grid.
 
