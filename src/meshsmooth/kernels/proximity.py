@@ -14,9 +14,10 @@ and any face S outside N(T),
 so d* is the distance from p to M whenever d* <= r(T) - d_T. When it is not, the query
 walks to the closest face of the ring, if another one is closer, and tries again there. A
 query that cannot be certified within a few steps is searched in a uniform grid of the
-faces (:func:`bounded_closest_points`): the distance to the face it ended at bounds the
-search, which measures every face whose box comes nearer; a point too far from M for a
-small search is left to the caller's spatial tree.
+faces, in the same pass (:func:`warm_closest_points` with a grid; alone,
+:func:`bounded_closest_points`): the distance to the face it ended at bounds the search,
+which measures every face whose box comes nearer; a point too far from M for a small
+search is left to the caller's spatial tree.
 
 Clearances are exact triangle-triangle distances (the smallest of the vertex-triangle,
 edge-edge and edge-crossing distances, zero for intersecting faces) to the faces found in
