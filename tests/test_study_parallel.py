@@ -4,6 +4,7 @@ process gives, bit for bit, and a pool lent to a sweep keeps its workers for the
 from __future__ import annotations
 
 import os
+import time
 
 import numpy as np
 import pytest
@@ -11,6 +12,7 @@ import pytest
 from meshsmooth import add_noise, models
 from meshsmooth.methods import registry
 from meshsmooth.study.compare import compare, submission_order
+from meshsmooth.study.driver_pool import DriverPool
 from meshsmooth.study.executors import ReusablePool, local_executor
 from meshsmooth.study.jobs import pool_for, run_jobs
 from meshsmooth.study.report import write_comparison
@@ -102,14 +104,70 @@ def test_the_denoisers_curves_are_submitted_first_the_rest_in_their_order():
                                          "laplacian", "taubin", "simple"]
 
 
-def test_a_started_pool_has_its_workers_running_before_any_job():
+def test_a_started_pool_has_its_worker_processes_running_before_any_job():
     import multiprocessing
 
     before = set(multiprocessing.active_children())
-    pool = pool_for(2, 5, start=True)
+    pool = pool_for(3, 5, start=True)
     try:
+        assert isinstance(pool, DriverPool) and pool.workers == 3
+        # three jobs at a time: two worker processes and this process
         assert len(set(multiprocessing.active_children()) - before) == 2
-        assert pool.submit(_pid, 0).result() != os.getpid()
     finally:
         pool.shutdown()
     assert pool_for(3, 1, start=True) is None  # one job: run here
+
+
+def _slow_pid(seconds):
+    time.sleep(seconds)
+    return os.getpid()
+
+
+def _appended(items):
+    items.append("job")
+    return items
+
+
+def test_a_driver_pool_runs_each_job_once_here_and_on_its_worker():
+    with DriverPool(2) as pool:
+        jobs = [(k, _slow_pid, (0.02,), {}) for k in range(12)]
+        pids = run_jobs(jobs, pool)
+        assert sorted(pids) == list(range(12))
+        here = [k for k, pid in pids.items() if pid == os.getpid()]
+        # the first job goes to the (free) worker process, the thread here takes the next
+        assert 0 not in here and 1 in here and len(set(pids.values())) == 2
+        # a job gets copies of its arguments wherever it runs
+        items = ["mine"]
+        results = run_jobs([(k, _appended, (items,), {}) for k in range(4)], pool)
+        assert items == ["mine"] and all(r == ["mine", "job"] for r in results.values())
+
+
+def test_a_driver_pool_passes_on_errors_and_cancels_what_waits():
+    pool = DriverPool(2)
+    try:
+        failed = [pool.submit(_fail, k) for k in range(2)]  # one on each side
+        for k, f in enumerate(failed):
+            with pytest.raises(ValueError, match=f"job {k} failed"):
+                f.result()
+        running = [pool.submit(_slow_pid, 0.5) for _ in range(2)]
+        time.sleep(0.2)  # both sides busy
+        waiting = [pool.submit(_slow_pid, 0.0) for _ in range(3)]
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+    assert all(f.cancelled() for f in waiting)
+    assert sorted(f.result() == os.getpid() for f in running) == [False, True]
+    with pytest.raises(RuntimeError, match="shut down"):
+        pool.submit(_pid, 0)
+
+
+def test_curves_and_figures_on_a_driver_pool_equal_those_of_one_process(meshes, tmp_path):
+    ref, noisy = meshes
+    here = compare(ref, noisy, variants=VARIANTS, max_iterations=40)
+    with DriverPool(2) as pool:
+        there = compare(ref, noisy, variants=VARIANTS, max_iterations=40, executor=pool)
+        for a, b in zip(here.results, there.results):
+            assert a.E_v == b.E_v and a.E_n == b.E_n, (a.label, _first_difference(a, b))
+        paths_here = write_comparison(here, tmp_path / "here")
+        paths_there = write_comparison(there, tmp_path / "there", executor=pool)
+    for name in ("curves_t", "renders", "error_E_n"):
+        assert paths_here[name].read_bytes() == paths_there[name].read_bytes(), name

@@ -32,8 +32,8 @@ def register(sub) -> None:
     p.add_argument("--up", choices=["x", "y", "z"], default=None,
                    help="up axis of the renders (default: z for built-in models, y for files)")
     p.add_argument("--processes", type=int, default=None, metavar="N",
-                   help="local worker processes for the curves and figures (default: one "
-                        "per core; 1: all in this process)")
+                   help="curves and figures run at a time, on N-1 worker processes and this "
+                        "one (default: one per core; 1: all in this process, in turn)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
 
 

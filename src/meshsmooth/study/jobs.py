@@ -60,23 +60,25 @@ def run_jobs(jobs, executor=None, *, done=None) -> dict:
 
 
 def pool_for(processes: int | None, jobs: int, *, start: bool = False):
-    """A local process pool for ``jobs`` jobs (one worker per core, at most one per job,
-    ``processes`` if given), or None when one process is enough (run them here).
+    """A pool running ``jobs`` jobs (one at a time per core, at most one per job,
+    ``processes`` if given) on worker processes and this process (a
+    :class:`~meshsmooth.study.driver_pool.DriverPool`: one worker process fewer to start),
+    or None when one at a time is enough (run them here).
 
-    With ``start``, the workers start now and import the modules a curve job needs (the
-    methods, numba, the metrics and libigl) while this process still prepares the jobs; a
-    pool starts a process only when a job is submitted otherwise.
+    With ``start``, the worker processes start now and import the modules a curve job needs
+    (the methods, numba, the metrics and libigl) while this process still prepares the jobs;
+    a pool starts a process only when a job is submitted otherwise.
     """
     import os
 
-    from .executors import local_executor
+    from .driver_pool import DriverPool
 
     n = min(processes or os.cpu_count() or 1, jobs)
     if n <= 1:
         return None
-    pool = local_executor(n)
-    if start:
-        for _ in range(n):
+    pool = DriverPool(n)
+    if start:  # the queue hands these to the worker processes, which are free
+        for _ in range(n - 1):
             pool.submit(_import_job_modules)
     return pool
 

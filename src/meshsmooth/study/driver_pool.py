@@ -1,0 +1,138 @@
+"""A pool whose workers are local processes and this process: ``n`` jobs at a time on
+``n - 1`` worker processes and one thread here.
+
+Every worker process pays its start before its first job: the interpreter, the imports
+(numpy, scipy, numba, the methods), numba's set-up of its compiler target and the loading of
+each compiled kernel from the cache, about a second of CPU time; matplotlib's import on its
+first figure. This process has paid most of that already (it loaded the mesh and added the
+noise with the same kernels), so :class:`DriverPool` runs one job stream here, in a thread,
+instead of starting one more process: on 2 cores ``meshsmooth compare`` runs on one worker
+process and this one.
+
+How it works
+------------
+Jobs wait in one queue, in the order they were submitted, and go to whichever side is free:
+the worker processes are given a job only when one of them has finished its previous one (at
+most ``n - 1`` in flight, none queued ahead of time), and the thread here takes the next job
+whenever it is free. A pool ending on short jobs (:func:`~meshsmooth.study.compare.
+submission_order`) thus balances as a pool of ``n`` processes does.
+
+A job run here gets copies of its arguments (a pickle round trip, what sending them to a
+process does), so it cannot change the caller's objects, and the results do not depend on
+where a job ran (the study's jobs are deterministic, and the kernels' results do not depend
+on their thread count). Kernels launched by the thread here take the CPUs no other task runs
+on (:func:`meshsmooth.kernels.jit.launch`: one thread while the worker processes compute),
+and their launches are serialized with this process's others (``LAUNCH_LOCK``).
+"""
+
+from __future__ import annotations
+
+import pickle
+import threading
+from collections import deque
+from concurrent.futures import CancelledError, Future
+
+__all__ = ["DriverPool"]
+
+
+class DriverPool:
+    """``workers`` jobs at a time: ``workers - 1`` local worker processes
+    (:func:`~meshsmooth.study.executors.local_executor`) and a thread of this process.
+
+    A ``concurrent.futures``-style executor (``submit``, ``shutdown``, context manager).
+
+    Parameters
+    ----------
+    workers : int
+        Jobs run at the same time, at least 2 (one process: run the jobs here instead).
+    """
+
+    def __init__(self, workers: int):
+        from .executors import local_executor
+
+        if workers < 2:
+            raise ValueError(f"a DriverPool runs at least 2 jobs at a time, got {workers}")
+        self.workers = workers
+        self._processes = local_executor(workers - 1)
+        self._queue: deque = deque()
+        self._changed = threading.Condition()
+        self._in_processes = 0
+        self._closed = False  # no new jobs
+        self._processes_open = True  # the worker processes still take jobs
+        self._thread = threading.Thread(target=self._run_here, name="meshsmooth-driver-job",
+                                        daemon=True)
+        self._thread.start()
+
+    def submit(self, fn, *args, **kwargs) -> Future:
+        """Queue ``fn(*args, **kwargs)``; it runs on the first side that is free."""
+        future: Future = Future()
+        with self._changed:
+            if self._closed:
+                raise RuntimeError("cannot submit a job to a pool that was shut down")
+            self._queue.append((future, fn, args, kwargs))
+            self._feed_processes()
+            self._changed.notify()
+        return future
+
+    def _feed_processes(self) -> None:
+        """Give the worker processes queued jobs while one of them is free (lock held)."""
+        while self._processes_open and self._in_processes < self.workers - 1 and self._queue:
+            future, fn, args, kwargs = self._queue.popleft()
+            if not future.set_running_or_notify_cancel():
+                continue
+            self._in_processes += 1
+            inner = self._processes.submit(fn, *args, **kwargs)
+            inner.add_done_callback(lambda done, future=future: self._relay(future, done))
+
+    def _relay(self, future: Future, done: Future) -> None:
+        """A worker process finished ``done``: pass its outcome on, feed the next job."""
+        with self._changed:
+            self._in_processes -= 1
+            self._feed_processes()
+        if done.cancelled():
+            future.set_exception(CancelledError())
+        elif done.exception() is not None:
+            future.set_exception(done.exception())
+        else:
+            future.set_result(done.result())
+
+    def _run_here(self) -> None:
+        """The thread here: the next queued job, until the pool is shut down and empty."""
+        while True:
+            with self._changed:
+                while not self._queue and not self._closed:
+                    self._changed.wait()
+                if not self._queue:
+                    return
+                future, fn, args, kwargs = self._queue.popleft()
+            if not future.set_running_or_notify_cancel():
+                continue
+            try:
+                args, kwargs = pickle.loads(pickle.dumps((args, kwargs)))
+                result = fn(*args, **kwargs)
+            except BaseException as error:  # the job's outcome, as a process would pass it
+                future.set_exception(error)
+            else:
+                future.set_result(result)
+
+    def shutdown(self, wait: bool = True, *, cancel_futures: bool = False) -> None:
+        """No new jobs. With ``cancel_futures`` the queued ones are cancelled; with ``wait``
+        this returns when every job has finished, else the queued ones still run here (the
+        thread is a daemon: it ends with this process)."""
+        with self._changed:
+            self._closed = True
+            if cancel_futures:
+                while self._queue:
+                    self._queue.popleft()[0].cancel()
+            self._changed.notify_all()
+        if wait:  # the thread returns when the queue is empty
+            self._thread.join()
+        with self._changed:
+            self._processes_open = False
+        self._processes.shutdown(wait=wait, cancel_futures=cancel_futures)
+
+    def __enter__(self) -> "DriverPool":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.shutdown(cancel_futures=exc[0] is not None)
