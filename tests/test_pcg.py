@@ -96,3 +96,29 @@ def test_singular_system_is_reported():
     A = sp.csr_matrix((4, 4))
     with pytest.raises(SingularSystemError):
         pcg.FactorReuse().solve(A, np.ones((4, 3)), np.zeros((4, 3)))
+
+
+def test_native_output_off_the_main_thread_captures_standard_output_only(capfd):
+    import os
+    import threading
+
+    from meshsmooth.numerics.sparse import native_output
+
+    said = {}
+
+    def job():
+        with native_output() as captured:
+            os.write(1, b"thread out\n")
+            os.write(2, b"thread err\n")
+        said["thread"] = captured[0]
+
+    worker = threading.Thread(target=job)
+    worker.start()
+    worker.join()
+    with native_output() as captured:
+        os.write(1, b"main out\n")
+        os.write(2, b"main err\n")
+    out, err = capfd.readouterr()
+    # a thread's capture leaves the main thread's standard error (progress, errors) alone
+    assert said["thread"] == "thread out\n" and "thread err" in err and "thread" not in out
+    assert captured[0] == "main out\nmain err\n" and "main" not in out + err

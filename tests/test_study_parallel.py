@@ -11,6 +11,7 @@ import pytest
 
 from meshsmooth import add_noise, models
 from meshsmooth.methods import registry
+from meshsmooth.study import compare as _compare_module
 from meshsmooth.study.compare import compare, submission_order
 from meshsmooth.study.driver_pool import DriverPool
 from meshsmooth.study.executors import ReusablePool, local_executor
@@ -118,46 +119,98 @@ def test_a_started_pool_has_its_worker_processes_running_before_any_job():
     assert pool_for(3, 1, start=True) is None  # one job: run here
 
 
-def _slow_pid(seconds):
+def _marked(directory, key, seconds):
+    """Record this run of job ``key`` (a second run of the same key fails), then wait."""
+    os.close(os.open(os.path.join(directory, f"{key}.ran"), os.O_CREAT | os.O_EXCL))
     time.sleep(seconds)
     return os.getpid()
 
 
 def _appended(items):
     items.append("job")
-    return items
+    return os.getpid(), items
 
 
-def test_a_driver_pool_runs_each_job_once_here_and_on_its_worker():
+def _fail_in(x):
+    raise ValueError(f"job {x} failed in {os.getpid()}")
+
+
+def _held(directory, key):
+    """Say this job started, then wait until ``release`` exists (at most a minute)."""
+    open(os.path.join(directory, f"{key}.started"), "w").close()
+    deadline = time.monotonic() + 60
+    while not os.path.exists(os.path.join(directory, "release")) and time.monotonic() < deadline:
+        time.sleep(0.01)
+    return os.getpid()
+
+
+def _die_unless_in(pid):
+    if os.getpid() != pid:  # the worker process ends; run here, the job only returns
+        os._exit(3)
+    return pid
+
+
+def _wait_for(paths):
+    deadline = time.monotonic() + 60
+    while not all(p.exists() for p in paths):
+        assert time.monotonic() < deadline, f"never created: {[str(p) for p in paths]}"
+        time.sleep(0.01)
+
+
+def test_a_driver_pool_runs_each_job_once_here_and_on_its_worker(tmp_path):
+    here = os.getpid()
     with DriverPool(2) as pool:
-        jobs = [(k, _slow_pid, (0.02,), {}) for k in range(12)]
-        pids = run_jobs(jobs, pool)
-        assert sorted(pids) == list(range(12))
-        here = [k for k, pid in pids.items() if pid == os.getpid()]
-        # the first job goes to the (free) worker process, the thread here takes the next
-        assert 0 not in here and 1 in here and len(set(pids.values())) == 2
-        # a job gets copies of its arguments wherever it runs
+        # the first job goes to the worker process (free, nothing queued before it)
+        worker = pool.submit(_pid, 0).result()
+        assert worker != here
+        pids = run_jobs([(k, _marked, (str(tmp_path), k, 0.05), {}) for k in range(16)], pool)
+        # copies of the arguments on both sides
         items = ["mine"]
-        results = run_jobs([(k, _appended, (items,), {}) for k in range(4)], pool)
-        assert items == ["mine"] and all(r == ["mine", "job"] for r in results.values())
+        copies = run_jobs([(k, _appended, (items,), {}) for k in range(6)], pool)
+    assert sorted(pids) == list(range(16))
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(f"{k}.ran" for k in range(16))
+    # both took jobs, and the worker was handed more than its first
+    assert set(pids.values()) == {here, worker}
+    assert sum(pid == worker for pid in pids.values()) >= 2
+    assert items == ["mine"] and all(r == ["mine", "job"] for _, r in copies.values())
+    assert {pid for pid, _ in copies.values()} == {here, worker}
 
 
-def test_a_driver_pool_passes_on_errors_and_cancels_what_waits():
+def test_a_driver_pool_passes_on_errors_and_cancels_what_waits(tmp_path):
+    here = os.getpid()
     pool = DriverPool(2)
     try:
-        failed = [pool.submit(_fail, k) for k in range(2)]  # one on each side
-        for k, f in enumerate(failed):
-            with pytest.raises(ValueError, match=f"job {k} failed"):
-                f.result()
-        running = [pool.submit(_slow_pid, 0.5) for _ in range(2)]
-        time.sleep(0.2)  # both sides busy
-        waiting = [pool.submit(_slow_pid, 0.0) for _ in range(3)]
+        worker = pool.submit(_pid, 0).result()
+        failed = [pool.submit(_fail_in, k) for k in range(2)]  # the worker's, then here
+        assert [str(f.exception(timeout=60)) for f in failed] == [
+            f"job 0 failed in {worker}", f"job 1 failed in {here}"]
+        held = [pool.submit(_held, str(tmp_path), k) for k in range(2)]
+        _wait_for([tmp_path / f"{k}.started" for k in range(2)])  # both sides busy
+        waiting = [pool.submit(_pid, 0) for _ in range(3)]
+        pool.shutdown(wait=False, cancel_futures=True)
+        (tmp_path / "release").touch()
+        assert [f.result(timeout=60) for f in held] == [worker, here]
+        assert all(f.cancelled() for f in waiting)
+        with pytest.raises(RuntimeError, match="shut down"):
+            pool.submit(_pid, 0)
     finally:
-        pool.shutdown(wait=True, cancel_futures=True)
-    assert all(f.cancelled() for f in waiting)
-    assert sorted(f.result() == os.getpid() for f in running) == [False, True]
-    with pytest.raises(RuntimeError, match="shut down"):
-        pool.submit(_pid, 0)
+        pool.shutdown()
+
+
+def test_a_driver_pool_whose_worker_dies_fails_its_jobs_instead_of_hanging():
+    from concurrent.futures import wait
+    from concurrent.futures.process import BrokenProcessPool
+
+    with DriverPool(2) as pool:
+        pool.submit(_pid, 0).result()
+        dying = pool.submit(_die_unless_in, os.getpid())  # the free worker takes it
+        rest = [pool.submit(time.sleep, 0.05) for _ in range(6)]
+        done, not_done = wait([dying, *rest], timeout=60)
+    assert not not_done
+    assert isinstance(dying.exception(), BrokenProcessPool)
+    # each of the others ran here or failed with the pool
+    assert all(f.exception() is None or isinstance(f.exception(), BrokenProcessPool)
+               for f in rest)
 
 
 def test_curves_and_figures_on_a_driver_pool_equal_those_of_one_process(meshes, tmp_path):
@@ -165,9 +218,29 @@ def test_curves_and_figures_on_a_driver_pool_equal_those_of_one_process(meshes, 
     here = compare(ref, noisy, variants=VARIANTS, max_iterations=40)
     with DriverPool(2) as pool:
         there = compare(ref, noisy, variants=VARIANTS, max_iterations=40, executor=pool)
-        for a, b in zip(here.results, there.results):
-            assert a.E_v == b.E_v and a.E_n == b.E_n, (a.label, _first_difference(a, b))
         paths_here = write_comparison(here, tmp_path / "here")
         paths_there = write_comparison(there, tmp_path / "there", executor=pool)
-    for name in ("curves_t", "renders", "error_E_n"):
+    for a, b, sa, sb in zip(here.results, there.results, here.states, there.states):
+        assert a.E_v == b.E_v and a.E_n == b.E_n, (a.label, _first_difference(a, b))
+        assert (a.tau, a.E_n_at_5tau, a.discrepancy) == (b.tau, b.E_n_at_5tau, b.discrepancy)
+        assert sorted(sa) == sorted(sb) and all(np.array_equal(sa[t], sb[t]) for t in sa)
+    for name in ("curves_t", "curves_tau", "renders", "error_E_v", "error_E_n"):
         assert paths_here[name].read_bytes() == paths_there[name].read_bytes(), name
+    assert not _compare_module._REFERENCES  # the index built here is dropped with the run
+
+
+def test_curves_on_a_driver_pool_above_the_serial_size_equal_those_of_one_process():
+    # above SERIAL_BELOW vertices the kernels here run on two threads, on one while the
+    # worker computes. To rounding, not bit for bit: one run of this comparison gave a
+    # normal-mean E_v 1 ulp apart (0.002186439559505795 against 0.0021864395595057955, its
+    # curve run in a new worker process) while the kernels were being recompiled; it was
+    # not reproduced in 30 runs after, nor with one thread against two in separate processes
+    ref = models.icosphere(6)
+    noisy = add_noise(ref, sigma=0.4, seed=5)
+    here = compare(ref, noisy, variants=VARIANTS, max_iterations=6)
+    with DriverPool(2) as pool:
+        there = compare(ref, noisy, variants=VARIANTS, max_iterations=6, executor=pool)
+    for a, b in zip(here.results, there.results):
+        np.testing.assert_allclose(b.E_v, a.E_v, rtol=1e-13, err_msg=a.label)
+        np.testing.assert_allclose(b.E_n, a.E_n, rtol=1e-13, err_msg=a.label)
+        assert (a.tau, a.iterations) == (b.tau, b.iterations)

@@ -14,6 +14,7 @@ import contextlib
 import os
 import sys
 import tempfile
+import threading
 
 import numpy as np
 
@@ -39,6 +40,10 @@ def accepted(A, x, rhs, scale: float) -> bool:
     return residual <= RESIDUAL_TOL * (scale * np.abs(x).max() + np.abs(rhs).max())
 
 
+#: One capture at a time: the file descriptors are the process's, not a thread's.
+_CAPTURE_LOCK = threading.Lock()
+
+
 @contextlib.contextmanager
 def native_output():
     """Capture what compiled code writes to the file descriptors 1 and 2 meanwhile.
@@ -47,27 +52,34 @@ def native_output():
     C ``printf`` on the process's standard output, past Python's ``sys.stdout``: they would
     end up in the middle of a command's output. Yields a one-item list that holds the
     captured text after the block.
+
+    The descriptors belong to the whole process: off the main thread (a job run in the
+    calling process by :class:`~meshsmooth.study.driver_pool.DriverPool`) only descriptor 1
+    is captured, so that what the main thread reports on standard error meanwhile (progress,
+    warnings, an interruption) still shows; one capture runs at a time.
     """
     said = [""]
-    for stream in (sys.stdout, sys.stderr):
-        with contextlib.suppress(AttributeError, ValueError, OSError):
-            stream.flush()
-    saved = []
-    with tempfile.TemporaryFile() as sink:
-        try:
-            for fd in (1, 2):
-                try:
-                    saved.append((fd, os.dup(fd)))
-                except OSError:
-                    continue
-                os.dup2(sink.fileno(), fd)
-            yield said
-        finally:
-            for fd, copy in saved:
-                os.dup2(copy, fd)
-                os.close(copy)
-            sink.seek(0)
-            said[0] = sink.read().decode("utf-8", errors="replace")
+    fds = (1, 2) if threading.current_thread() is threading.main_thread() else (1,)
+    with _CAPTURE_LOCK:
+        for stream in (sys.stdout, sys.stderr):
+            with contextlib.suppress(AttributeError, ValueError, OSError):
+                stream.flush()
+        saved = []
+        with tempfile.TemporaryFile() as sink:
+            try:
+                for fd in fds:
+                    try:
+                        saved.append((fd, os.dup(fd)))
+                    except OSError:
+                        continue
+                    os.dup2(sink.fileno(), fd)
+                yield said
+            finally:
+                for fd, copy in saved:
+                    os.dup2(copy, fd)
+                    os.close(copy)
+                sink.seek(0)
+                said[0] = sink.read().decode("utf-8", errors="replace")
 
 
 def cholesky(A):

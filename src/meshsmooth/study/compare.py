@@ -3,6 +3,7 @@ at τ and 5τ (the comparison protocol of Sec. 4 of the paper)."""
 
 from __future__ import annotations
 
+import threading
 import time
 import uuid
 from dataclasses import dataclass, field
@@ -124,6 +125,7 @@ def compare(reference, noisy, *, variants=None, max_iterations: int = DEFAULT_MA
                    lines_on_terminal=True) if progress else None
 
     done: dict = {}
+    token = uuid.uuid4().hex  # names this comparison's reference index in the workers
 
     def finished(i, found):
         # reported in the order of the variants (curves run side by side finish in any order)
@@ -150,7 +152,6 @@ def compare(reference, noisy, *, variants=None, max_iterations: int = DEFAULT_MA
 
             # the method's class, not its name: unpickling it in a worker imports the module
             # that defines (and registers) it, a plug-in's or a script's as well
-            token = uuid.uuid4().hex
             classes = [registry.get(method) for method, _, _ in variants]
             found = run_jobs([(i, _curve_job, (token, reference, noisy, classes[i], weights,
                                                params, max_iterations,
@@ -159,6 +160,7 @@ def compare(reference, noisy, *, variants=None, max_iterations: int = DEFAULT_MA
                               ((i, variants[i]) for i in submission_order(classes))],
                              executor, done=finished)
     finally:
+        _REFERENCES.pop(token, None)  # the index built here, by a job run in this process
         if bar:
             bar.close()
     out = [found[i][0] for i in range(len(variants))]
@@ -186,17 +188,20 @@ def _curve(ref, noisy, method, weights, params, max_iterations, label, progress=
     return r, states, time.perf_counter() - start
 
 
-#: References of the comparisons a worker process has run curves of, by token (the last few).
+#: References of the comparisons a worker process has run curves of, by token (the last few;
+#: the calling process, which runs curves too under a DriverPool, drops its own at the end).
 _REFERENCES: dict = {}
+_REFERENCES_LOCK = threading.Lock()
 
 
 def _curve_job(token, reference, noisy, method, weights, params, max_iterations, label):
     """:func:`_curve` in a worker: the reference's index is built once per comparison."""
     from ..metrics import Reference
 
-    ref = _REFERENCES.get(token)
-    if ref is None:
-        while len(_REFERENCES) >= 2:
-            _REFERENCES.pop(next(iter(_REFERENCES)))
-        ref = _REFERENCES[token] = Reference(reference)
+    with _REFERENCES_LOCK:
+        ref = _REFERENCES.get(token)
+        if ref is None:
+            while len(_REFERENCES) >= 2:
+                _REFERENCES.pop(next(iter(_REFERENCES)))
+            ref = _REFERENCES[token] = Reference(reference)
     return _curve(ref, noisy, method, weights, params, max_iterations, label)

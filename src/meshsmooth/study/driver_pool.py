@@ -3,11 +3,12 @@
 
 Every worker process pays its start before its first job: the interpreter, the imports
 (numpy, scipy, numba, the methods), numba's set-up of its compiler target and the loading of
-each compiled kernel from the cache, about a second of CPU time; matplotlib's import on its
-first figure. This process has paid most of that already (it loaded the mesh and added the
-noise with the same kernels), so :class:`DriverPool` runs one job stream here, in a thread,
-instead of starting one more process: on 2 cores ``meshsmooth compare`` runs on one worker
-process and this one.
+each compiled kernel from the cache, about a second of CPU time, and matplotlib's import on
+its first figure. :class:`DriverPool` runs one job stream here, in a thread, instead of
+starting one more process: this process has started already (``meshsmooth compare`` has
+imported the methods, and set numba up if it added the noise); what its first jobs still
+load here (the metrics, libigl, matplotlib, each method's kernels) a worker would load too.
+On 2 cores ``meshsmooth compare`` runs on one worker process and this one.
 
 How it works
 ------------
@@ -17,12 +18,23 @@ most ``n - 1`` in flight, none queued ahead of time), and the thread here takes 
 whenever it is free. A pool ending on short jobs (:func:`~meshsmooth.study.compare.
 submission_order`) thus balances as a pool of ``n`` processes does.
 
-A job run here gets copies of its arguments (a pickle round trip, what sending them to a
-process does), so it cannot change the caller's objects, and the results do not depend on
-where a job ran (the study's jobs are deterministic, and the kernels' results do not depend
-on their thread count). Kernels launched by the thread here take the CPUs no other task runs
-on (:func:`meshsmooth.kernels.jit.launch`: one thread while the worker processes compute),
-and their launches are serialized with this process's others (``LAUNCH_LOCK``).
+A job run here gets copies of itself and its arguments (a pickle round trip, what sending
+them to a process does), so it cannot change the caller's objects; its result is not copied.
+The study's jobs are deterministic, and give the same results here and in a worker (tested
+bit for bit). Kernels launched by the thread here take the CPUs no other task runs on
+(:func:`meshsmooth.kernels.jit.launch`: one thread while the worker processes compute), and
+their launches are serialized with this process's others (``LAUNCH_LOCK``); BLAS and CHOLMOD
+keep this process's thread counts (the workers run with one thread each). What a job run
+here writes to the standard output from compiled code is captured as in a worker
+(:func:`meshsmooth.numerics.sparse.native_output`, standard error left to the main thread);
+its warnings go through this process's warning display.
+
+An interruption (Ctrl-C) reaches the main thread only: the job running here goes on to its
+end or to the end of the process (the thread is a daemon), the queued jobs are cancelled by
+``shutdown(cancel_futures=True)``. A worker process that dies fails its job with the pool's
+``BrokenProcessPool`` (and the next job handed to it); the jobs still queued then run here,
+unless the caller cancels them (:func:`~meshsmooth.study.jobs.run_jobs` does, on the first
+error).
 """
 
 from __future__ import annotations
@@ -59,6 +71,7 @@ class DriverPool:
         self._in_processes = 0
         self._closed = False  # no new jobs
         self._processes_open = True  # the worker processes still take jobs
+        self._started: list = []  # (future, the processes' future) not yet watched
         self._thread = threading.Thread(target=self._run_here, name="meshsmooth-driver-job",
                                         daemon=True)
         self._thread.start()
@@ -72,6 +85,7 @@ class DriverPool:
             self._queue.append((future, fn, args, kwargs))
             self._feed_processes()
             self._changed.notify()
+        self._watch()
         return future
 
     def _feed_processes(self) -> None:
@@ -80,21 +94,40 @@ class DriverPool:
             future, fn, args, kwargs = self._queue.popleft()
             if not future.set_running_or_notify_cancel():
                 continue
+            try:
+                inner = self._processes.submit(fn, *args, **kwargs)
+            except BaseException as error:  # a broken pool (a worker died): no more there
+                self._processes_open = False
+                future.set_exception(error)
+                self._changed.notify_all()
+                if not isinstance(error, Exception):  # an interrupt goes on
+                    raise
+                return
             self._in_processes += 1
-            inner = self._processes.submit(fn, *args, **kwargs)
+            # the outcome is passed on by the pool's thread, outside this lock
+            self._started.append((future, inner))
+
+    def _watch(self) -> None:
+        """Attach the relays of the jobs just given to the processes (lock released)."""
+        with self._changed:
+            started, self._started = self._started, []
+        for future, inner in started:
             inner.add_done_callback(lambda done, future=future: self._relay(future, done))
 
     def _relay(self, future: Future, done: Future) -> None:
-        """A worker process finished ``done``: pass its outcome on, feed the next job."""
-        with self._changed:
-            self._in_processes -= 1
-            self._feed_processes()
-        if done.cancelled():
-            future.set_exception(CancelledError())
-        elif done.exception() is not None:
-            future.set_exception(done.exception())
-        else:
-            future.set_result(done.result())
+        """A worker process finished ``done``: pass its outcome on, then feed the next job."""
+        try:
+            if done.cancelled():
+                future.set_exception(CancelledError())
+            elif done.exception() is not None:
+                future.set_exception(done.exception())
+            else:
+                future.set_result(done.result())
+        finally:
+            with self._changed:
+                self._in_processes -= 1
+                self._feed_processes()
+            self._watch()
 
     def _run_here(self) -> None:
         """The thread here: the next queued job, until the pool is shut down and empty."""
@@ -107,8 +140,8 @@ class DriverPool:
                 future, fn, args, kwargs = self._queue.popleft()
             if not future.set_running_or_notify_cancel():
                 continue
-            try:
-                args, kwargs = pickle.loads(pickle.dumps((args, kwargs)))
+            try:  # what a worker process receives: copies of the job and its arguments
+                fn, args, kwargs = pickle.loads(pickle.dumps((fn, args, kwargs)))
                 result = fn(*args, **kwargs)
             except BaseException as error:  # the job's outcome, as a process would pass it
                 future.set_exception(error)
