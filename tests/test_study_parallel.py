@@ -126,22 +126,24 @@ def _marked(directory, key, seconds):
     return os.getpid()
 
 
-def _appended(items):
-    items.append("job")
-    return os.getpid(), items
-
-
 def _fail_in(x):
     raise ValueError(f"job {x} failed in {os.getpid()}")
 
 
-def _held(directory, key):
-    """Say this job started, then wait until ``release`` exists (at most a minute)."""
+def _held(directory, key, items=None, fail=False):
+    """Say this job started, wait until ``release`` exists (at most a minute), then append
+    to ``items`` or fail; returns where it ran and on how many numba threads."""
+    import numba
+
     open(os.path.join(directory, f"{key}.started"), "w").close()
     deadline = time.monotonic() + 60
     while not os.path.exists(os.path.join(directory, "release")) and time.monotonic() < deadline:
         time.sleep(0.01)
-    return os.getpid()
+    if fail:
+        _fail_in(key)
+    if items is not None:
+        items.append("job")
+    return os.getpid(), numba.get_num_threads(), items
 
 
 def _die_unless_in(pid):
@@ -150,11 +152,18 @@ def _die_unless_in(pid):
     return pid
 
 
-def _wait_for(paths):
+def _hold_both(pool, directory, **kwargs):
+    """Two held jobs, started: one on the worker process, one here (each side holds one)."""
+    held = [pool.submit(_held, str(directory), k, **kwargs) for k in range(2)]
     deadline = time.monotonic() + 60
-    while not all(p.exists() for p in paths):
-        assert time.monotonic() < deadline, f"never created: {[str(p) for p in paths]}"
+    while not all((directory / f"{k}.started").exists() for k in range(2)):
+        assert time.monotonic() < deadline, "the two held jobs never both started"
         time.sleep(0.01)
+    return held
+
+
+def _release(directory):
+    (directory / "release").touch()
 
 
 def test_a_driver_pool_runs_each_job_once_here_and_on_its_worker(tmp_path):
@@ -163,17 +172,26 @@ def test_a_driver_pool_runs_each_job_once_here_and_on_its_worker(tmp_path):
         # the first job goes to the worker process (free, nothing queued before it)
         worker = pool.submit(_pid, 0).result()
         assert worker != here
-        pids = run_jobs([(k, _marked, (str(tmp_path), k, 0.05), {}) for k in range(16)], pool)
-        # copies of the arguments on both sides
+        runs = tmp_path / "runs"
+        runs.mkdir()
+        pids = run_jobs([(k, _marked, (str(runs), k, 0.05), {}) for k in range(16)], pool)
+        # one job held on each side: both get copies of the arguments, both run numba's
+        # kernels on one thread (numba's count is per thread: this one's is kept)
         items = ["mine"]
-        copies = run_jobs([(k, _appended, (items,), {}) for k in range(6)], pool)
+        held = _hold_both(pool, tmp_path, items=items)
+        _release(tmp_path)
+        done = [f.result(timeout=60) for f in held]
     assert sorted(pids) == list(range(16))
-    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(f"{k}.ran" for k in range(16))
+    assert sorted(p.name for p in runs.iterdir()) == sorted(f"{k}.ran" for k in range(16))
     # both took jobs, and the worker was handed more than its first
     assert set(pids.values()) == {here, worker}
     assert sum(pid == worker for pid in pids.values()) >= 2
-    assert items == ["mine"] and all(r == ["mine", "job"] for _, r in copies.values())
-    assert {pid for pid, _ in copies.values()} == {here, worker}
+    assert sorted(pid for pid, _, _ in done) == sorted([here, worker])
+    assert items == ["mine"] and all(got == ["mine", "job"] for _, _, got in done)
+    assert [n for _, n, _ in done] == [1, 1]
+    import numba
+
+    assert numba.get_num_threads() == numba.config.NUMBA_NUM_THREADS
 
 
 def test_a_driver_pool_passes_on_errors_and_cancels_what_waits(tmp_path):
@@ -181,15 +199,18 @@ def test_a_driver_pool_passes_on_errors_and_cancels_what_waits(tmp_path):
     pool = DriverPool(2)
     try:
         worker = pool.submit(_pid, 0).result()
-        failed = [pool.submit(_fail_in, k) for k in range(2)]  # the worker's, then here
-        assert [str(f.exception(timeout=60)) for f in failed] == [
-            f"job 0 failed in {worker}", f"job 1 failed in {here}"]
-        held = [pool.submit(_held, str(tmp_path), k) for k in range(2)]
-        _wait_for([tmp_path / f"{k}.started" for k in range(2)])  # both sides busy
+        fails = tmp_path / "fail"
+        fails.mkdir()
+        failing = _hold_both(pool, fails, fail=True)  # one failure on each side
+        _release(fails)
+        messages = [str(f.exception(timeout=60)) for f in failing]
+        assert sorted(m.split(" in ")[0] for m in messages) == ["job 0 failed", "job 1 failed"]
+        assert sorted(int(m.rsplit(" ", 1)[1]) for m in messages) == sorted([worker, here])
+        held = _hold_both(pool, tmp_path)  # both sides busy
         waiting = [pool.submit(_pid, 0) for _ in range(3)]
         pool.shutdown(wait=False, cancel_futures=True)
-        (tmp_path / "release").touch()
-        assert [f.result(timeout=60) for f in held] == [worker, here]
+        _release(tmp_path)
+        assert sorted(f.result(timeout=60)[0] for f in held) == sorted([worker, here])
         assert all(f.cancelled() for f in waiting)
         with pytest.raises(RuntimeError, match="shut down"):
             pool.submit(_pid, 0)

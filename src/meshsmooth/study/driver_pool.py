@@ -21,10 +21,11 @@ submission_order`) thus balances as a pool of ``n`` processes does.
 A job run here gets copies of itself and its arguments (a pickle round trip, what sending
 them to a process does), so it cannot change the caller's objects; its result is not copied.
 The study's jobs are deterministic, and give the same results here and in a worker (tested
-bit for bit). Kernels launched by the thread here take the CPUs no other task runs on
-(:func:`meshsmooth.kernels.jit.launch`: one thread while the worker processes compute), and
-their launches are serialized with this process's others (``LAUNCH_LOCK``); BLAS and CHOLMOD
-keep this process's thread counts (the workers run with one thread each). What a job run
+bit for bit). Kernels launched by the thread here run on one thread, as the workers' do
+(:func:`~meshsmooth.study.executors.one_numba_thread`: numba's count is per thread, the
+caller's own is left alone), and their launches are serialized with this process's others
+(``LAUNCH_LOCK``); BLAS and CHOLMOD keep this process's thread counts (the workers run with
+one thread each). What a job run
 here writes to the standard output from compiled code is captured as in a worker
 (:func:`meshsmooth.numerics.sparse.native_output`, standard error left to the main thread);
 its warnings go through this process's warning display.
@@ -131,6 +132,9 @@ class DriverPool:
 
     def _run_here(self) -> None:
         """The thread here: the next queued job, until the pool is shut down and empty."""
+        from .executors import one_numba_thread
+
+        one_numba_thread()  # as in the worker processes (numba's count is per thread)
         while True:
             with self._changed:
                 while not self._queue and not self._closed:

@@ -21,8 +21,8 @@ from concurrent.futures import ProcessPoolExecutor
 
 from ..errors import MeshsmoothError, MissingDependencyError
 
-__all__ = ["local_executor", "ReusablePool", "dask_executor", "single_threaded_worker", "local_worker_init",
-           "watch_parent", "PARENT_POLL_SECONDS", "ExecutorLostError", "CONNECT_TIMEOUT",
+__all__ = ["local_executor", "ReusablePool", "dask_executor", "single_threaded_worker",
+           "one_numba_thread", "local_worker_init", "watch_parent", "PARENT_POLL_SECONDS", "ExecutorLostError", "CONNECT_TIMEOUT",
            "WORKER_TIMEOUT"]
 
 #: Seconds to wait for a Dask scheduler to answer (``--connect-timeout``).
@@ -44,6 +44,22 @@ def single_threaded_worker() -> None:
     """Process initializer: one compute thread per worker process (no oversubscription)."""
     for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
         os.environ[var] = "1"
+
+
+def one_numba_thread() -> None:
+    """Run this thread's numba kernels on one thread.
+
+    ``NUMBA_NUM_THREADS`` is read when numba is imported, and a spawned worker has imported
+    it before its initializer runs (unpickling the initializer imports meshsmooth): numba's
+    count is set here instead. It is per thread, so it also serves a thread that runs jobs
+    beside a caller's (:class:`~meshsmooth.study.driver_pool.DriverPool`). Small launches
+    then keep numba's count as it is (:func:`meshsmooth.kernels.jit.launch` changes and
+    restores it otherwise: ~15 us a launch, 6-15 % of a curve on a mesh of a few thousand
+    vertices).
+    """
+    import numba
+
+    numba.set_num_threads(1)
 
 
 def watch_parent(parent_pid: int, *, interval: float = PARENT_POLL_SECONDS) -> None:
@@ -78,6 +94,7 @@ def local_worker_init(parent_pid: int) -> None:
     """Initializer of the local worker processes: one compute thread, and death with the
     driver ``parent_pid``."""
     single_threaded_worker()
+    one_numba_thread()
     watch_parent(parent_pid)
 
 
