@@ -22,8 +22,8 @@ from concurrent.futures import ProcessPoolExecutor
 from ..errors import MeshsmoothError, MissingDependencyError
 
 __all__ = ["local_executor", "ReusablePool", "dask_executor", "single_threaded_worker",
-           "one_numba_thread", "local_worker_init", "watch_parent", "PARENT_POLL_SECONDS", "ExecutorLostError", "CONNECT_TIMEOUT",
-           "WORKER_TIMEOUT"]
+           "one_numba_thread", "local_worker_init", "watch_parent", "PARENT_POLL_SECONDS",
+           "ExecutorLostError", "CONNECT_TIMEOUT", "WORKER_TIMEOUT"]
 
 #: Seconds to wait for a Dask scheduler to answer (``--connect-timeout``).
 CONNECT_TIMEOUT = 10.0
