@@ -122,3 +122,24 @@ def test_native_output_off_the_main_thread_captures_standard_output_only(capfd):
     # a thread's capture leaves the main thread's standard error (progress, errors) alone
     assert said["thread"] == "thread out\n" and "thread err" in err and "thread" not in out
     assert captured[0] == "main out\nmain err\n" and "main" not in out + err
+
+
+@pytest.mark.parametrize("A", [sp.csc_matrix((4, 4)), sp.csc_matrix(np.diag([1.0, 0.0, 2.0])),
+                               sp.csc_matrix(np.diag([1.0, -1.0]))], ids=["empty", "zero", "neg"])
+def test_a_matrix_with_a_diagonal_entry_not_positive_never_reaches_cholmod(A, monkeypatch):
+    # CHOLMOD (through cholespy) corrupts the heap when it fails on a matrix without entries:
+    # the glibc abort came tests later ("corrupted double-linked list"); such a matrix is not
+    # positive definite, so it goes to LU without being factored
+    cholespy = pytest.importorskip("cholespy")
+    from meshsmooth.numerics.sparse import cholesky
+
+    calls = []
+
+    def record(*args, **kwargs):
+        calls.append(args[0])
+        raise RuntimeError("recorded")
+
+    monkeypatch.setattr(cholespy, "CholeskySolverD", record)
+    assert cholesky(A) is None and calls == []
+    n = A.shape[0]
+    assert cholesky(sp.csc_matrix(3.0 * sp.identity(n))) is None and calls == [n]  # reached

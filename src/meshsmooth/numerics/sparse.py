@@ -94,7 +94,9 @@ def cholesky(A):
     Returns
     -------
     callable or None
-        ``solve(rhs)`` for (n,) or (n, k) right-hand sides, returning a new array.
+        ``solve(rhs)`` for (n,) or (n, k) right-hand sides, returning a new array; None as
+        well, without calling CHOLMOD, when a diagonal entry is not positive (the matrix is
+        not positive definite).
     """
     import scipy.sparse as sp
 
@@ -103,9 +105,14 @@ def cholesky(A):
     except ImportError:
         return None
 
+    n = A.shape[0]
+    diagonal = A.diagonal()
+    if n == 0 or not (diagonal > 0).all():
+        # not positive definite; and CHOLMOD, through cholespy, corrupts the heap when it
+        # fails on a matrix without entries (glibc then aborts the process later)
+        return None
     lower = sp.tril(A, format="csc")
     lower.sort_indices()
-    n = A.shape[0]
     try:
         with native_output() as said:
             solver = cholespy.CholeskySolverD(n, lower.indptr.astype(np.int32),
