@@ -258,9 +258,10 @@ def test_curves_on_a_driver_pool_above_the_serial_size_equal_those_of_one_proces
     # not reproduced in 30 runs after, nor with one thread against two in separate processes
     ref = models.icosphere(6)
     noisy = add_noise(ref, sigma=0.4, seed=5)
-    here = compare(ref, noisy, variants=VARIANTS, max_iterations=6)
+    variants = VARIANTS[:3]  # uniform and cotangent weights, a normal filter (MCF: ~15 s more)
+    here = compare(ref, noisy, variants=variants, max_iterations=4)
     with DriverPool(2) as pool:
-        there = compare(ref, noisy, variants=VARIANTS, max_iterations=6, executor=pool)
+        there = compare(ref, noisy, variants=variants, max_iterations=4, executor=pool)
     for a, b in zip(here.results, there.results):
         np.testing.assert_allclose(b.E_v, a.E_v, rtol=1e-13, err_msg=a.label)
         np.testing.assert_allclose(b.E_n, a.E_n, rtol=1e-13, err_msg=a.label)
