@@ -21,14 +21,15 @@ submission_order`) thus balances as a pool of ``n`` processes does.
 A job run here gets copies of itself and its arguments (a pickle round trip, what sending
 them to a process does), so it cannot change the caller's objects; its result is not copied.
 The study's jobs are deterministic, and give the same results here and in a worker (tested
-bit for bit). Kernels launched by the thread here run on one thread, as the workers' do
-(:func:`~meshsmooth.study.executors.one_numba_thread`: numba's count is per thread, the
-caller's own is left alone), and their launches are serialized with this process's others
-(``LAUNCH_LOCK``); BLAS and CHOLMOD keep this process's thread counts (the workers run with
-one thread each). What a job run
-here writes to the standard output from compiled code is captured as in a worker
-(:func:`meshsmooth.numerics.sparse.native_output`, standard error left to the main thread);
-its warnings go through this process's warning display.
+bit for bit on a small mesh, and to 1e-13 on one above ``SERIAL_BELOW`` vertices, where one
+run once differed by 1 ulp: see the tests). Kernels launched by the thread here run on one
+thread, as the workers' do (:func:`~meshsmooth.study.executors.one_numba_thread`: numba's
+count is per thread, the caller's own is left alone), and their launches are serialized with
+this process's others (``LAUNCH_LOCK``); BLAS and CHOLMOD keep this process's thread counts
+(the workers run with one thread each). What a job run here writes to the standard output
+from compiled code is captured as in a worker (:func:`meshsmooth.numerics.sparse.
+native_output`; standard error is left to the main thread), and its warnings go through this
+process's warning display.
 
 An interruption (Ctrl-C) reaches the main thread only: the job running here goes on to its
 end or to the end of the process (the thread is a daemon), the queued jobs are cancelled by
