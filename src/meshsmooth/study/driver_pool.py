@@ -73,7 +73,6 @@ class DriverPool:
         self._in_processes = 0
         self._closed = False  # no new jobs
         self._processes_open = True  # the worker processes still take jobs
-        self._started: list = []  # (future, the processes' future) not yet watched
         self._thread = threading.Thread(target=self._run_here, name="meshsmooth-driver-job",
                                         daemon=True)
         self._thread.start()
@@ -85,13 +84,16 @@ class DriverPool:
             if self._closed:
                 raise RuntimeError("cannot submit a job to a pool that was shut down")
             self._queue.append((future, fn, args, kwargs))
-            self._feed_processes()
+            started = self._feed_processes()
             self._changed.notify()
-        self._watch()
+        self._watch(started)
         return future
 
-    def _feed_processes(self) -> None:
-        """Give the worker processes queued jobs while one of them is free (lock held)."""
+    def _feed_processes(self) -> list:
+        """Give the worker processes queued jobs while one of them is free (lock held);
+        returns the ``(future, the processes' future)`` pairs of the jobs given, for
+        :meth:`_watch`."""
+        started = []
         while self._processes_open and self._in_processes < self.workers - 1 and self._queue:
             future, fn, args, kwargs = self._queue.popleft()
             if not future.set_running_or_notify_cancel():
@@ -102,17 +104,17 @@ class DriverPool:
                 self._processes_open = False
                 future.set_exception(error)
                 self._changed.notify_all()
-                if not isinstance(error, Exception):  # an interrupt goes on
+                if not isinstance(error, Exception):  # an interrupt goes on, the jobs
+                    self._watch(started)  # given before it watched (the lock is an RLock)
                     raise
-                return
+                break
             self._in_processes += 1
-            # the outcome is passed on by the pool's thread, outside this lock
-            self._started.append((future, inner))
+            started.append((future, inner))
+        return started
 
-    def _watch(self) -> None:
-        """Attach the relays of the jobs just given to the processes (lock released)."""
-        with self._changed:
-            started, self._started = self._started, []
+    def _watch(self, started) -> None:
+        """Pass on the outcomes of the jobs just given to the processes (attached with the
+        lock released: a job already done runs its relay at once, in this thread)."""
         for future, inner in started:
             inner.add_done_callback(lambda done, future=future: self._relay(future, done))
 
@@ -128,8 +130,8 @@ class DriverPool:
         finally:
             with self._changed:
                 self._in_processes -= 1
-                self._feed_processes()
-            self._watch()
+                started = self._feed_processes()
+            self._watch(started)
 
     def _run_here(self) -> None:
         """The thread here: the next queued job, until the pool is shut down and empty."""
