@@ -178,18 +178,30 @@ class Reference:
         self._local_index()
         return self._local["grid"]
 
+    def _face_clusters(self):
+        """The faces of M in clusters along a Morton curve, built on first use."""
+        from .kernels.block_queries import face_clusters
+
+        index = self._local_index()
+        if "clusters" not in self._local:
+            self._local["clusters"] = face_clusters(index[0])
+        return self._local["clusters"]
+
     def _query(self, points: np.ndarray, guess=None):
         """Squared distances (k,), closest faces (k,) and closest points (k, 3) of M.
 
         With ``guess`` (a face near each point, or -1), every answer the local search of
         :mod:`meshsmooth.kernels.proximity` certifies is taken from it (over the rings
         N(T)); the rest are searched in a grid of the faces within the distance of the face
-        the local search ended at, and those too far for that are left to the tree: the
-        result is the tree's, to rounding, either way.
+        the local search ended at; those too far for that (a mesh that shrinks or
+        collapses) are searched in blocks of nearby points from the same face
+        (:mod:`meshsmooth.kernels.block_queries`) when they fill at least one block, and
+        left to the tree otherwise: the result is the tree's, to rounding, either way.
         """
         if guess is None or len(guess) != len(points):
             d2, face, closest = self._tree.squared_distance(self._V, self._F, points)
             return np.maximum(d2, 0.0), face.astype(np.int64, copy=False), closest
+        from .kernels.block_queries import QUERY_BLOCK, swept_closest_points
         from .kernels.proximity import warm_closest_points
 
         index = self._local_index()  # packed faces, rings, clearances
@@ -197,6 +209,11 @@ class Reference:
         d2, face, closest, ok = warm_closest_points(points, guess, *index,
                                                     grid=self._face_grid())
         rest = np.flatnonzero(~ok)
+        swept = rest[(face[rest] >= 0) & np.isfinite(points[rest]).all(axis=1)]
+        if len(swept) >= QUERY_BLOCK:
+            d2[swept], face[swept], closest[swept] = swept_closest_points(
+                points[swept], face[swept], self._face_clusters())
+            rest = np.setdiff1d(rest, swept, assume_unique=True)
         if len(rest):
             d2r, fr, cr = self._tree.squared_distance(self._V, self._F, points[rest])
             d2[rest], face[rest], closest[rest] = np.maximum(d2r, 0.0), fr, cr
