@@ -160,13 +160,16 @@ def test_fixed_operators_are_built_once(bumpy, monkeypatch):
 
 
 def test_mcf_factors_once_when_frozen(bumpy, monkeypatch):
+    from meshsmooth.numerics import sparse
+
     calls = count_calls(monkeypatch, mcf, "fast_factor")
     sm = meshsmooth.smoother(bumpy, "mcf", freeze_operator=True)
     list(sm.iterate(bumpy.V, 4))
     assert len(calls) == 1
     calls.clear()
+    made = count_calls(monkeypatch, sparse.PatternFactor, "__call__")
     list(meshsmooth.smoother(bumpy, "mcf").iterate(bumpy.V, 4))
-    assert len(calls) == 4  # cotangent weights and mass change with the positions
+    assert len(calls) == 0 and len(made) == 4  # weights and mass change with the positions
 
 
 def test_normal_mean_builds_rings_once(bumpy, monkeypatch):

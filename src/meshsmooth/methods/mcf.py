@@ -10,8 +10,11 @@ semi-definite, zero row sums) and ``M`` the lumped mass matrix, both evaluated a
 operator and the iteration is a backward-Euler step of ``dx/dt = Δx`` (mean curvature flow:
 a sphere of radius r obeys ``r(t)^2 = r0^2 - 4t``). Fixed vertices enter as Dirichlet
 conditions. The system is assembled on a fixed sparsity pattern by the kernels of
-:mod:`meshsmooth.kernels.implicit` and solved by a sparse Cholesky factorization (CHOLMOD,
-cholespy), with SuperLU (:func:`factor`) where Cholesky fails; :func:`mcf_operators`,
+:mod:`meshsmooth.kernels.implicit` and solved by a sparse LDL^T factorization (qdldl, its
+ordering and symbolic analysis kept from step to step) below
+:data:`~meshsmooth.numerics.sparse.LDL_BELOW` unknowns, by sparse Cholesky (CHOLMOD,
+cholespy) above, with SuperLU (:func:`factor`) where those fail
+(:class:`~meshsmooth.numerics.sparse.PatternFactor`); :func:`mcf_operators`,
 :func:`mcf_system` and :func:`mcf_step` are the scipy.sparse reference of that path
 (``MeanCurvatureFlowSmoother.reference_step``).
 
@@ -260,9 +263,11 @@ class MeanCurvatureFlowSmoother(Smoother):
             self._frozen = (K, M, fast_factor(mcf_system(K, M, self.time_step, self._movable)))
         else:
             self._system = ImplicitSystem(topo, mass=self.params["mass"])
+            # one pattern at every step: the LDL^T's symbolic analysis is kept
+            self._factor = sparse.PatternFactor()
 
     def _kernel_step(self, X, out, work):
-        # internal numbering: the system assembled by the kernels and Cholesky-factored, or
+        # internal numbering: the system assembled by the kernels and factored, or
         # the frozen one
         if self._frozen is not None:
             K, M, solve = self._frozen
@@ -270,7 +275,7 @@ class MeanCurvatureFlowSmoother(Smoother):
         else:
             system = self._system
             system.assemble(X, self.time_step)
-            Y = fast_factor(system.matrix())(system.rhs)
+            Y = _singular_as_smoothing_error(self._factor(system.matrix()))(system.rhs)
         if self.params["preserve_volume"]:
             Y = rescale_to_volume(Y, self._faces, enclosed_volume(X, self._faces), self._movable)
         return Y

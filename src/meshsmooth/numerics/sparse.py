@@ -1,5 +1,7 @@
 """Checked sparse direct solves: sparse Cholesky (CHOLMOD via cholespy) with SuperLU as the
-fallback, each solution accepted only at round-off-level residual.
+fallback, each solution accepted only at round-off-level residual; and, for a sequence of
+systems of one sparsity pattern (implicit MCF, one system per step), an LDL^T factorization
+(qdldl) that keeps its symbolic analysis from one system to the next.
 
 ``A = M - dt K`` of implicit mean curvature flow is symmetric positive definite for a mesh
 without degenerate faces; a degenerate mesh can make it indefinite, where Cholesky fails or
@@ -24,7 +26,7 @@ if TYPE_CHECKING:  # annotations only: scipy is imported where a matrix is built
     import scipy.sparse as sp  # run on the kernels does not pay for its import (~0.1 s)
 
 __all__ = ["SingularSystemError", "native_output", "cholesky", "factor", "fast_factor",
-           "accepted"]
+           "accepted", "PatternFactor", "LDL_BELOW"]
 
 
 class SingularSystemError(ArithmeticError):
@@ -199,3 +201,104 @@ def fast_factor(A: sp.spmatrix):
         return fallback[0](rhs)
 
     return solve
+
+
+#: A :class:`PatternFactor` factors systems with fewer unknowns than this by qdldl's LDL^T
+#: (AMD ordering and elimination tree kept while the pattern stays), larger ones by
+#: :func:`fast_factor` (CHOLMOD's supernodal factorization is faster there). Implicit MCF
+#: systems, a numeric factorization and three solves against CHOLMOD's whole factorization
+#: and solves: 642 unknowns 0.67 against 1.97 ms, 2,982 2.9 against 14.5 ms, 35,947 93
+#: against 230 ms, 139,122 3.16 s against 1.58 s.
+LDL_BELOW = 50_000
+
+
+class PatternFactor:
+    """``factor(A) -> solve(rhs)`` for a sequence of symmetric positive definite systems
+    that keep one sparsity pattern (the matrix of implicit MCF at every step).
+
+    Below :data:`LDL_BELOW` unknowns a system is factored by qdldl's LDL^T, whose ordering
+    and symbolic factorization are computed once for the pattern and reused while the
+    pattern (``indptr`` and ``indices`` of the CSC matrix) stays the same; only the numeric
+    factorization is redone. Every solution is :func:`accepted` or recomputed by
+    :func:`fast_factor`, as is every system qdldl cannot factor, a larger one, or any
+    system when qdldl is not installed.
+
+    A ``solve`` is valid until the next call of the factory (it shares the factorization,
+    which the next call overwrites): a stale one raises ``RuntimeError``.
+
+    Raises
+    ------
+    SingularSystemError
+        From a solve, when ``A`` is singular (through :func:`fast_factor`).
+    """
+
+    def __init__(self):
+        self._solver = None
+        self._pattern = None
+        self._calls = 0
+
+    def __call__(self, A):
+        self._calls += 1
+        n = A.shape[0]
+        if n >= LDL_BELOW:
+            return fast_factor(A)
+        try:
+            import qdldl
+        except ImportError:
+            return fast_factor(A)
+        A = A.tocsc()
+        if n == 0 or not (A.diagonal() > 0).all():
+            return fast_factor(A)  # not positive definite
+        try:
+            if self._pattern is not None and _same_pattern(self._pattern, A):
+                self._solver.update(self._upper(A), upper=True)
+            else:
+                self._solver, self._pattern = None, None
+                self._pattern = _Pattern(A)
+                self._solver = qdldl.Solver(self._upper(A), upper=True)
+        except (RuntimeError, ValueError):  # not quasi-definite: a zero pivot
+            self._solver, self._pattern = None, None
+            return fast_factor(A)
+        solver, call = self._solver, self._calls
+        scale = abs(A).sum(axis=1).max()
+
+        def solve(rhs):
+            if call != self._calls:
+                raise RuntimeError("PatternFactor: this solve was overwritten by a later "
+                                   "factorization")
+            b = np.asarray(rhs, dtype=np.float64)
+            x = (solver.solve(b) if b.ndim == 1 else
+                 np.column_stack([solver.solve(np.ascontiguousarray(b[:, j]))
+                                  for j in range(b.shape[1])]))
+            if accepted(A, x, b, scale):
+                return x
+            return fast_factor(A)(b)
+
+        return solve
+
+
+    def _upper(self, A):
+        """The upper triangle of ``A`` (CSC, the pattern's), from the pattern's mask."""
+        import scipy.sparse as sp
+
+        p = self._pattern
+        return sp.csc_matrix((A.data[p.upper], p.upper_indices, p.upper_indptr), shape=A.shape)
+
+
+class _Pattern:
+    """A CSC pattern and the entries of its upper triangle (row <= column)."""
+
+    def __init__(self, A):
+        self.indptr, self.indices = A.indptr.copy(), A.indices.copy()
+        counts = np.diff(self.indptr)
+        column = np.repeat(np.arange(A.shape[1]), counts)
+        self.upper = np.flatnonzero(self.indices <= column)
+        self.upper_indices = self.indices[self.upper]
+        self.upper_indptr = np.zeros(A.shape[1] + 1, dtype=self.indptr.dtype)
+        np.cumsum(np.bincount(column[self.upper], minlength=A.shape[1]),
+                  out=self.upper_indptr[1:])
+
+
+def _same_pattern(pattern: _Pattern, A) -> bool:
+    return (np.array_equal(pattern.indptr, A.indptr)
+            and np.array_equal(pattern.indices, A.indices))
