@@ -295,11 +295,20 @@ class NormalFilterKernels:
         return G, gg, go, top
 
     def fit_to_normals(self, X: np.ndarray, M: np.ndarray, *, steps: int, max_move: float,
-                       gtol: float) -> np.ndarray:
+                       gtol: float, stepwise: bool = False) -> np.ndarray:
         """Step 2 on internal positions: the conjugate gradient loop
         (:func:`meshsmooth.numerics.cg.nonlinear_cg`, shared with the reference
         :func:`meshsmooth.methods.normal_filter.fit_to_normals`), its vector updates and
-        dot products fused into the gradient and direction kernels."""
+        dot products fused into the gradient and direction kernels.
+
+        The loop runs compiled, in one launch (:func:`.normal_fit.fit_to_normals`);
+        ``stepwise=True`` runs it in Python over the same kernels, one launch per operation:
+        the same positions, bit for bit (tested), about 1.6 times slower on the built-in
+        models."""
+        if not stepwise:
+            from .normal_fit import fit_to_normals
+
+            return fit_to_normals(self, X, M, steps=steps, max_move=max_move, gtol=gtol)
         return nonlinear_cg(np.array(X), _FitKernels(self, M), steps=steps, max_move=max_move,
                             gtol=gtol)
 
