@@ -14,7 +14,7 @@ from test_proximity import _jittered_sphere
 
 
 def _swept(ref, points, start):
-    return block_queries.swept_closest_points(np.asarray(points, float), np.asarray(start),
+    return block_queries.block_closest_points(np.asarray(points, float), np.asarray(start),
                                               ref._face_clusters())
 
 
@@ -75,7 +75,7 @@ def test_the_answers_do_not_depend_on_the_block_size(block):
     rng = np.random.default_rng(5)
     points = 0.01 * rng.normal(size=(200, 3))
     start = rng.integers(0, mesh.n_faces, 200)
-    d2, _, _ = block_queries.swept_closest_points(points, start, ref._face_clusters(),
+    d2, _, _ = block_queries.block_closest_points(points, start, ref._face_clusters(),
                                                   block=block)
     want, _, _ = brute_force_closest(points[:40], mesh.V, mesh.F)
     np.testing.assert_allclose(np.sqrt(d2[:40]), want, rtol=1e-12, atol=0)
@@ -125,13 +125,13 @@ def test_the_tracker_follows_a_collapsing_flow_without_the_tree(monkeypatch):
     noisy = add_noise(mesh, sigma=0.2, seed=1)
     sm = smoother(noisy, "mcf", dt=3.0)
     swept = []
-    real = block_queries.swept_closest_points
+    real = block_queries.block_closest_points
 
     def counted(points, start, clusters, **kw):
         swept.append(len(points))
         return real(points, start, clusters, **kw)
 
-    monkeypatch.setattr(block_queries, "swept_closest_points", counted)
+    monkeypatch.setattr(block_queries, "block_closest_points", counted)
     track = ref.tracker()
     V = noisy.V
     for _ in range(7):  # to 1/1000 of its size
@@ -144,7 +144,7 @@ def test_the_tracker_follows_a_collapsing_flow_without_the_tree(monkeypatch):
     assert sum(swept) > mesh.n_vertices  # and the blocks answered many of the queries
 
 
-def test_non_finite_points_and_missing_guesses_are_left_to_the_tree():
+def test_non_finite_points_and_missing_guesses_are_left_to_the_tree(monkeypatch):
     mesh = _jittered_sphere(5)
     ref = Reference(mesh)
     rng = np.random.default_rng(7)
@@ -152,7 +152,12 @@ def test_non_finite_points_and_missing_guesses_are_left_to_the_tree():
     points[3] = np.nan
     guess = rng.integers(0, mesh.n_faces, 80)
     guess[4] = -1
+    given = []
+    real = block_queries.block_closest_points
+    monkeypatch.setattr(block_queries, "block_closest_points",
+                        lambda P, start, cl: given.append(len(P)) or real(P, start, cl))
     d2, face, _ = ref._query(points, guess)
+    assert given == [78]  # the blocks took the others
     d2t, _, _ = ref._query(points)
     keep = np.isfinite(points).all(axis=1)
     np.testing.assert_allclose(np.sqrt(d2[keep]), np.sqrt(d2t[keep]), rtol=1e-12)
@@ -168,3 +173,15 @@ def test_a_mesh_of_one_face():
     np.testing.assert_allclose(closest, [[0.2, 0.2, 0.0], [0.5, 0.5, 0.0], [0, 0, 0]],
                                atol=1e-15)
     assert face.tolist() == [0, 0, 0]
+
+
+def test_start_faces_out_of_range_are_refused():
+    ref = Reference(_jittered_sphere(6))
+    with pytest.raises(ValueError, match="start faces"):
+        _swept(ref, np.zeros((2, 3)), [0, -1])
+
+
+def test_infinite_coordinates_have_a_morton_cell():
+    P = np.array([[0.0, 0.0, 0.0], [np.inf, 1.0, 1.0], [1.0, -np.inf, 1.0], [1.0, 1.0, 1.0]])
+    order = block_queries.morton_order(P)
+    np.testing.assert_array_equal(np.sort(order), np.arange(4))

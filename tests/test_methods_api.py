@@ -168,8 +168,10 @@ def test_mcf_factors_once_when_frozen(bumpy, monkeypatch):
     assert len(calls) == 1
     calls.clear()
     made = count_calls(monkeypatch, sparse.PatternFactor, "__call__")
+    fallbacks = count_calls(monkeypatch, sparse, "fast_factor")
     list(meshsmooth.smoother(bumpy, "mcf").iterate(bumpy.V, 4))
-    assert len(calls) == 0 and len(made) == 4  # weights and mass change with the positions
+    # weights and mass change with the positions: factored at every step, by LDL^T alone
+    assert len(calls) == 0 and len(made) == 4 and len(fallbacks) == 0
 
 
 def test_normal_mean_builds_rings_once(bumpy, monkeypatch):

@@ -12,9 +12,14 @@ from meshsmooth.kernels.normal_fit import pairwise_sum
 from test_kernels import bumpy, defective_mesh
 
 
+WHOLE_ARRAY_PAIRWISE = tuple(int(x) for x in np.__version__.split(".")[:2]) >= (2, 3)
+
+
 @pytest.mark.parametrize("n", [0, 1, 5, 7, 8, 9, 15, 16, 17, 127, 128, 129, 130, 255, 256,
-                               257, 1000, 4097, 65_537])
+                               257, 1000, 4097, 8192, 65_537])
 def test_pairwise_sum_adds_in_numpys_order(n):
+    if n > 8192 and not WHOLE_ARRAY_PAIRWISE:
+        pytest.skip("numpy < 2.3 sums arrays longer than its buffer chunk by chunk")
     # magnitudes over ten decades: any other order of the additions rounds otherwise
     rng = np.random.default_rng(n)
     for _ in range(20):
@@ -73,3 +78,29 @@ def test_a_plane_is_a_fixed_point():
     mesh = grid_mesh(6, 7, jitter=0.2, seed=2)
     X, compiled, _ = _fit_both(mesh, mesh.V)
     np.testing.assert_allclose(compiled, X, rtol=0, atol=1e-15)
+
+
+def test_the_compiled_line_search_is_the_python_one():
+    # phi'(t) and phi''(t) of faces whose |c(t)|^2 are random quartics with a real minimum
+    # along the line: Newton steps, bisections, the bracket ends, an ascent direction
+    from meshsmooth.kernels import normal_fit
+    from meshsmooth.numerics.line_search import line_search
+
+    rng = np.random.default_rng(8)
+    m = 300
+    for _ in range(40):
+        c0 = rng.normal(size=m)
+        c1 = 3.0 * rng.normal(size=m)
+        c2 = rng.uniform(0, 2) * rng.normal(size=m)
+        Q = np.ascontiguousarray(np.stack([c0 * c0, 2 * c0 * c1, c1 * c1 + 2 * c0 * c2,
+                                           2 * c1 * c2, c2 * c2]))
+        a1, a2 = rng.normal() * 40, rng.normal() * 5
+        slope, curvature = np.empty(m), np.empty(m)
+        args = (Q, 1e-14, a1, a2, slope, curvature)
+
+        def derivatives(t):
+            return normal_fit._derivatives(Q, float(t), *args[1:])
+
+        for t_max in (1e-3, 0.3, 5.0):
+            want = line_search(derivatives, t_max)
+            assert normal_fit._line_search(*args, t_max) == want

@@ -63,9 +63,11 @@ def recorder(monkeypatch):
     return _Recorder
 
 
-def test_solutions_of_a_flow_match_superlu_with_one_analysis(recorder):
+def test_solutions_of_a_flow_match_superlu_with_one_analysis(recorder, monkeypatch):
     factor = sparse.PatternFactor()
     systems = _mcf_systems()
+    fallbacks = []
+    monkeypatch.setattr(sparse, "fast_factor", lambda A: fallbacks.append(A))
     for A, b in systems:
         x = factor(A)(b)
         _assert_solves(A, x, b)
@@ -73,6 +75,19 @@ def test_solutions_of_a_flow_match_superlu_with_one_analysis(recorder):
         np.testing.assert_allclose(x, want, rtol=0, atol=1e-10 * np.abs(want).max())
     n = systems[0][0].shape[0]
     assert recorder.made == [n] and recorder.updated == [n] * (len(systems) - 1)
+    assert fallbacks == []  # every solution LDL^T's own
+
+
+def test_a_refactorization_that_meets_a_zero_pivot_falls_back():
+    # qdldl's update keeps the previous factors without a word: the residual test catches it
+    factor = sparse.PatternFactor()
+    factor(sp.csr_matrix(np.array([[2.0, 1.0], [1.0, 2.0]])))
+    M = np.array([[1.0, 1.0], [1.0, 1.0 + 1e-300]])  # same pattern, positive diagonal
+    b = np.array([1.0, 3.0])
+    with pytest.raises(sparse.SingularSystemError):
+        factor(sp.csr_matrix(M))(b)
+    A = sp.csr_matrix(np.array([[1.0, 1.0], [1.0, 3.0]]))  # after it, a regular one
+    np.testing.assert_allclose(factor(A)(b), [0.0, 1.0], atol=1e-15)
 
 
 def test_a_new_pattern_is_analysed_again(recorder):

@@ -183,9 +183,11 @@ class Reference:
         from .kernels.block_queries import face_clusters
 
         index = self._local_index()
-        if "clusters" not in self._local:
-            self._local["clusters"] = face_clusters(index[0])
-        return self._local["clusters"]
+        local = self._local  # one read: another thread may build the index meanwhile
+        clusters = local.get("clusters")
+        if clusters is None:
+            clusters = local["clusters"] = face_clusters(index[0])
+        return clusters
 
     def _query(self, points: np.ndarray, guess=None):
         """Squared distances (k,), closest faces (k,) and closest points (k, 3) of M.
@@ -201,7 +203,7 @@ class Reference:
         if guess is None or len(guess) != len(points):
             d2, face, closest = self._tree.squared_distance(self._V, self._F, points)
             return np.maximum(d2, 0.0), face.astype(np.int64, copy=False), closest
-        from .kernels.block_queries import QUERY_BLOCK, swept_closest_points
+        from .kernels.block_queries import QUERY_BLOCK, block_closest_points
         from .kernels.proximity import warm_closest_points
 
         index = self._local_index()  # packed faces, rings, clearances
@@ -209,11 +211,11 @@ class Reference:
         d2, face, closest, ok = warm_closest_points(points, guess, *index,
                                                     grid=self._face_grid())
         rest = np.flatnonzero(~ok)
-        swept = rest[(face[rest] >= 0) & np.isfinite(points[rest]).all(axis=1)]
-        if len(swept) >= QUERY_BLOCK:
-            d2[swept], face[swept], closest[swept] = swept_closest_points(
-                points[swept], face[swept], self._face_clusters())
-            rest = np.setdiff1d(rest, swept, assume_unique=True)
+        blocked = rest[(face[rest] >= 0) & np.isfinite(points[rest]).all(axis=1)]
+        if len(blocked) >= QUERY_BLOCK:
+            d2[blocked], face[blocked], closest[blocked] = block_closest_points(
+                points[blocked], face[blocked], self._face_clusters())
+            rest = np.setdiff1d(rest, blocked, assume_unique=True)
         if len(rest):
             d2r, fr, cr = self._tree.squared_distance(self._V, self._F, points[rest])
             d2[rest], face[rest], closest[rest] = np.maximum(d2r, 0.0), fr, cr

@@ -20,10 +20,13 @@ blob. This module sorts them along a Morton curve, takes them in blocks of
 * each query then takes those clusters nearest the centre first, and measures the faces of
   those whose cluster box, plane and own box are all nearer than the best distance found so
   far (a face is no nearer than its plane, nor than its box); it stops at the first cluster
-  farther from the centre than rho plus that distance.
+  farther from the centre than the query itself plus that distance.
 
 Both bounds only discard faces that cannot be closer, so the answers are the tree's, to
-rounding (ties between equally close faces may be resolved otherwise).
+rounding (ties between equally close faces may be resolved otherwise): the box and plane
+tests compare with the best distance without a margin, as the ring and grid searches of
+:mod:`meshsmooth.kernels.proximity` do, so a face closer by a rounding error of those
+bounds may be passed over.
 
 References
 ----------
@@ -41,7 +44,7 @@ from numba import prange
 from .jit import kernel, launch, serial_kernel
 from .proximity import MARGIN, _closest_on_packed, _packed_d2
 
-__all__ = ["FaceClusters", "face_clusters", "swept_closest_points", "morton_order",
+__all__ = ["FaceClusters", "face_clusters", "block_closest_points", "morton_order",
            "CLUSTER_SIZE", "QUERY_BLOCK"]
 
 #: Faces per cluster (consecutive along the Morton curve of their centroids).
@@ -64,7 +67,8 @@ def _morton_keys(P, lo, span):  # pragma: no cover - compiled
         key = 0
         for axis in range(3):
             u = (P[i, axis] - lo[axis]) * scale
-            c = min(max(int(u), 0), _MORTON_CELLS - 1) if u == u else 0
+            # clamped as a float first: int() of an infinity or NaN is undefined
+            c = int(min(max(u, 0.0), _MORTON_CELLS - 1.0)) if u == u else 0
             for bit in range(10):
                 key |= ((c >> bit) & 1) << (3 * bit + axis)
         keys[i] = key
@@ -72,8 +76,10 @@ def _morton_keys(P, lo, span):  # pragma: no cover - compiled
 
 
 def morton_order(P: np.ndarray) -> np.ndarray:
-    """The rows of ``P`` (k, 3) in Morton order of their cube's grid: a stable argsort of
-    their keys, shape (k,) int64. Non-finite rows come first (key 0 on a NaN axis)."""
+    """The rows of ``P`` (k, 3) in Morton order of a grid of 1024^3 cells over the cube of
+    their finite coordinates: a stable argsort of their keys, shape (k,) int64 (a NaN
+    coordinate counts as the cube's lowest cell on its axis, an infinite one as the lowest
+    or the highest)."""
     P = np.ascontiguousarray(P, dtype=np.float64)
     if not len(P):
         return np.zeros(0, dtype=np.int64)
@@ -120,6 +126,7 @@ def face_clusters(packed: np.ndarray, size: int = CLUSTER_SIZE) -> FaceClusters:
     packed : (m, 12) float64 array
         From :func:`meshsmooth.kernels.proximity.pack_faces`.
     size : int
+        Faces per cluster (the last cluster may have fewer).
 
     Returns
     -------
@@ -165,8 +172,10 @@ def _corner_box_d2(px, py, pz, tri, S):  # pragma: no cover - compiled
 
 
 @kernel
-def _swept_query(points, order, start, face_order, tri, lo, hi, size, block, d2_out,
+def _block_query(points, order, start, face_order, tri, lo, hi, size, block, d2_out,
                  face_out, closest_out):  # pragma: no cover - compiled; see the module notes
+    """Blocks of ``block`` queries in ``order``; ``start`` and ``tri`` in sorted positions,
+    ``face_order`` maps them back to the packed faces' rows."""
     k, m, n_clusters = order.shape[0], tri.shape[0], lo.shape[0]
     for b in prange(-(-k // block)):
         first, last = b * block, min(k, (b + 1) * block)
@@ -202,10 +211,11 @@ def _swept_query(points, order, start, face_order, tri, lo, hi, size, block, d2_
         for i in range(first, last):
             q = order[i]
             px, py, pz = points[q, 0], points[q, 1], points[q, 2]
+            off = np.sqrt((px - cx) ** 2 + (py - cy) ** 2 + (pz - cz) ** 2)
             best, best_at = upper[i - first], start[q]
             for a in by_gap:
-                # every later cluster is at least sqrt(gap) - rho from the query
-                beyond = np.sqrt(gap[a]) - rho
+                # every later cluster is at least sqrt(gap) - |p - c| from the query
+                beyond = np.sqrt(gap[a]) - off
                 if beyond > 0.0 and beyond * beyond > best * (1.0 + MARGIN):
                     break
                 c = near[a]
@@ -226,7 +236,7 @@ def _swept_query(points, order, start, face_order, tri, lo, hi, size, block, d2_
                 px, py, pz, tri, best_at)
 
 
-def swept_closest_points(points, start, clusters: FaceClusters, *, block: int = QUERY_BLOCK):
+def block_closest_points(points, start, clusters: FaceClusters, *, block: int = QUERY_BLOCK):
     """Closest points of M to ``points``, each query bounded by the distance to its start
     face, in blocks of nearby queries (see the module notes).
 
@@ -251,13 +261,18 @@ def swept_closest_points(points, start, clusters: FaceClusters, *, block: int = 
     closest : (k, 3) float64 array
         The closest point of M.
     """
-    points = np.require(points, dtype=np.float64, requirements=["C"])
-    start = np.ascontiguousarray(clusters.position[np.asarray(start, dtype=np.int64)])
+    points = np.require(points, dtype=np.float64, requirements=["C", "W"])
+    start = np.asarray(start, dtype=np.int64)
     k = len(points)
+    if k and not (start.min() >= 0 and start.max() < len(clusters.order)):
+        raise ValueError(f"start faces must lie in [0, {len(clusters.order)}): "
+                         f"got {start.min()} to {start.max()}")
+    start = np.ascontiguousarray(clusters.position[start])
     d2, face, closest = np.empty(k), np.empty(k, dtype=np.int64), np.empty((k, 3))
     if k:
         order = morton_order(points)
-        with launch(k * len(clusters.lo)):
-            _swept_query(points, order, start, clusters.order, clusters.packed, clusters.lo,
+        # the pass over the clusters, once per block, sizes the work
+        with launch(-(-k // block) * len(clusters.lo)):
+            _block_query(points, order, start, clusters.order, clusters.packed, clusters.lo,
                          clusters.hi, clusters.size, int(block), d2, face, closest)
     return d2, face, closest

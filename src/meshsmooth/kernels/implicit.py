@@ -13,10 +13,12 @@ What is done here instead
   vertex's incident faces (no sparse matrix products, no duplicate summation); every
   reduction (the mean mass) is summed by fixed blocks in a fixed order, so results do not
   depend on the thread count.
-* The matrix is symmetric positive definite (for a mesh without degenerate faces): it is
-  factored by the supernodal sparse Cholesky factorization of CHOLMOD (the cholespy wheel),
-  about twice as fast as SuperLU in symmetric mode; :mod:`meshsmooth.methods.mcf` checks the
-  residual and falls back on its SuperLU factorization where Cholesky fails.
+* The matrix is symmetric positive definite (for a mesh without degenerate faces): below
+  :data:`~meshsmooth.numerics.sparse.LDL_BELOW` unknowns :mod:`meshsmooth.methods.mcf`
+  factors it by qdldl's LDL^T, its ordering and symbolic analysis kept from step to step
+  (:class:`~meshsmooth.numerics.sparse.PatternFactor`), above by the supernodal sparse
+  Cholesky factorization of CHOLMOD (the cholespy wheel), about twice as fast as SuperLU in
+  symmetric mode there; it checks the residual and falls back on SuperLU where those fail.
 
 Measured and rejected: a Jacobi-preconditioned conjugate gradient converges in 80-150
 iterations on the noisy bunny (139k vertices), but the small floored masses of badly shaped

@@ -9,7 +9,9 @@ thousand faces (a normal-mean iteration of 50 CG steps on the 2,278-vertex irreg
 kernels, in one compiled function. It adds in the same order as the Python loop (the blocks
 in order; the per-face terms of the line search by :func:`pairwise_sum`, numpy's pairwise
 summation) and rounds every product before a sum, so that its result is the Python loop's
-bit for bit (tested), without its overhead.
+bit for bit (tested), without its overhead. numpy sums a whole array pairwise from version
+2.3 on; older versions sum arrays longer than their buffer (8,192 items) chunk by chunk, so
+there the two agree bit for bit on meshes below 8,192 faces and to rounding above.
 
 References
 ----------

@@ -301,10 +301,24 @@ class NormalFilterKernels:
         :func:`meshsmooth.methods.normal_filter.fit_to_normals`), its vector updates and
         dot products fused into the gradient and direction kernels.
 
-        The loop runs compiled, in one launch (:func:`.normal_fit.fit_to_normals`);
-        ``stepwise=True`` runs it in Python over the same kernels, one launch per operation:
-        the same positions, bit for bit (tested), about 1.6 times slower on the built-in
-        models."""
+        Parameters
+        ----------
+        X : (n, 3) float64 array
+            Start positions (internal numbering; not modified).
+        M : (m, 3) float64 array
+            Target unit normals of the internal faces.
+        steps, max_move, gtol
+            As :func:`meshsmooth.numerics.cg.nonlinear_cg`.
+        stepwise : bool
+            False: the loop runs compiled, in one launch (:func:`.normal_fit.fit_to_normals`).
+            True: in Python over the same kernels, one launch per operation: the same
+            positions, bit for bit (tested; see :mod:`.normal_fit` for numpy before 2.3),
+            about 1.6 times slower on the built-in models.
+
+        Returns
+        -------
+        (n, 3) float64 array
+        """
         if not stepwise:
             from .normal_fit import fit_to_normals
 

@@ -220,8 +220,10 @@ class PatternFactor:
     and symbolic factorization are computed once for the pattern and reused while the
     pattern (``indptr`` and ``indices`` of the CSC matrix) stays the same; only the numeric
     factorization is redone. Every solution is :func:`accepted` or recomputed by
-    :func:`fast_factor`, as is every system qdldl cannot factor, a larger one, or any
-    system when qdldl is not installed.
+    :func:`fast_factor`, as is every system whose first factorization qdldl refuses (a zero
+    pivot), a larger one, or any system when qdldl is not installed. (qdldl's numeric
+    refactorization reports no zero pivot: it keeps the previous factors, whose solutions
+    the residual test then rejects.)
 
     A ``solve`` is valid until the next call of the factory (it shares the factorization,
     which the next call overwrites): a stale one raises ``RuntimeError``.
@@ -256,11 +258,12 @@ class PatternFactor:
                 self._solver, self._pattern = None, None
                 self._pattern = _Pattern(A)
                 self._solver = qdldl.Solver(self._upper(A), upper=True)
-        except (RuntimeError, ValueError):  # not quasi-definite: a zero pivot
+        except (RuntimeError, ValueError):  # a zero pivot (first factorization only)
             self._solver, self._pattern = None, None
             return fast_factor(A)
         solver, call = self._solver, self._calls
         scale = abs(A).sum(axis=1).max()
+        fallback = []
 
         def solve(rhs):
             if call != self._calls:
@@ -272,10 +275,11 @@ class PatternFactor:
                                   for j in range(b.shape[1])]))
             if accepted(A, x, b, scale):
                 return x
-            return fast_factor(A)(b)
+            if not fallback:
+                fallback.append(fast_factor(A))
+            return fallback[0](b)
 
         return solve
-
 
     def _upper(self, A):
         """The upper triangle of ``A`` (CSC, the pattern's), from the pattern's mask."""
