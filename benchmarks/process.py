@@ -176,23 +176,27 @@ def reproduce(size: str) -> dict:
     only): the full default reproduce (5 seeds, 3 noise levels), ``--quick`` (one seed) and
     the default compare, warm (after a first compare has loaded the compiled kernels)."""
     title = "meshsmooth reproduce and compare"
-    goals = [("reproduce", (), "a full default meshsmooth reproduce on the built-in models in "
-              "under 5 minutes", 300.0),
-             ("reproduce", ("--quick",), "meshsmooth reproduce --quick in under 60 s", 60.0),
-             ("compare", (), "meshsmooth compare on the built-in default in under 10 s, warm",
-              10.0)]
+    # each command once, with the targets its run is held to
+    goals = [("reproduce", (), [("a full default meshsmooth reproduce on the built-in models "
+                                 "in under 5 minutes", 300.0),
+                                ("a full default meshsmooth reproduce on the built-in models "
+                                 "in under 60 s", 60.0)]),
+             ("reproduce", ("--quick",), [("meshsmooth reproduce --quick in under 60 s", 60.0)]),
+             ("compare", (), [("meshsmooth compare on the built-in default in under 10 s, "
+                               "warm", 10.0)])]
+    texts = [text for _, _, held in goals for text, _ in held]
     if size != "full":
         return {"title": title, "rows": [], "targets": [
             {"target": text, "measured": "not run at this size", "met": None}
-            for _, _, text, _ in goals], "notes": []}
+            for text in texts], "notes": []}
     probe = subprocess.run([sys.executable, "-m", "meshsmooth", "reproduce", "--help"],
                            env=child_env(), capture_output=True, text=True, check=False)
     if probe.returncode != 0:
         return {"title": title, "rows": [], "targets": [
             {"target": text, "measured": "n/a (no reproduce command)", "met": None}
-            for _, _, text, _ in goals], "notes": []}
+            for text in texts], "notes": []}
     rows, targets = [], []
-    for command, extra, text, limit in goals:
+    for command, extra, held in goals:
         with tempfile.TemporaryDirectory() as tmp:
             if command == "compare":  # warm: the kernels loaded once before
                 _timed_cli(command, "--out", str(Path(tmp) / "warm"), "--quiet")
@@ -206,8 +210,9 @@ def reproduce(size: str) -> dict:
                      "runs": " ".join(f"{r['seconds']:.1f}" for r in runs),
                      "load (start / end)": run["load"],
                      "exit_code": next((r["exit_code"] for r in runs if r["exit_code"]), 0)})
-        targets.append({"target": text, "measured": f"{run['seconds']:.3g} s" + ("" if ok else
-                        " (failed)"), "met": ok and run["seconds"] < limit})
+        targets += [{"target": text, "measured": f"{run['seconds']:.3g} s"
+                     + ("" if ok else " (failed)"), "met": ok and run["seconds"] < limit}
+                    for text, limit in held]
     notes = ["`cpu_s` is the CPU time (user + system) of the command and its worker processes; "
              "on 2 cores the wall time is at least half of it.",
              f"compare is run {COMPARE_RUNS} times after the warm-up run: its row is the median "
