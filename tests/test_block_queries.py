@@ -181,7 +181,15 @@ def test_start_faces_out_of_range_are_refused():
         _swept(ref, np.zeros((2, 3)), [0, -1])
 
 
-def test_infinite_coordinates_have_a_morton_cell():
-    P = np.array([[0.0, 0.0, 0.0], [np.inf, 1.0, 1.0], [1.0, -np.inf, 1.0], [1.0, 1.0, 1.0]])
-    order = block_queries.morton_order(P)
-    np.testing.assert_array_equal(np.sort(order), np.arange(4))
+def test_infinite_coordinates_take_the_cells_at_the_ends():
+    # an infinite coordinate falls in the last (or first) cell of its axis: the order is that
+    # of the same points with the infinities moved to the finite points' bounds
+    rng = np.random.default_rng(9)
+    P = rng.uniform(0.0, 1.0, size=(60, 3))
+    P[:2] = [[0.0, 0.0, 0.0], [1.0, 1.0, 1.0]]  # the bounds of the finite points
+    Q = P.copy()
+    P[[5, 17, 30], [0, 1, 2]] = np.inf
+    P[[8, 40], [2, 0]] = -np.inf
+    Q[[5, 17, 30], [0, 1, 2]] = 1.0
+    Q[[8, 40], [2, 0]] = 0.0
+    np.testing.assert_array_equal(block_queries.morton_order(P), block_queries.morton_order(Q))

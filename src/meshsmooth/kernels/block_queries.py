@@ -135,15 +135,10 @@ def face_clusters(packed: np.ndarray, size: int = CLUSTER_SIZE) -> FaceClusters:
     corners = packed[:, :9].reshape(-1, 3, 3)
     order = morton_order(corners.mean(axis=1))
     sorted_packed = np.ascontiguousarray(packed[order])
-    c = -(-len(order) // size)
-    pad = c * size - len(order)
     box = sorted_packed[:, :9].reshape(-1, 3, 3)
-    lo, hi = box.min(axis=1), box.max(axis=1)
-    if pad:  # the last cluster's box from its own faces
-        lo = np.vstack([lo, np.repeat(lo[-1:], pad, axis=0)])
-        hi = np.vstack([hi, np.repeat(hi[-1:], pad, axis=0)])
-    lo = np.ascontiguousarray(lo.reshape(c, size, 3).min(axis=1))
-    hi = np.ascontiguousarray(hi.reshape(c, size, 3).max(axis=1))
+    firsts = np.arange(0, len(order), size)  # each cluster's first face
+    lo = np.ascontiguousarray(np.minimum.reduceat(box.min(axis=1), firsts, axis=0))
+    hi = np.ascontiguousarray(np.maximum.reduceat(box.max(axis=1), firsts, axis=0))
     order = order.astype(np.int64)
     position = np.empty_like(order)
     position[order] = np.arange(len(order))

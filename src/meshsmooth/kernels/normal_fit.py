@@ -24,7 +24,7 @@ import math
 
 import numpy as np
 
-from ..numerics.tolerances import LINE_MAX_ITER, LINE_TOL
+from ..numerics.line_search import line_search_next, line_search_start
 from .jit import BLOCK, launch, serial_kernel
 from .normals import (_direction, _face_residuals, _fit_gradient, _line_setup, _line_terms,
                       _move)
@@ -141,32 +141,20 @@ def _derivatives(Q, t, tiny, a1, a2, slope, curvature):  # pragma: no cover - co
             pairwise_sum(curvature) - 2.0 * a2)
 
 
+_line_search_start = serial_kernel(line_search_start, contract=False)
+_line_search_next = serial_kernel(line_search_next, contract=False)
+
+
 @serial_kernel(contract=False)
 def _line_search(Q, tiny, a1, a2, slope, curvature, t_max):  # pragma: no cover - compiled
-    """:func:`meshsmooth.numerics.line_search.line_search`, step for step, on
-    :func:`_derivatives`: a twin of that function, since a compiled function given another
-    as an argument cannot be cached by numba (it would compile in every process); the
-    tests hold the two to the same bits."""
-    g0, h0 = _derivatives(Q, 0.0, tiny, a1, a2, slope, curvature)
-    if not g0 < 0:
-        return 0.0
-    g_hi, _ = _derivatives(Q, t_max, tiny, a1, a2, slope, curvature)
-    if g_hi <= 0:
-        return t_max
-    lo, hi = 0.0, t_max
-    t = -g0 / h0 if h0 > 0 else 0.5 * t_max
-    if not lo < t < hi:
-        t = 0.5 * t_max
-    for _ in range(LINE_MAX_ITER):
+    """:func:`meshsmooth.numerics.line_search.line_search` on :func:`_derivatives`: its
+    steps compiled (:func:`~meshsmooth.numerics.line_search.line_search_next`), driven
+    here (a compiled function given another as an argument cannot be cached by numba)."""
+    state = _line_search_start(t_max)
+    t, done = 0.0, False
+    while not done:
         g, h = _derivatives(Q, t, tiny, a1, a2, slope, curvature)
-        if g < 0:
-            lo = t
-        else:
-            hi = t
-        if abs(g) <= LINE_TOL * abs(g0) or hi - lo <= LINE_TOL * t_max:
-            break
-        t_new = t - g / h if (np.isfinite(h) and h > 0) else np.nan
-        t = t_new if lo < t_new < hi else 0.5 * (lo + hi)
+        t, done = _line_search_next(state, g, h)
     return t
 
 
