@@ -141,8 +141,8 @@ def _derivatives(Q, t, tiny, a1, a2, slope, curvature):  # pragma: no cover - co
             pairwise_sum(curvature) - 2.0 * a2)
 
 
-_line_search_start = serial_kernel(line_search_start, contract=False)
-_line_search_next = serial_kernel(line_search_next, contract=False)
+_line_search_start = serial_kernel(line_search_start, inline="always", contract=False)
+_line_search_next = serial_kernel(line_search_next, inline="always", contract=False)
 
 
 @serial_kernel(contract=False)
