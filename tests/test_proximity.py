@@ -275,3 +275,99 @@ def test_queries_are_taken_in_the_stable_order_of_their_guesses():
     guess = rng.integers(-1, 50, size=1000)
     np.testing.assert_array_equal(_by_guess(guess, 50), np.argsort(guess, kind="stable"))
     assert len(_by_guess(np.empty(0, dtype=np.int64), 50)) == 0
+
+
+# -- the edge lines of the packed faces ------------------------------------------------------
+def _lower_bound2(packed, p, S):
+    """h^2 + (distance beyond the edges' lines)^2 of point p and face S, by the kernels."""
+    h = float(packed[S, 9:12] @ (p - packed[S, 0:3]))
+    return h * h + float(proximity._edge_gap2(p[0], p[1], p[2], packed, S))
+
+
+def test_edge_lines_bound_the_distance_from_below_and_are_exact_off_an_edge():
+    # the unit right triangle: a point beside the middle of its edge (a, b), lifted by 0.2,
+    # is 0.3 from the edge's line in the plane: 0.3^2 + 0.2^2 exactly as the distance
+    V = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0]])
+    F = np.array([[0, 1, 2]])
+    packed = proximity.pack_faces(V, F, np.array([[0.0, 0, 1]]))
+    # outward of ab, its line raised by 1e-12 of the largest coordinate against rounding
+    np.testing.assert_allclose(packed[0, 12:16], [0, -1, 0, 1e-12], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(packed[0, 16:19], np.array([1, 1, 0]) / np.sqrt(2), atol=1e-15)
+    assert _lower_bound2(packed, np.array([0.5, -0.3, 0.2]), 0) == pytest.approx(0.13,
+                                                                                 abs=1e-11)
+    assert _lower_bound2(packed, np.array([0.2, 0.3, -0.4]), 0) == pytest.approx(0.16,
+                                                                                 abs=1e-11)
+    # on a jittered sphere: never above the distance, equal to it where the closest point
+    # lies inside the face or on an edge, zero beyond the plane for points of the face
+    mesh = _jittered_sphere(3)
+    ref = Reference(mesh)
+    packed = ref._local_index()[0]
+    rng = np.random.default_rng(11)
+    tight = 0
+    for S in rng.integers(0, len(packed), 40):
+        a, b, c = packed[S, :9].reshape(3, 3)
+        w = rng.dirichlet([1, 1, 1], size=5)
+        for p in w @ np.array([a, b, c]):
+            assert proximity._edge_gap2(p[0], p[1], p[2], packed, S) == 0.0
+        for p in (a + b + c) / 3 + 0.3 * rng.normal(size=(25, 3)):
+            q, feature = closest_point_on_triangle(p, a, b, c)
+            d2 = float(np.sum((p - q) ** 2))
+            lb = _lower_bound2(packed, p, S)
+            assert lb <= d2 * (1 + 1e-12)
+            if feature != "vertex":
+                assert lb == pytest.approx(d2, rel=1e-9, abs=1e-15)
+                tight += 1
+    assert tight > 200
+
+
+def _without_edge_lines(packed):
+    """The packed faces with zero edge lines: the bound is then the plane's alone."""
+    out = packed.copy()
+    out[:, 12:] = 0.0
+    return out
+
+
+def _assert_same_answers(got, want):
+    """Equal (d2, face, closest, answered) of two queries, bit for bit where answered (the
+    other entries of d2 and closest are undefined)."""
+    ok = want[3]
+    np.testing.assert_array_equal(got[3], ok)
+    np.testing.assert_array_equal(got[1], want[1])
+    np.testing.assert_array_equal(got[0][ok], want[0][ok])
+    np.testing.assert_array_equal(got[2][ok], want[2][ok])
+    assert ok.any()
+
+
+def test_the_edge_bound_changes_no_answer():
+    # the queries of a smoothing run, with and without the edge lines: the same answers, bit
+    # for bit, from the rings, the grid and the blocks (the bound only skips faces that
+    # cannot be closer)
+    from meshsmooth.kernels.block_queries import block_closest_points, face_clusters
+
+    mesh = models.get("irregular-bunny")
+    ref = Reference(mesh)
+    packed, rings, clearance = ref._local_index()
+    plain = _without_edge_lines(packed)
+    grid = ref._face_grid()
+    noisy, states = _sequence(mesh, "taubin", 6)
+    prev = None
+    for V in states:
+        points = np.ascontiguousarray(V)
+        if prev is not None:
+            for kw in ({}, {"grid": grid}):
+                got = proximity.warm_closest_points(points, prev, packed, rings, clearance, **kw)
+                want = proximity.warm_closest_points(points, prev, plain, rings, clearance,
+                                                     **kw)
+                _assert_same_answers(got, want)
+        prev = ref._query(points)[1]
+    # far points (the mesh shrunk about its centre) in the grid and in the blocks
+    centre = mesh.V.mean(axis=0)
+    far = np.ascontiguousarray(centre + 0.3 * (states[-1] - centre))
+    start = ref._query(states[-1])[1]
+    got = proximity.bounded_closest_points(far, start, packed, grid, max_cells=10**9)
+    _assert_same_answers(got, proximity.bounded_closest_points(far, start, plain, grid,
+                                                               max_cells=10**9))
+    assert got[3].all()
+    for g, w in zip(block_closest_points(far, start, face_clusters(packed)),
+                    block_closest_points(far, start, face_clusters(plain))):
+        np.testing.assert_array_equal(g, w)

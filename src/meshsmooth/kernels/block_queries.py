@@ -42,7 +42,7 @@ import numpy as np
 from numba import prange
 
 from .jit import kernel, launch, serial_kernel
-from .proximity import MARGIN, _closest_on_packed, _packed_d2
+from .proximity import MARGIN, _closest_on_packed, _edge_gap2, _packed_d2
 
 __all__ = ["FaceClusters", "face_clusters", "block_closest_points", "morton_order",
            "CLUSTER_SIZE", "QUERY_BLOCK"]
@@ -100,7 +100,7 @@ class FaceClusters(NamedTuple):
         ``order[j]`` is the face (row of the packed faces) at sorted position j.
     position : (m,) int64 array
         The inverse: the sorted position of each face.
-    packed : (m, 12) float64 array
+    packed : (m, 24) float64 array
         The packed faces (:func:`meshsmooth.kernels.proximity.pack_faces`) in that order.
     lo, hi : (c, 3) float64 arrays
         Bounding box of cluster k: the faces at sorted positions ``k * size`` to
@@ -123,7 +123,7 @@ def face_clusters(packed: np.ndarray, size: int = CLUSTER_SIZE) -> FaceClusters:
 
     Parameters
     ----------
-    packed : (m, 12) float64 array
+    packed : (m, 24) float64 array
         From :func:`meshsmooth.kernels.proximity.pack_faces`.
     size : int
         Faces per cluster (the last cluster may have fewer).
@@ -220,7 +220,9 @@ def _block_query(points, order, start, face_order, tri, lo, hi, size, block, d2_
                     # the plane of S is no farther than S itself
                     h = (tri[S, 9] * (px - tri[S, 0]) + tri[S, 10] * (py - tri[S, 1])
                          + tri[S, 11] * (pz - tri[S, 2]))
-                    if h * h >= best or _corner_box_d2(px, py, pz, tri, S) >= best:
+                    h2 = h * h
+                    if (h2 >= best or _corner_box_d2(px, py, pz, tri, S) >= best
+                            or h2 + _edge_gap2(px, py, pz, tri, S) >= best):
                         continue
                     d = _packed_d2(px, py, pz, tri, S)
                     if d < best:

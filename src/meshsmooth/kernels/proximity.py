@@ -19,6 +19,15 @@ faces, in the same pass (:func:`warm_closest_points` with a grid; alone,
 which measures every face whose box comes nearer; a point too far from M for a small
 search is left to the caller's spatial tree.
 
+Every search skips a face before its exact point-triangle distance when a lower bound is
+no smaller than the best distance so far: ``h^2 + e^2``, ``h`` the distance from p to the
+face's plane and ``e`` the largest distance of p's projection beyond the face's three edge
+lines (zero inside), both from the face's packed row (:func:`pack_faces`). The bound is the
+distance itself where the closest point lies inside the face or on an edge, so on a smooth
+surface, where the faces of a ring are nearly coplanar and the plane alone rejects few, most
+faces are skipped without the branches of the exact formula; the answers are those without
+it, bit for bit (the lines are moved outward by a margin against rounding).
+
 Clearances are exact triangle-triangle distances (the smallest of the vertex-triangle,
 edge-edge and edge-crossing distances, zero for intersecting faces) to the faces found in
 a uniform grid within a cap, the cap itself standing in beyond it; they are lowered by a
@@ -101,9 +110,21 @@ def _closest_on_triangle(px, py, pz, V, a, b, c):  # pragma: no cover - compiled
 
 @serial_kernel(inline="always")
 def _closest_on_packed(px, py, pz, tri, S):  # pragma: no cover - compiled
-    """Closest point of face S of ``tri`` ((m, 12): corners a, b, c and unit normal) to p."""
+    """Closest point of face S of ``tri`` (:func:`pack_faces`: corners a, b, c first) to p."""
     return _closest(px, py, pz, tri[S, 0], tri[S, 1], tri[S, 2], tri[S, 3], tri[S, 4],
                     tri[S, 5], tri[S, 6], tri[S, 7], tri[S, 8])
+
+
+@serial_kernel(inline="always")
+def _edge_gap2(px, py, pz, tri, S):  # pragma: no cover - compiled
+    """A lower bound on the squared distance, within its plane, from p's projection to face
+    S of ``tri``: the largest of its distances beyond the three edges' lines (columns
+    12-23 of :func:`pack_faces`), zero inside."""
+    e0 = tri[S, 12] * px + tri[S, 13] * py + tri[S, 14] * pz - tri[S, 15]
+    e1 = tri[S, 16] * px + tri[S, 17] * py + tri[S, 18] * pz - tri[S, 19]
+    e2 = tri[S, 20] * px + tri[S, 21] * py + tri[S, 22] * pz - tri[S, 23]
+    e = max(e0, e1, e2, 0.0)
+    return e * e
 
 
 @serial_kernel(inline="always")
@@ -413,6 +434,11 @@ def _grid_search(px, py, pz, S0, tri, boxes_lo, boxes_hi, lo, cell, dims, cell_p
                     gz = max(boxes_lo[g, 2] - pz, pz - boxes_hi[g, 2], 0.0)
                     if gx * gx + gy * gy + gz * gz >= best:
                         continue
+                    h = (tri[g, 9] * (px - tri[g, 0]) + tri[g, 10] * (py - tri[g, 1])
+                         + tri[g, 11] * (pz - tri[g, 2]))
+                    h2 = h * h
+                    if h2 >= best or h2 + _edge_gap2(px, py, pz, tri, g) >= best:
+                        continue
                     d = _packed_d2(px, py, pz, tri, g)
                     if d < best:
                         best, best_face = d, g
@@ -451,7 +477,8 @@ def _warm_query(points, guess, order, tri, ring_ptr, ring, clearance, search_gri
                 # the plane of S is no farther than S itself
                 h = (tri[S, 9] * (px - tri[S, 0]) + tri[S, 10] * (py - tri[S, 1])
                      + tri[S, 11] * (pz - tri[S, 2]))
-                if h * h >= best:
+                h2 = h * h
+                if h2 >= best or h2 + _edge_gap2(px, py, pz, tri, S) >= best:
                     continue
                 d = _packed_d2(px, py, pz, tri, S)
                 if d < best:
@@ -478,9 +505,37 @@ def _warm_query(points, guess, order, tri, ring_ptr, ring, clearance, search_gri
 
 
 def pack_faces(V: np.ndarray, F: np.ndarray, normals: np.ndarray) -> np.ndarray:
-    """Corners and unit normal of every face in one row, (m, 12) float64: the layout the
-    queries read (one face, one stretch of memory)."""
-    return np.ascontiguousarray(np.concatenate([V[F].reshape(len(F), 9), normals], axis=1))
+    """Corners, unit normal and edge lines of every face in one row: the layout the queries
+    read (one face, one stretch of memory).
+
+    Parameters
+    ----------
+    V : (n, 3) float64 array
+    F : (m, 3) int64 array
+        Faces of positive area.
+    normals : (m, 3) float64 array
+        Their unit normals, ``(b - a) x (c - a)`` normalized.
+
+    Returns
+    -------
+    (m, 24) float64 array
+        Columns 0-8 the corners a, b, c; 9-11 the normal n; 12-23, for each edge (a, b),
+        (b, c), (c, a) in turn, its unit outward normal within the face's plane,
+        ``(b - a) x n`` normalized, and that normal's product with the edge's first corner,
+        raised by ``1e-12`` times the largest coordinate of V, so that a point of the face
+        lies on the inner side of every line with a margin against rounding.
+    """
+    corners = V[F]
+    slack = 1e-12 * float(np.abs(V).max(initial=0.0))
+    lines = np.empty((len(F), 3, 4))
+    for i in range(3):
+        a = corners[:, i]
+        out = np.cross(corners[:, (i + 1) % 3] - a, normals)
+        out /= np.linalg.norm(out, axis=1, keepdims=True)
+        lines[:, i, :3] = out
+        lines[:, i, 3] = np.einsum("ij,ij->i", out, a) + slack
+    return np.ascontiguousarray(np.concatenate(
+        [corners.reshape(len(F), 9), normals, lines.reshape(len(F), 12)], axis=1))
 
 
 def warm_closest_points(points, guess, packed, rings, clearance, *,
@@ -493,7 +548,7 @@ def warm_closest_points(points, guess, packed, rings, clearance, *,
     guess : (k,) int64 array
         A face of M near each point (e.g. the closest one at the previous iteration); -1
         for none.
-    packed : (m, 12) float64 array
+    packed : (m, 24) float64 array
         The faces of the reference M (of positive area), from :func:`pack_faces`.
     rings : (indptr, faces) int64 arrays
         The ring N(T) of every face.
@@ -580,7 +635,7 @@ def bounded_closest_points(points, start, packed, grid: FaceGrid, *,
     start : (k,) int64 array
         A face of M near each point (the face a local search ended at); -1: not searched
         (nor is a point with a non-finite coordinate).
-    packed : (m, 12) float64 array
+    packed : (m, 24) float64 array
         From :func:`pack_faces`.
     grid : FaceGrid
         From :func:`face_grid` on the same faces.
