@@ -279,26 +279,34 @@ def test_queries_are_taken_in_the_stable_order_of_their_guesses():
 
 # -- the edge lines of the packed faces ------------------------------------------------------
 def _lower_bound2(packed, p, S):
-    """h^2 + (distance beyond the edges' lines)^2 of point p and face S, by the kernels."""
-    h = float(packed[S, 9:12] @ (p - packed[S, 0:3]))
-    return h * h + float(proximity._edge_gap2(p[0], p[1], p[2], packed, S))
+    """The kernels' lower bound on the squared distance from point p to face S."""
+    h = float(proximity._plane_distance(p[0], p[1], p[2], packed, S))
+    pad = proximity._rounding_pad(p[0], p[1], p[2])
+    return float(proximity._face_bound2(p[0], p[1], p[2], pad, h, packed, S))
 
 
 def test_edge_lines_bound_the_distance_from_below_and_are_exact_off_an_edge():
     # the unit right triangle: a point beside the middle of its edge (a, b), lifted by 0.2,
-    # is 0.3 from the edge's line in the plane: 0.3^2 + 0.2^2 exactly as the distance
+    # is 0.3 from the edge's line in the plane: 0.3^2 + 0.2^2, the distance itself
     V = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0]])
     F = np.array([[0, 1, 2]])
     packed = proximity.pack_faces(V, F, np.array([[0.0, 0, 1]]))
-    # outward of ab, its line raised by 1e-12 of the largest coordinate against rounding
-    np.testing.assert_allclose(packed[0, 12:16], [0, -1, 0, 1e-12], rtol=0, atol=1e-15)
-    np.testing.assert_allclose(packed[0, 16:19], np.array([1, 1, 0]) / np.sqrt(2), atol=1e-15)
+    r = 1 / np.sqrt(2)
+    np.testing.assert_allclose(packed[0, 12:], [0, -1, 0, 0, r, r, 0, r, -1, 0, 0, 0],
+                               rtol=0, atol=1e-15)  # (a, b), (b, c), (c, a): outward
+    # the other orientation of the normal gives the same lines
+    np.testing.assert_array_equal(
+        proximity.pack_faces(V, F, np.array([[0.0, 0, -1]]))[0, 12:], packed[0, 12:])
     assert _lower_bound2(packed, np.array([0.5, -0.3, 0.2]), 0) == pytest.approx(0.13,
                                                                                  abs=1e-11)
     assert _lower_bound2(packed, np.array([0.2, 0.3, -0.4]), 0) == pytest.approx(0.16,
                                                                                  abs=1e-11)
+    # beyond a vertex the bound is below the distance: (1.2, -0.1, 0) is sqrt(0.05) from b,
+    # 0.1 beyond the line of (a, b) and 0.1 / sqrt(2) beyond that of (b, c)
+    assert _lower_bound2(packed, np.array([1.2, -0.1, 0.0]), 0) == pytest.approx(0.01,
+                                                                                 abs=1e-11)
     # on a jittered sphere: never above the distance, equal to it where the closest point
-    # lies inside the face or on an edge, zero beyond the plane for points of the face
+    # lies inside the face or on an edge, zero for points of the face
     mesh = _jittered_sphere(3)
     ref = Reference(mesh)
     packed = ref._local_index()[0]
@@ -306,24 +314,24 @@ def test_edge_lines_bound_the_distance_from_below_and_are_exact_off_an_edge():
     tight = 0
     for S in rng.integers(0, len(packed), 40):
         a, b, c = packed[S, :9].reshape(3, 3)
-        w = rng.dirichlet([1, 1, 1], size=5)
-        for p in w @ np.array([a, b, c]):
-            assert proximity._edge_gap2(p[0], p[1], p[2], packed, S) == 0.0
+        for p in rng.dirichlet([1, 1, 1], size=5) @ np.array([a, b, c]):
+            assert _lower_bound2(packed, p, S) == 0.0
         for p in (a + b + c) / 3 + 0.3 * rng.normal(size=(25, 3)):
             q, feature = closest_point_on_triangle(p, a, b, c)
             d2 = float(np.sum((p - q) ** 2))
             lb = _lower_bound2(packed, p, S)
-            assert lb <= d2 * (1 + 1e-12)
-            if feature != "vertex":
-                assert lb == pytest.approx(d2, rel=1e-9, abs=1e-15)
+            assert lb <= d2
+            if feature != "vertex":  # short of it by the margin: about 2 sqrt(d2) 1e-11
+                assert lb == pytest.approx(d2, rel=1e-9, abs=1e-10 * np.sqrt(d2))
                 tight += 1
     assert tight > 200
 
 
-def _without_edge_lines(packed):
-    """The packed faces with zero edge lines: the bound is then the plane's alone."""
+def _without(packed, first):
+    """The packed faces with columns ``first:`` zeroed: from 12 on, no edge lines (the
+    plane bound alone); from 9 on, no plane either (no bound at all)."""
     out = packed.copy()
-    out[:, 12:] = 0.0
+    out[:, first:] = 0.0
     return out
 
 
@@ -338,36 +346,74 @@ def _assert_same_answers(got, want):
     assert ok.any()
 
 
+@pytest.mark.parametrize("offset", [(0.0, 0.0, 0.0), (0.3, -0.2, 0.5), (30.0, -20.0, 50.0)])
+def test_the_edge_bound_keeps_ties_at_a_shared_edge(offset):
+    # two faces folded along a shared edge, 0.01 long, turned at random and moved off the
+    # origin; points within 1e-12 to 1e-3 of the wedge where both faces are equally close
+    # (the shared edge is closest for both, their computed distances tied to rounding): the
+    # answers must be those without the bound, bit for bit, however the tie falls
+    rng = np.random.default_rng(12)
+    R = np.linalg.qr(rng.normal(size=(3, 3)))[0]
+    R *= np.sign(np.linalg.det(R))
+    L, k = 0.01, 0.003
+    V = np.array([[0, 0, 0], [L, 0, 0], [L / 2, L, -k], [L / 2, -L, -k]]) @ R.T + offset
+    F = np.array([[0, 1, 2], [1, 0, 3]])
+    ref = Reference(Mesh(V, F))
+    packed = ref._local_index()[0]
+    rings = (np.array([0, 2, 4]), np.array([0, 1, 1, 0]))
+    clearance = np.array([1e3, 1e3])
+    n = 4000
+    beta = np.arctan2(k, L)
+    r = L * 10.0 ** rng.uniform(-3, 0, n)
+    psi = beta * (1 - 10.0 ** rng.uniform(-12, -3, n)) * rng.choice([-1, 1], n)
+    points = offset + np.stack([rng.uniform(0.1, 0.9, n) * L, r * np.sin(psi),
+                                r * np.cos(psi)], axis=1) @ R.T
+    grid = ref._face_grid()
+    for start in (0, 1):
+        guess = np.full(n, start)
+        _assert_same_answers(
+            proximity.warm_closest_points(points, guess, packed, rings, clearance),
+            proximity.warm_closest_points(points, guess, _without(packed, 12), rings,
+                                          clearance))
+        _assert_same_answers(
+            proximity.bounded_closest_points(points, guess, packed, grid),
+            proximity.bounded_closest_points(points, guess, _without(packed, 9), grid))
+
+
 def test_the_edge_bound_changes_no_answer():
-    # the queries of a smoothing run, with and without the edge lines: the same answers, bit
-    # for bit, from the rings, the grid and the blocks (the bound only skips faces that
-    # cannot be closer)
+    # the queries of a smoothing run, with and without the edge lines (the grid: without any
+    # bound, as it searched before them): the same answers, bit for bit, from the rings, the
+    # grid and the blocks
     from meshsmooth.kernels.block_queries import block_closest_points, face_clusters
 
     mesh = models.get("irregular-bunny")
     ref = Reference(mesh)
     packed, rings, clearance = ref._local_index()
-    plain = _without_edge_lines(packed)
     grid = ref._face_grid()
     noisy, states = _sequence(mesh, "taubin", 6)
-    prev = None
+    prev, by_grid = None, 0
     for V in states:
         points = np.ascontiguousarray(V)
         if prev is not None:
-            for kw in ({}, {"grid": grid}):
-                got = proximity.warm_closest_points(points, prev, packed, rings, clearance, **kw)
-                want = proximity.warm_closest_points(points, prev, plain, rings, clearance,
-                                                     **kw)
-                _assert_same_answers(got, want)
+            got = proximity.warm_closest_points(points, prev, packed, rings, clearance)
+            _assert_same_answers(got, proximity.warm_closest_points(
+                points, prev, _without(packed, 12), rings, clearance))
+            rest = np.flatnonzero(~got[3])
+            by_grid += len(rest)
+            _assert_same_answers(
+                proximity.bounded_closest_points(points[rest], got[1][rest], packed, grid),
+                proximity.bounded_closest_points(points[rest], got[1][rest],
+                                                 _without(packed, 9), grid))
         prev = ref._query(points)[1]
+    assert by_grid > 100  # the grid searched a share of them
     # far points (the mesh shrunk about its centre) in the grid and in the blocks
     centre = mesh.V.mean(axis=0)
     far = np.ascontiguousarray(centre + 0.3 * (states[-1] - centre))
     start = ref._query(states[-1])[1]
     got = proximity.bounded_closest_points(far, start, packed, grid, max_cells=10**9)
-    _assert_same_answers(got, proximity.bounded_closest_points(far, start, plain, grid,
-                                                               max_cells=10**9))
+    _assert_same_answers(got, proximity.bounded_closest_points(
+        far, start, _without(packed, 9), grid, max_cells=10**9))
     assert got[3].all()
-    for g, w in zip(block_closest_points(far, start, face_clusters(packed)),
-                    block_closest_points(far, start, face_clusters(plain))):
-        np.testing.assert_array_equal(g, w)
+    _assert_same_answers(
+        (*block_closest_points(far, start, face_clusters(packed)), got[3]),
+        (*block_closest_points(far, start, face_clusters(_without(packed, 12))), got[3]))

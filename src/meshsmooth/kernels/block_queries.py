@@ -18,15 +18,16 @@ blob. This module sorts them along a Morton curve, takes them in blocks of
   at), can only have its closest faces in clusters whose box comes within
   max_i u_i + rho of c: one pass over the clusters per block lists them;
 * each query then takes those clusters nearest the centre first, and measures the faces of
-  those whose cluster box, plane and own box are all nearer than the best distance found so
-  far (a face is no nearer than its plane, nor than its box); it stops at the first cluster
+  those whose cluster box, plane, own box and plane with edge lines are all nearer than the
+  best distance found so far (a face is no nearer than its plane, nor than its box, nor than
+  the bound of :mod:`meshsmooth.kernels.proximity`'s notes); it stops at the first cluster
   farther from the centre than the query itself plus that distance.
 
 Both bounds only discard faces that cannot be closer, so the answers are the tree's, to
 rounding (ties between equally close faces may be resolved otherwise): the box and plane
-tests compare with the best distance without a margin, as the ring and grid searches of
-:mod:`meshsmooth.kernels.proximity` do, so a face closer by a rounding error of those
-bounds may be passed over.
+tests compare with the best distance without a margin, as the ring search of
+:mod:`meshsmooth.kernels.proximity` does, so a face closer by a rounding error of those
+bounds may be passed over (the edge lines' bound keeps a margin: it adds no such case).
 
 References
 ----------
@@ -42,7 +43,8 @@ import numpy as np
 from numba import prange
 
 from .jit import kernel, launch, serial_kernel
-from .proximity import MARGIN, _closest_on_packed, _edge_gap2, _packed_d2
+from .proximity import (MARGIN, _closest_on_packed, _face_bound2, _packed_d2,
+                        _plane_distance, _rounding_pad)
 
 __all__ = ["FaceClusters", "face_clusters", "block_closest_points", "morton_order",
            "CLUSTER_SIZE", "QUERY_BLOCK"]
@@ -207,6 +209,7 @@ def _block_query(points, order, start, face_order, tri, lo, hi, size, block, d2_
             q = order[i]
             px, py, pz = points[q, 0], points[q, 1], points[q, 2]
             off = np.sqrt((px - cx) ** 2 + (py - cy) ** 2 + (pz - cz) ** 2)
+            pad = _rounding_pad(px, py, pz)
             best, best_at = upper[i - first], start[q]
             for a in by_gap:
                 # every later cluster is at least sqrt(gap) - |p - c| from the query
@@ -217,12 +220,11 @@ def _block_query(points, order, start, face_order, tri, lo, hi, size, block, d2_
                 if _box_d2(px, py, pz, lo, hi, c) >= best:
                     continue
                 for S in range(c * size, min(m, (c + 1) * size)):
-                    # the plane of S is no farther than S itself
-                    h = (tri[S, 9] * (px - tri[S, 0]) + tri[S, 10] * (py - tri[S, 1])
-                         + tri[S, 11] * (pz - tri[S, 2]))
-                    h2 = h * h
-                    if (h2 >= best or _corner_box_d2(px, py, pz, tri, S) >= best
-                            or h2 + _edge_gap2(px, py, pz, tri, S) >= best):
+                    # the plane of S is no farther than S itself, nor are its corners'
+                    # box and the plane with the edge lines
+                    h = _plane_distance(px, py, pz, tri, S)
+                    if (h * h >= best or _corner_box_d2(px, py, pz, tri, S) >= best
+                            or _face_bound2(px, py, pz, pad, h, tri, S) >= best):
                         continue
                     d = _packed_d2(px, py, pz, tri, S)
                     if d < best:

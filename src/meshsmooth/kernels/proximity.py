@@ -16,8 +16,8 @@ walks to the closest face of the ring, if another one is closer, and tries again
 query that cannot be certified within a few steps is searched in a uniform grid of the
 faces, in the same pass (:func:`warm_closest_points` with a grid; alone,
 :func:`bounded_closest_points`): the distance to the face it ended at bounds the search,
-which measures every face whose box comes nearer; a point too far from M for a small
-search is left to the caller's spatial tree.
+which measures every face whose box and bound (below) come nearer; a point too far from M
+for a small search is left to the caller's spatial tree.
 
 Every search skips a face before its exact point-triangle distance when a lower bound is
 no smaller than the best distance so far: ``h^2 + e^2``, ``h`` the distance from p to the
@@ -25,8 +25,12 @@ face's plane and ``e`` the largest distance of p's projection beyond the face's 
 lines (zero inside), both from the face's packed row (:func:`pack_faces`). The bound is the
 distance itself where the closest point lies inside the face or on an edge, so on a smooth
 surface, where the faces of a ring are nearly coplanar and the plane alone rejects few, most
-faces are skipped without the branches of the exact formula; the answers are those without
-it, bit for bit (the lines are moved outward by a margin against rounding).
+faces are skipped without the branches of the exact formula. Both terms are lowered by
+:data:`ROUNDING` times the coordinates' size, more than the rounding of the distance it
+stands for, so that it never skips a face the exact formula would have chosen: the answers
+are those without it, also for points within rounding of an edge two faces share, where the
+two are tied (tested bit for bit). The rings and the blocks also skip a face by its plane
+alone, without that margin, as they did before the edge lines.
 
 Clearances are exact triangle-triangle distances (the smallest of the vertex-triangle,
 edge-edge and edge-crossing distances, zero for intersecting faces) to the faces found in
@@ -61,6 +65,12 @@ WALK_STEPS = 4
 
 #: Relative margin taken off every clearance (and a point's distances) against rounding.
 MARGIN = 1e-9
+
+#: The bound that skips a face (:func:`_face_bound2`) is lowered by this many times the
+#: coordinates' size (``|p|_1 + |a|_1``, ``a`` the face's first corner): more than the
+#: rounding of a computed distance, so that no face the exact distance would choose is
+#: skipped.
+ROUNDING = 1e-12
 
 
 # -- point-triangle and segment-segment distances ------------------------------------------
@@ -116,15 +126,33 @@ def _closest_on_packed(px, py, pz, tri, S):  # pragma: no cover - compiled
 
 
 @serial_kernel(inline="always")
-def _edge_gap2(px, py, pz, tri, S):  # pragma: no cover - compiled
-    """A lower bound on the squared distance, within its plane, from p's projection to face
-    S of ``tri``: the largest of its distances beyond the three edges' lines (columns
-    12-23 of :func:`pack_faces`), zero inside."""
+def _face_bound2(px, py, pz, pad, h, tri, S):  # pragma: no cover - compiled
+    """A lower bound on the squared distance from p to face S of ``tri``, below it by more
+    than the rounding of that distance: ``max(|h| - s, 0)^2 + max(e - s, 0)^2``, ``h`` the
+    distance to the face's plane (computed by the caller), ``e`` the largest distance of
+    p's projection beyond the face's three edge lines (columns 12-23 of
+    :func:`pack_faces`, zero inside) and ``s`` :data:`ROUNDING` times the coordinates'
+    size, ``pad`` p's share of it (:func:`_rounding_pad`)."""
     e0 = tri[S, 12] * px + tri[S, 13] * py + tri[S, 14] * pz - tri[S, 15]
     e1 = tri[S, 16] * px + tri[S, 17] * py + tri[S, 18] * pz - tri[S, 19]
     e2 = tri[S, 20] * px + tri[S, 21] * py + tri[S, 22] * pz - tri[S, 23]
-    e = max(e0, e1, e2, 0.0)
-    return e * e
+    s = pad + ROUNDING * (abs(tri[S, 0]) + abs(tri[S, 1]) + abs(tri[S, 2]))
+    e = max(max(e0, e1, e2) - s, 0.0)
+    f = max(abs(h) - s, 0.0)
+    return f * f + e * e
+
+
+@serial_kernel(inline="always")
+def _rounding_pad(px, py, pz):  # pragma: no cover - compiled
+    """The query point's share of the margin of :func:`_face_bound2`."""
+    return ROUNDING * (abs(px) + abs(py) + abs(pz))
+
+
+@serial_kernel(inline="always")
+def _plane_distance(px, py, pz, tri, S):  # pragma: no cover - compiled
+    """Signed distance from p to the plane of face S of ``tri``."""
+    return (tri[S, 9] * (px - tri[S, 0]) + tri[S, 10] * (py - tri[S, 1])
+            + tri[S, 11] * (pz - tri[S, 2]))
 
 
 @serial_kernel(inline="always")
@@ -414,6 +442,7 @@ def _grid_search(px, py, pz, S0, tri, boxes_lo, boxes_hi, lo, cell, dims, cell_p
         return False, 0.0, S0, 0.0, 0.0, 0.0
     ny, nz = dims[1], dims[2]
     # the start face is a face of M: no closer face lies outside its distance
+    pad = _rounding_pad(px, py, pz)
     best = _packed_d2(px, py, pz, tri, S0)
     best_face = S0
     u = np.sqrt(best) * (1.0 + MARGIN)
@@ -434,10 +463,9 @@ def _grid_search(px, py, pz, S0, tri, boxes_lo, boxes_hi, lo, cell, dims, cell_p
                     gz = max(boxes_lo[g, 2] - pz, pz - boxes_hi[g, 2], 0.0)
                     if gx * gx + gy * gy + gz * gz >= best:
                         continue
-                    h = (tri[g, 9] * (px - tri[g, 0]) + tri[g, 10] * (py - tri[g, 1])
-                         + tri[g, 11] * (pz - tri[g, 2]))
-                    h2 = h * h
-                    if h2 >= best or h2 + _edge_gap2(px, py, pz, tri, g) >= best:
+                    # the plane and the edge lines, less a margin against rounding
+                    h = _plane_distance(px, py, pz, tri, g)
+                    if _face_bound2(px, py, pz, pad, h, tri, g) >= best:
                         continue
                     d = _packed_d2(px, py, pz, tri, g)
                     if d < best:
@@ -466,19 +494,19 @@ def _warm_query(points, guess, order, tri, ring_ptr, ring, clearance, search_gri
         if T < 0:
             continue
         px, py, pz = points[q, 0], points[q, 1], points[q, 2]
+        pad = _rounding_pad(px, py, pz)
         for _ in range(WALK_STEPS):
-            # T first: its distance makes the plane test below reject most of the ring
+            # T first: its distance makes the bounds below reject most of the ring
             dT = _packed_d2(px, py, pz, tri, T)
             best, best_face = dT, T
             for r in range(ring_ptr[T], ring_ptr[T + 1]):
                 S = ring[r]
                 if S == T:
                     continue
-                # the plane of S is no farther than S itself
-                h = (tri[S, 9] * (px - tri[S, 0]) + tri[S, 10] * (py - tri[S, 1])
-                     + tri[S, 11] * (pz - tri[S, 2]))
-                h2 = h * h
-                if h2 >= best or h2 + _edge_gap2(px, py, pz, tri, S) >= best:
+                # the plane of S is no farther than S itself, nor are the plane and the
+                # edge lines together
+                h = _plane_distance(px, py, pz, tri, S)
+                if h * h >= best or _face_bound2(px, py, pz, pad, h, tri, S) >= best:
                     continue
                 d = _packed_d2(px, py, pz, tri, S)
                 if d < best:
@@ -520,20 +548,21 @@ def pack_faces(V: np.ndarray, F: np.ndarray, normals: np.ndarray) -> np.ndarray:
     -------
     (m, 24) float64 array
         Columns 0-8 the corners a, b, c; 9-11 the normal n; 12-23, for each edge (a, b),
-        (b, c), (c, a) in turn, its unit outward normal within the face's plane,
-        ``(b - a) x n`` normalized, and that normal's product with the edge's first corner,
-        raised by ``1e-12`` times the largest coordinate of V, so that a point of the face
-        lies on the inner side of every line with a margin against rounding.
+        (b, c), (c, a) in turn, its unit normal within the face's plane pointing away from
+        the face (``(b - a) x n`` normalized, turned round where ``normals`` has the other
+        orientation) and that normal's product with the edge's first corner: a point of
+        the face lies on the inner side of every line.
     """
     corners = V[F]
-    slack = 1e-12 * float(np.abs(V).max(initial=0.0))
     lines = np.empty((len(F), 3, 4))
     for i in range(3):
         a = corners[:, i]
         out = np.cross(corners[:, (i + 1) % 3] - a, normals)
         out /= np.linalg.norm(out, axis=1, keepdims=True)
+        inward = np.einsum("ij,ij->i", out, corners[:, (i + 2) % 3] - a) > 0
+        out[inward] *= -1.0
         lines[:, i, :3] = out
-        lines[:, i, 3] = np.einsum("ij,ij->i", out, a) + slack
+        lines[:, i, 3] = np.einsum("ij,ij->i", out, a)
     return np.ascontiguousarray(np.concatenate(
         [corners.reshape(len(F), 9), normals, lines.reshape(len(F), 12)], axis=1))
 
@@ -625,9 +654,9 @@ def bounded_closest_points(points, start, packed, grid: FaceGrid, *,
     The distance from a point p to its start face S, a face of M, bounds its distance to M
     from above, so that the closest face lies among the faces whose bounding boxes come
     within that distance of p: those binned in the grid cells the cube of that half side
-    about p meets. Every such face whose box is nearer than the best distance found so far
-    is measured. A point whose cube meets more than ``max_cells`` cells (far from M, or
-    far from its start) is not searched.
+    about p meets. Every such face whose box and bound (the module notes) are nearer than
+    the best distance found so far is measured. A point whose cube meets more than
+    ``max_cells`` cells (far from M, or far from its start) is not searched.
 
     Parameters
     ----------
