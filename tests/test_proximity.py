@@ -417,3 +417,44 @@ def test_the_edge_bound_changes_no_answer():
     _assert_same_answers(
         (*block_closest_points(far, start, face_clusters(packed)), got[3]),
         (*block_closest_points(far, start, face_clusters(_without(packed, 12))), got[3]))
+
+
+def test_a_sliver_is_never_skipped_by_its_inexact_plane(monkeypatch):
+    # a face 1e-11 as high as it is long has a normal off by about 1e-5 (the cross product
+    # of two nearly parallel edges): its own apex can lie farther from that computed plane
+    # than another face lies from the apex, and a plane test would skip the face the apex
+    # lies on. pack_faces gives such a face no plane and no edge lines.
+    from meshsmooth.metrics import _face_geometry
+
+    delta = 1e-9
+    for seed in range(40):
+        rng = np.random.default_rng(seed)
+        R = np.linalg.qr(rng.normal(size=(3, 3)))[0]
+        sliver = np.array([[0, 0, 0], [1, 0, 0], [0.5, 1e-11, 0]])
+        apex = sliver[2]
+        other = apex + [[-0.1, -0.1, delta], [0.1, -0.1, delta], [0.0, 0.1, delta]]
+        V = np.vstack([sliver, other]) @ R.T + rng.normal(size=3)
+        F = np.array([[0, 1, 2], [3, 4, 5]])
+        normals = _face_geometry(V, F)[0]
+        if abs(normals[0] @ (V[2] - V[0])) > 10 * delta:  # the plane misses the apex
+            break
+    else:
+        pytest.fail("no rotation put the sliver's apex off its computed plane")
+    ref = Reference(Mesh(V, F))
+    packed, _, _ = ref._local_index()
+    assert not packed[0, 9:].any() and packed[1, 9:].any()
+    p = V[2:3]  # the apex: on the sliver, delta from the other face
+    rings = (np.array([0, 2, 4]), np.array([0, 1, 0, 1]))
+    d2, face, _, ok = proximity.warm_closest_points(p, np.array([1]), packed, rings,
+                                                    np.array([1e3, 1e3]))
+    assert ok[0] and face[0] == 0 and d2[0] < 1e-30
+    d2, face, _, ok = proximity.bounded_closest_points(p, np.array([1]), packed,
+                                                       ref._face_grid())
+    assert ok[0] and face[0] == 0 and d2[0] < 1e-30
+    # with its plane kept, the ring search would answer the other face, delta away
+    monkeypatch.setattr(proximity, "PLANE_TOLERANCE", np.inf)
+    planed = proximity.pack_faces(ref._V, ref._F, ref._normals)
+    assert planed[0, 9:].any()
+    d2, face, _, ok = proximity.warm_closest_points(p, np.array([1]), planed, rings,
+                                                    np.array([1e3, 1e3]))
+    assert ok[0] and face[0] == 1 and d2[0] == pytest.approx(delta**2, rel=1e-3)

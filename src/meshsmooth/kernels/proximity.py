@@ -30,7 +30,10 @@ faces are skipped without the branches of the exact formula. Both terms are lowe
 stands for, so that it never skips a face the exact formula would have chosen: the answers
 are those without it, also for points within rounding of an edge two faces share, where the
 two are tied (tested bit for bit). The rings and the blocks also skip a face by its plane
-alone, without that margin, as they did before the edge lines.
+alone, without that margin, as they did before the edge lines. A sliver, whose computed
+normal is inexact (its corners off its own computed plane by more than
+:data:`PLANE_TOLERANCE` of its longest edge), has neither plane nor lines in its packed row:
+no bound skips it.
 
 Clearances are exact triangle-triangle distances (the smallest of the vertex-triangle,
 edge-edge and edge-crossing distances, zero for intersecting faces) to the faces found in
@@ -58,13 +61,19 @@ from .jit import kernel, launch, serial_kernel
 
 __all__ = ["clearances", "pack_faces", "warm_closest_points", "FaceGrid",
            "face_grid", "bounded_closest_points", "clearances_numpy", "WALK_STEPS", "MARGIN",
-           "GRID_SEARCH_CELLS"]
+           "GRID_SEARCH_CELLS", "ROUNDING", "PLANE_TOLERANCE"]
 
 #: Ring centres a query tries before it is left to the grid search (or the tree).
 WALK_STEPS = 4
 
 #: Relative margin taken off every clearance (and a point's distances) against rounding.
 MARGIN = 1e-9
+
+#: A face whose corners lie farther from its computed plane than this many times its longest
+#: edge gets no plane and no edge lines in :func:`pack_faces`: its normal, from the cross
+#: product of two nearly parallel edges, is too inexact for the bounds (a sliver whose
+#: height is 1e-11 of its length has a normal off by about 1e-5).
+PLANE_TOLERANCE = 1e-12
 
 #: The bound that skips a face (:func:`_face_bound2`) is lowered by this many times the
 #: coordinates' size (``|p|_1 + |a|_1``, ``a`` the face's first corner): more than the
@@ -551,18 +560,30 @@ def pack_faces(V: np.ndarray, F: np.ndarray, normals: np.ndarray) -> np.ndarray:
         (b, c), (c, a) in turn, its unit normal within the face's plane pointing away from
         the face (``(b - a) x n`` normalized, turned round where ``normals`` has the other
         orientation) and that normal's product with the edge's first corner: a point of
-        the face lies on the inner side of every line.
+        the face lies on the inner side of every line. Columns 9-23 are zero for a face
+        whose own corners lie off its computed plane by more than :data:`PLANE_TOLERANCE`
+        times its longest edge (a sliver, whose normal is known to a few digits only): no
+        bound then skips it, and its distance is always computed.
     """
     corners = V[F]
+    normals = np.array(normals, dtype=np.float64)
+    off_plane = np.maximum(
+        np.abs(np.einsum("ij,ij->i", normals, corners[:, 1] - corners[:, 0])),
+        np.abs(np.einsum("ij,ij->i", normals, corners[:, 2] - corners[:, 0])))
+    longest = np.linalg.norm(corners - np.roll(corners, 1, axis=1), axis=2).max(axis=1)
+    sliver = ~(off_plane <= PLANE_TOLERANCE * longest)
     lines = np.empty((len(F), 3, 4))
     for i in range(3):
         a = corners[:, i]
         out = np.cross(corners[:, (i + 1) % 3] - a, normals)
-        out /= np.linalg.norm(out, axis=1, keepdims=True)
+        length = np.linalg.norm(out, axis=1, keepdims=True)
+        out = np.divide(out, length, out=np.zeros_like(out), where=length > 0)
         inward = np.einsum("ij,ij->i", out, corners[:, (i + 2) % 3] - a) > 0
         out[inward] *= -1.0
         lines[:, i, :3] = out
         lines[:, i, 3] = np.einsum("ij,ij->i", out, a)
+    normals[sliver] = 0.0
+    lines[sliver] = 0.0
     return np.ascontiguousarray(np.concatenate(
         [corners.reshape(len(F), 9), normals, lines.reshape(len(F), 12)], axis=1))
 
