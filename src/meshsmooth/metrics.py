@@ -211,11 +211,11 @@ class Reference:
         d2, face, closest, ok = warm_closest_points(points, guess, *index,
                                                     grid=self._face_grid())
         rest = np.flatnonzero(~ok)
-        blocked = rest[(face[rest] >= 0) & np.isfinite(points[rest]).all(axis=1)]
-        if len(blocked) >= QUERY_BLOCK:
+        started = (face[rest] >= 0) & np.isfinite(points[rest]).all(axis=1)
+        if np.count_nonzero(started) >= QUERY_BLOCK:
+            blocked, rest = rest[started], rest[~started]
             d2[blocked], face[blocked], closest[blocked] = block_closest_points(
                 points[blocked], face[blocked], self._face_clusters())
-            rest = np.setdiff1d(rest, blocked, assume_unique=True)
         if len(rest):
             d2r, fr, cr = self._tree.squared_distance(self._V, self._F, points[rest])
             d2[rest], face[rest], closest[rest] = np.maximum(d2r, 0.0), fr, cr

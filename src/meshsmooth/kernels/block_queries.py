@@ -43,7 +43,7 @@ import numpy as np
 from numba import prange
 
 from .jit import kernel, launch, serial_kernel
-from .proximity import (MARGIN, _closest_on_packed, _face_bound2, _packed_d2,
+from .proximity import (MARGIN, _box_d2, _closest_on_packed, _face_bound2, _packed_d2,
                         _plane_distance, _rounding_pad)
 
 __all__ = ["FaceClusters", "face_clusters", "block_closest_points", "morton_order",
@@ -145,15 +145,6 @@ def face_clusters(packed: np.ndarray, size: int = CLUSTER_SIZE) -> FaceClusters:
     position = np.empty_like(order)
     position[order] = np.arange(len(order))
     return FaceClusters(order, position, sorted_packed, lo, hi, int(size))
-
-
-@serial_kernel(inline="always")
-def _box_d2(px, py, pz, lo, hi, k):  # pragma: no cover - compiled
-    """Squared distance from p to the box ``lo[k], hi[k]`` (0 inside)."""
-    dx = max(lo[k, 0] - px, 0.0, px - hi[k, 0])
-    dy = max(lo[k, 1] - py, 0.0, py - hi[k, 1])
-    dz = max(lo[k, 2] - pz, 0.0, pz - hi[k, 2])
-    return dx * dx + dy * dy + dz * dz
 
 
 @serial_kernel(inline="always")

@@ -152,6 +152,15 @@ def _face_bound2(px, py, pz, pad, h, tri, S):  # pragma: no cover - compiled
 
 
 @serial_kernel(inline="always")
+def _box_d2(px, py, pz, lo, hi, k):  # pragma: no cover - compiled
+    """Squared distance from p to the box ``lo[k], hi[k]`` (0 inside)."""
+    dx = max(lo[k, 0] - px, 0.0, px - hi[k, 0])
+    dy = max(lo[k, 1] - py, 0.0, py - hi[k, 1])
+    dz = max(lo[k, 2] - pz, 0.0, pz - hi[k, 2])
+    return dx * dx + dy * dy + dz * dz
+
+
+@serial_kernel(inline="always")
 def _rounding_pad(px, py, pz):  # pragma: no cover - compiled
     """The query point's share of the margin of :func:`_face_bound2`."""
     return ROUNDING * (abs(px) + abs(py) + abs(pz))
@@ -467,10 +476,7 @@ def _grid_search(px, py, pz, S0, tri, boxes_lo, boxes_hi, lo, cell, dims, cell_p
                 for e in range(cell_ptr[c], cell_ptr[c + 1]):
                     g = cell_faces[e]
                     # the gap between p and the face's box bounds its distance below
-                    gx = max(boxes_lo[g, 0] - px, px - boxes_hi[g, 0], 0.0)
-                    gy = max(boxes_lo[g, 1] - py, py - boxes_hi[g, 1], 0.0)
-                    gz = max(boxes_lo[g, 2] - pz, pz - boxes_hi[g, 2], 0.0)
-                    if gx * gx + gy * gy + gz * gz >= best:
+                    if _box_d2(px, py, pz, boxes_lo, boxes_hi, g) >= best:
                         continue
                     # the plane and the edge lines, less a margin against rounding
                     h = _plane_distance(px, py, pz, tri, g)

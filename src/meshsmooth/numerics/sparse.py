@@ -163,17 +163,8 @@ def factor(A: sp.csc_matrix):
         symmetric = splu(A, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
                          options={"SymmetricMode": True})
     except RuntimeError:
-        symmetric = None
-    scale = abs(A).sum(axis=1).max()
-
-    def solve(rhs):
-        if symmetric is not None:
-            x = symmetric.solve(rhs)
-            if accepted(A, x, rhs, scale):
-                return x
-        return general().solve(rhs)
-
-    return solve
+        return lambda rhs: general().solve(rhs)
+    return _checked(A, symmetric.solve, lambda: general().solve)
 
 
 def fast_factor(A: sp.spmatrix):
@@ -189,15 +180,21 @@ def fast_factor(A: sp.spmatrix):
     chol = cholesky(A)
     if chol is None:
         return factor(A.tocsc())
+    return _checked(A, chol, lambda: factor(A.tocsc()))
+
+
+def _checked(A, first, make_fallback):
+    """``solve(rhs)``: ``first(rhs)`` where it is :func:`accepted`, else the solution of the
+    factorization ``make_fallback()`` builds on the first rejection and keeps."""
     scale = abs(A).sum(axis=1).max()
     fallback = []
 
     def solve(rhs):
-        x = chol(rhs)
+        x = first(rhs)
         if accepted(A, x, rhs, scale):
             return x
         if not fallback:
-            fallback.append(factor(A.tocsc()))
+            fallback.append(make_fallback())
         return fallback[0](rhs)
 
     return solve
@@ -252,32 +249,28 @@ class PatternFactor:
         if n == 0 or not (A.diagonal() > 0).all():
             return fast_factor(A)  # not positive definite
         try:
-            if self._pattern is not None and _same_pattern(self._pattern, A):
+            if self._pattern is not None and self._pattern.matches(A):
                 self._solver.update(self._upper(A), upper=True)
             else:
-                self._solver, self._pattern = None, None
                 self._pattern = _Pattern(A)
                 self._solver = qdldl.Solver(self._upper(A), upper=True)
         except (RuntimeError, ValueError):  # a zero pivot (first factorization only)
             self._solver, self._pattern = None, None
             return fast_factor(A)
         solver, call = self._solver, self._calls
-        scale = abs(A).sum(axis=1).max()
-        fallback = []
+
+        def ldl(b):
+            return (solver.solve(b) if b.ndim == 1 else
+                    np.column_stack([solver.solve(np.ascontiguousarray(b[:, j]))
+                                     for j in range(b.shape[1])]))
+
+        checked = _checked(A, ldl, lambda: fast_factor(A))
 
         def solve(rhs):
             if call != self._calls:
                 raise RuntimeError("PatternFactor: this solve was overwritten by a later "
                                    "factorization")
-            b = np.asarray(rhs, dtype=np.float64)
-            x = (solver.solve(b) if b.ndim == 1 else
-                 np.column_stack([solver.solve(np.ascontiguousarray(b[:, j]))
-                                  for j in range(b.shape[1])]))
-            if accepted(A, x, b, scale):
-                return x
-            if not fallback:
-                fallback.append(fast_factor(A))
-            return fallback[0](b)
+            return checked(np.asarray(rhs, dtype=np.float64))
 
         return solve
 
@@ -302,7 +295,7 @@ class _Pattern:
         np.cumsum(np.bincount(column[self.upper], minlength=A.shape[1]),
                   out=self.upper_indptr[1:])
 
-
-def _same_pattern(pattern: _Pattern, A) -> bool:
-    return (np.array_equal(pattern.indptr, A.indptr)
-            and np.array_equal(pattern.indices, A.indices))
+    def matches(self, A) -> bool:
+        """Whether the CSC matrix ``A`` has this pattern."""
+        return (np.array_equal(self.indptr, A.indptr)
+                and np.array_equal(self.indices, A.indices))
